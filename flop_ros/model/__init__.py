@@ -1,0 +1,9 @@
+"""The STIFF-FLOP reduced-order model: plain numpy/scipy/numba, no ROS."""
+
+from flop_ros.model.errors import ConfigError, FlopError, StaticSolveError
+from flop_ros.model.manipulator import STATIC_METHODS, Manipulator
+from flop_ros.model.params import ModuleParams
+from flop_ros.model.statics import Equilibrium
+
+__all__ = ['STATIC_METHODS', 'ConfigError', 'Equilibrium', 'FlopError', 'Manipulator', 'ModuleParams',
+           'StaticSolveError']

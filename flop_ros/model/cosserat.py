@@ -1,0 +1,176 @@
+"""The full Cosserat-rod boundary value problem (Eq. 1-2, 4-5) solved by shooting: the reference.
+
+With dead loads the internal force is known in closed form, n(s) = F + mu(s) g, so the shooting
+unknown is the base moment m(0); the state (p, R, m) is integrated base to tip with an adaptive
+8th-order Runge-Kutta method (scipy DOP853) and m(L) = M_tip is solved by Newton's method, with load
+continuation when a direct start does not converge.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from flop_ros.model._kernels import strain_from_load
+from flop_ros.model.statics import Equilibrium, LoadCase
+
+Array = NDArray[np.float64]
+
+RTOL = 1e-11
+ATOL = 1e-13
+SAMPLES_PER_MODULE = 64
+
+
+@njit(cache=True)
+def _rod_rhs(y, n, kv, ku, fp, tp, softening, out):  # type: ignore[no-untyped-def]
+    """d/ds of (p, R, m): p' = R v, R' = R [u]x, m' = -p' x n (Eq. 1, 2, 4; no distributed torque)."""
+    rot = y[3:12].reshape(3, 3)
+    m = y[12:15]
+    lf = rot.T @ n + fp
+    lm = rot.T @ m + tp
+    v = np.empty(3)
+    u = np.empty(3)
+    if not strain_from_load(lf, lm, kv, ku, softening, v, u):
+        out[:] = np.nan
+        return
+    dp = rot @ v
+    out[0:3] = dp
+    drot = np.empty((3, 3))
+    for i in range(3):
+        drot[i, 0] = rot[i, 1] * u[2] - rot[i, 2] * u[1]
+        drot[i, 1] = rot[i, 2] * u[0] - rot[i, 0] * u[2]
+        drot[i, 2] = rot[i, 0] * u[1] - rot[i, 1] * u[0]
+    out[3:12] = drot.ravel()
+    out[12] = -(dp[1] * n[2] - dp[2] * n[1])
+    out[13] = -(dp[2] * n[0] - dp[0] * n[2])
+    out[14] = -(dp[0] * n[1] - dp[1] * n[0])
+
+
+class _Shooter:
+    """Integrates the rod for a given base moment and load scale."""
+
+    def __init__(self, lengths: Array, case: LoadCase) -> None:
+        self.lengths = lengths
+        self.case = case
+        n_mod = len(lengths)
+        # distal mass at the base of each module (caps of this and later modules, later bodies)
+        self.distal = np.array([np.sum(case.cap_mass[k:]) + np.sum(case.line_mass[k + 1:] * lengths[k + 1:])
+                                for k in range(n_mod)])
+
+    def force(self, k: int, s: float, scale: float) -> Array:
+        """n(s) on module k at local s for loads scaled by `scale`, shape (3,) [N]."""
+        case = self.case
+        mu = self.distal[k] + case.line_mass[k] * (self.lengths[k] - s)
+        out: Array = scale * (case.force + mu * case.gravity)
+        return out
+
+    def integrate(self, m0: Array, scale: float, samples: bool = False) -> tuple[Array, list[Array]]:
+        """State at the tip (and, if asked, samples per module: arc, points, tangents)."""
+        case = self.case
+        y = np.concatenate([np.zeros(3), np.eye(3).ravel(), m0])
+        sampled: list[Array] = []
+        for k, length in enumerate(self.lengths):
+            fp, tp = scale * case.fp[k], scale * case.tp[k]
+            buf = np.empty(15)
+
+            def rhs(s: float, state: Array, k: int = k, fp: Array = fp, tp: Array = tp,
+                    buf: Array = buf) -> Array:
+                _rod_rhs(state, self.force(k, s, scale), case.kv[k], case.ku[k], fp, tp, case.softening, buf)
+                return buf.copy()
+
+            t_eval = np.linspace(0.0, length, SAMPLES_PER_MODULE + 1) if samples else None
+            sol = solve_ivp(rhs, (0.0, length), y, method='DOP853', rtol=RTOL, atol=ATOL, t_eval=t_eval)
+            if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
+                return np.full(15, np.nan), sampled
+            y = sol.y[:, -1].copy()
+            if samples:
+                sampled.append(sol.y.T.copy())
+                sampled.append(np.array([rhs(s, st) for s, st in zip(sol.t, sol.y.T, strict=True)]))
+        return y, sampled
+
+
+def _newton(shooter: _Shooter, m0: Array, scale: float, target: Array, moment_scale: float,
+            tol: float, max_iter: int) -> tuple[Array, bool, int, float]:
+    """Newton on m(0) so that m(L) = target; returns (m0, converged, iterations, residual [m])."""
+    def residual(m: Array) -> Array:
+        out: Array = (shooter.integrate(m, scale)[0][12:15] - target) / moment_scale
+        return out
+
+    r = residual(m0)
+    for it in range(max_iter + 1):
+        norm = float(np.max(np.abs(r))) if np.all(np.isfinite(r)) else np.inf
+        if norm <= tol:
+            return m0, True, it, norm
+        if it == max_iter or not np.isfinite(norm):
+            return m0, False, it, norm
+        jac = np.empty((3, 3))
+        h = 1e-6 * moment_scale
+        for c in range(3):
+            mp = m0.copy()
+            mp[c] += h
+            jac[:, c] = (residual(mp) - r) / h
+        try:
+            step = np.linalg.solve(jac, -r)
+        except np.linalg.LinAlgError:
+            return m0, False, it, norm
+        alpha = 1.0
+        for _ in range(10):
+            trial = m0 + alpha * step
+            r_trial = residual(trial)
+            if np.all(np.isfinite(r_trial)) and np.max(np.abs(r_trial)) < norm:
+                break
+            alpha *= 0.5
+        else:
+            return m0, False, it, norm
+        m0, r = trial, r_trial
+    return m0, False, max_iter, float(np.max(np.abs(r)))
+
+
+def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float = 1e-12,
+                   max_iter: int = 30) -> Equilibrium:
+    """Cosserat-rod equilibrium by shooting on the base moment.
+
+    Args:
+        lengths: module lengths, shape (n,) [m].
+        case: loads and section properties.
+        node_arc: reference arc lengths at which q samples the backbone, shape (n_q/3,) [m].
+        tol: tolerance on the tip-moment residual, expressed as a tip deflection [m].
+        max_iter: Newton iterations per continuation step.
+    """
+    shooter = _Shooter(lengths, case)
+    total = float(np.sum(lengths))
+    bend = float(np.min(case.ku[:, 0]))
+    moment_scale = bend / total  # a moment error of moment_scale bends the tip by about one length
+    # initial guess: the straight arm's base moment
+    weight = (np.sum(case.cap_mass) + np.sum(case.line_mass * lengths)) * case.gravity
+    m_guess = case.torque + np.cross([0.0, 0.0, total], case.force) + np.cross([0.0, 0.0, 0.5 * total], weight)
+    tol_rel = tol / total
+    m0, ok, iterations, res = _newton(shooter, m_guess, 1.0, case.torque, moment_scale, tol_rel, max_iter)
+    n_steps = 4
+    while not ok and n_steps <= 64:
+        m0 = np.zeros(3)
+        iterations = 0
+        for i in range(1, n_steps + 1):
+            scale = i / n_steps
+            m0, ok, its, res = _newton(shooter, m0, scale, scale * case.torque, moment_scale, tol_rel, max_iter)
+            iterations += its
+            if not ok:
+                break
+        n_steps *= 4
+    _, sampled = shooter.integrate(m0, 1.0, samples=True)
+    if len(sampled) < 2 * len(lengths):
+        return Equilibrium('cosserat', np.full(3 * len(node_arc), np.nan), False,
+                           'integration failed (no stretch root or a non-finite state)', np.inf, iterations,
+                           np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.eye(3))
+    states = np.concatenate(sampled[0::2])
+    derivs = np.concatenate(sampled[1::2])
+    arc = np.concatenate([np.linspace(0.0, length, SAMPLES_PER_MODULE + 1) + np.sum(lengths[:k])
+                          for k, length in enumerate(lengths)])
+    eq = Equilibrium('cosserat', np.zeros(3 * len(node_arc)), ok,
+                     'converged' if ok else 'shooting did not converge', res * total, iterations,
+                     arc, states[:, 0:3].copy(), derivs[:, 0:3].copy(), states[-1, 3:12].reshape(3, 3).copy(),
+                     extras={'base_moment': m0})
+    eq.q = eq.backbone_at(node_arc)
+    return eq

@@ -1,0 +1,140 @@
+"""A stack of STIFF-FLOP modules: the public entry point of the model (DESIGN.md section 3)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from flop_ros.model.errors import ConfigError
+from flop_ros.model.params import ModuleParams
+from flop_ros.model.statics import Equilibrium, LoadCase, SeriesGrid
+
+Array = NDArray[np.float64]
+StaticMethod = Literal['ritz', 'ritz_galerkin', 'cosserat', 'constant_curvature']
+STATIC_METHODS: tuple[str, ...] = ('ritz', 'ritz_galerkin', 'cosserat', 'constant_curvature')
+POINTS_PER_MODULE = (3, 4, 5)
+
+
+def as_vector3(value: ArrayLike, name: str) -> Array:
+    """Coerce a finite 3-vector, or raise ConfigError naming the argument."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,):
+        msg = f'`{name}` must have shape (3,), got {arr.shape}'
+        raise ConfigError(msg)
+    if not np.all(np.isfinite(arr)):
+        msg = f'`{name}` must be finite, got {arr.tolist()}'
+        raise ConfigError(msg)
+    return arr
+
+
+class Manipulator:
+    """1..N stacked modules; module k's base frame is module k-1's tip frame.
+
+    Args:
+        modules: parameters of each module, base to tip.
+        gravity: gravity vector in `flop_base` [m/s^2]; the default hangs the arm along gravity.
+        stretch_softening: the deformed-section law of Sec. II (K_v/lambda^2, K_u/lambda^3).
+    """
+
+    def __init__(self, modules: Sequence[ModuleParams], gravity: ArrayLike = (0.0, 0.0, 9.81),
+                 stretch_softening: bool = True) -> None:
+        if len(modules) == 0:
+            msg = '`modules` must name at least one module'
+            raise ConfigError(msg)
+        for i, m in enumerate(modules):
+            if not isinstance(m, ModuleParams):
+                msg = f'`modules[{i}]` must be a ModuleParams, got {type(m).__name__}'
+                raise ConfigError(msg)
+        self.modules: tuple[ModuleParams, ...] = tuple(modules)
+        self.gravity = as_vector3(gravity, 'gravity')
+        self.stretch_softening = bool(stretch_softening)
+        self.lengths = np.array([m.length for m in self.modules])
+        self.line_mass = np.array([m.line_density for m in self.modules])
+        self.cap_mass = np.array([m.tip_mass for m in self.modules])
+        self._grids: dict[int, SeriesGrid] = {}
+
+    @property
+    def n_modules(self) -> int:
+        """Number of stacked modules."""
+        return len(self.modules)
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of pressure inputs, 3 per module."""
+        return 3 * self.n_modules
+
+    def series_grid(self, points_per_module: int = 3) -> SeriesGrid:
+        """The (cached) series of Eq. 22 with `points_per_module` points per module."""
+        if points_per_module not in POINTS_PER_MODULE:
+            msg = f'`points_per_module` must be one of {POINTS_PER_MODULE}, got {points_per_module!r}'
+            raise ConfigError(msg)
+        if points_per_module not in self._grids:
+            self._grids[points_per_module] = SeriesGrid(self.lengths, self.line_mass, self.cap_mass,
+                                                        points_per_module)
+        return self._grids[points_per_module]
+
+    def pressures_array(self, pressures: ArrayLike) -> Array:
+        """Validate pressures [Pa] given as (n_modules, 3) or (3 n_modules,); returns shape (n_modules, 3)."""
+        arr = np.asarray(pressures, dtype=float)
+        if arr.shape not in ((self.n_modules, 3), (self.n_inputs,)):
+            msg = (f'`pressures` must have shape ({self.n_modules}, 3) or ({self.n_inputs},) for '
+                   f'{self.n_modules} module(s), got {arr.shape}')
+            raise ConfigError(msg)
+        if not np.all(np.isfinite(arr)):
+            msg = f'`pressures` must be finite, got {arr.ravel().tolist()}'
+            raise ConfigError(msg)
+        return arr.reshape(self.n_modules, 3)
+
+    def load_case(self, pressures: ArrayLike, tip_force: ArrayLike = (0.0, 0.0, 0.0),
+                  tip_torque: ArrayLike = (0.0, 0.0, 0.0)) -> LoadCase:
+        """Validated loads of one static problem."""
+        p = self.pressures_array(pressures)
+        loads = [m.pressure_loads(p[k]) for k, m in enumerate(self.modules)]
+        return LoadCase(
+            kv=np.array([m.linear_stiffness for m in self.modules]),
+            ku=np.array([m.angular_stiffness for m in self.modules]),
+            fp=np.array([f for f, _ in loads]), tp=np.array([t for _, t in loads]),
+            line_mass=self.line_mass, cap_mass=self.cap_mass,
+            force=as_vector3(tip_force, 'tip_force'), torque=as_vector3(tip_torque, 'tip_torque'),
+            gravity=self.gravity, softening=self.stretch_softening)
+
+    def solve_static(self, pressures: ArrayLike, tip_force: ArrayLike = (0.0, 0.0, 0.0),
+                     tip_torque: ArrayLike = (0.0, 0.0, 0.0), method: StaticMethod = 'ritz_galerkin',
+                     q0: ArrayLike | None = None, points_per_module: int = 3) -> Equilibrium:
+        """Static equilibrium under pressures, gravity and a tip load.
+
+        Args:
+            pressures: gauge pressures, shape (n_modules, 3) or (3 n_modules,) [Pa].
+            tip_force: force at the distal tip in `flop_base`, shape (3,) [N].
+            tip_torque: torque at the distal tip in `flop_base`, shape (3,) [N m].
+            method: 'ritz', 'ritz_galerkin', 'cosserat' or 'constant_curvature'.
+            q0: warm start for the series methods, shape (3 (points-1) n_modules,) [m].
+            points_per_module: series points per module including the base (3, 4 or 5).
+
+        Returns:
+            The equilibrium; check `converged` (or call `require_converged()`).
+
+        Raises:
+            ConfigError: a malformed or non-finite input, or an unknown method.
+        """
+        case = self.load_case(pressures, tip_force, tip_torque)
+        if method not in STATIC_METHODS:
+            msg = f'`method` must be one of {STATIC_METHODS}, got {method!r}'
+            raise ConfigError(msg)
+        grid = self.series_grid(points_per_module)
+        start = None
+        if q0 is not None:
+            start = np.asarray(q0, dtype=float)
+            if start.shape != (grid.n_q,) or not np.all(np.isfinite(start)):
+                msg = f'`q0` must be a finite array of shape ({grid.n_q},), got shape {start.shape}'
+                raise ConfigError(msg)
+        if method in ('ritz', 'ritz_galerkin'):
+            return grid.solve(method, case, start)
+        if method == 'cosserat':
+            from flop_ros.model.cosserat import solve_cosserat
+            return solve_cosserat(self.lengths, case, grid.node_arc)
+        from flop_ros.model.constant_curvature import solve_constant_curvature
+        return solve_constant_curvature(self.lengths, case, grid.node_arc)

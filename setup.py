@@ -1,0 +1,47 @@
+"""ament_python package for flop_ros: a STIFF-FLOP emulator on the Ritz reduced-order model."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'flop_ros'
+ROS_WHEELS = [
+    'ros-jazzy-rclpy[fastrtps]==7.1.6',
+    'ros-jazzy-std-msgs==5.3.6',
+    'ros-jazzy-geometry-msgs==5.3.6',
+    'ros-jazzy-sensor-msgs==5.3.6',
+    'ros-jazzy-nav-msgs==5.3.6',
+    'ros-jazzy-std-srvs==5.3.6',
+    'ros-jazzy-visualization-msgs==5.3.6',
+    'ros-jazzy-diagnostic-msgs==5.3.6',
+    'ros-jazzy-rosgraph-msgs==2.0.3',
+]
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    package_data={PACKAGE: ['py.typed'], 'msg_bridges': ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+        (f'share/{PACKAGE}/config', glob('config/*')),
+    ],
+    python_requires='>=3.10',
+    install_requires=['numpy>=1.26,<2.5', 'scipy>=1.11,<1.18', 'numba>=0.60,<0.69', 'matplotlib>=3.8'],
+    extras_require={
+        'ros': ROS_WHEELS,
+        'test': ['pytest>=8', 'pytest-timeout>=2.3', 'ruff>=0.6', 'mypy>=1.10'],
+        'bench': ['pyelastica==1.0.0'],
+    },
+    zip_safe=True,
+    maintainer='flop_ros developers',
+    maintainer_email='flop_ros@example.org',
+    description='STIFF-FLOP soft continuum manipulator emulator (Ritz / Ritz-Galerkin reduced-order model).',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'flop_demo = flop_ros.demo:main',
+        ],
+    },
+)
