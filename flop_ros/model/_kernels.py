@@ -21,32 +21,24 @@ GALERKIN = 1
 
 
 @njit(cache=True)
-def strain_from_load(load_f, load_m, kv, ku, softening, v, u):  # type: ignore[no-untyped-def]
+def strain_from_load(f0, f1, f2, m0, m1, m2, kv0, kv1, kv2, ku0, ku1, ku2, softening):  # type: ignore[no-untyped-def]
     """Local strains v, u from the local section load (constitutive law, DESIGN.md section 2).
 
-    K_v,d (v - e_z) = load_f and K_u,d u = load_m, with K_v,d = K_v/lambda^2 and K_u,d = K_u/lambda^3
-    when stretch softening is on (lambda = v_z: the root near 1 of E a (lambda-1)/lambda^2 = N_z).
-    Writes v and u (shape (3,)); returns False when N_z > E a/4 leaves no root.
+    K_v,d (v - e_z) = f and K_u,d u = m, with K_v,d = K_v/lambda^2 and K_u,d = K_u/lambda^3 when
+    stretch softening is on (lambda = v_z: the root near 1 of E a (lambda-1)/lambda^2 = N_z).
+    kv*, ku* are the diagonals of K_v and K_u. Returns (ok, v0, v1, v2, u0, u1, u2);
+    ok is False when N_z > E a/4 leaves no root.
     """
     if softening:
-        c = load_f[2] / kv[2]
-        disc = 1.0 - 4.0 * c
+        disc = 1.0 - 4.0 * f2 / kv2
         if disc < 0.0:
-            return False
+            return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         lam = 2.0 / (1.0 + math.sqrt(disc))
         lam2 = lam * lam
         lam3 = lam2 * lam
-        v[0] = lam2 * load_f[0] / kv[0]
-        v[1] = lam2 * load_f[1] / kv[1]
-        v[2] = lam
-        for i in range(3):
-            u[i] = lam3 * load_m[i] / ku[i]
-    else:
-        for i in range(3):
-            v[i] = load_f[i] / kv[i]
-            u[i] = load_m[i] / ku[i]
-        v[2] += 1.0
-    return True
+        return (True, lam2 * f0 / kv0, lam2 * f1 / kv1, lam,
+                lam3 * m0 / ku0, lam3 * m1 / ku1, lam3 * m2 / ku2)
+    return True, f0 / kv0, f1 / kv1, 1.0 + f2 / kv2, m0 / ku0, m1 / ku1, m2 / ku2
 
 
 @njit(cache=True)
@@ -84,23 +76,6 @@ def section_loads(q, force, torque, gravity, mu_half, ptip_half, pgrav_half, n_h
 
 
 @njit(cache=True)
-def _derivatives(rot, n, m, kv, ku, fp, tp, softening, dp, drot, v, u, lf, lm):  # type: ignore[no-untyped-def]
-    """dp/ds = R v (Eq. 1) and dR/ds = R [u]x (Eq. 2), with v, u from the load transformed by R."""
-    for i in range(3):
-        lf[i] = rot[0, i] * n[0] + rot[1, i] * n[1] + rot[2, i] * n[2] + fp[i]
-        lm[i] = rot[0, i] * m[0] + rot[1, i] * m[1] + rot[2, i] * m[2] + tp[i]
-    if not strain_from_load(lf, lm, kv, ku, softening, v, u):
-        return False
-    for i in range(3):
-        dp[i] = rot[i, 0] * v[0] + rot[i, 1] * v[1] + rot[i, 2] * v[2]
-        # R [u]x, columns: R (u x e_j)
-        drot[i, 0] = rot[i, 1] * u[2] - rot[i, 2] * u[1]
-        drot[i, 1] = rot[i, 2] * u[0] - rot[i, 0] * u[2]
-        drot[i, 2] = rot[i, 0] * u[1] - rot[i, 1] * u[0]
-    return True
-
-
-@njit(cache=True)
 def forward_pass(n_half, m_half, kv, ku, fp, tp, steps, softening, points, frames, tangents):  # type: ignore[no-untyped-def]
     """Integrate Eq. 1-2 from the base with RK4 on the grid; loads given at the half-grid points.
 
@@ -120,32 +95,49 @@ def forward_pass(n_half, m_half, kv, ku, fp, tp, steps, softening, points, frame
     rs = np.empty((3, 3))
     dp = np.empty((4, 3))
     dr = np.empty((4, 3, 3))
-    v = np.empty(3)
-    u = np.empty(3)
-    lf = np.empty(3)
-    lm = np.empty(3)
     for k in range(n_mod):
         h = steps[k]
         for i in range(n_seg + 1):
-            points[k, i] = p
-            frames[k, i] = rot
-            ok = _derivatives(rot, n_half[k, 2 * i], m_half[k, 2 * i], kv[k], ku[k], fp[k], tp[k],
-                              softening, dp[0], dr[0], v, u, lf, lm)
-            if not ok:
-                return SOFTENING_LIMIT
-            tangents[k, i] = dp[0]
-            if i == n_seg:
-                break
-            for stage in range(1, 4):
-                frac = 0.5 * h if stage < 3 else h
-                for a in range(3):
-                    for b in range(3):
-                        rs[a, b] = rot[a, b] + frac * dr[stage - 1, a, b]
-                j = 2 * i + (1 if stage < 3 else 2)
-                ok = _derivatives(rs, n_half[k, j], m_half[k, j], kv[k], ku[k], fp[k], tp[k],
-                                  softening, dp[stage], dr[stage], v, u, lf, lm)
+            for stage in range(4):
+                if stage == 0:
+                    j = 2 * i
+                    for a in range(3):
+                        points[k, i, a] = p[a]
+                        for b in range(3):
+                            rs[a, b] = rot[a, b]
+                            frames[k, i, a, b] = rot[a, b]
+                else:
+                    frac = 0.5 * h if stage < 3 else h
+                    j = 2 * i + (1 if stage < 3 else 2)
+                    for a in range(3):
+                        for b in range(3):
+                            rs[a, b] = rot[a, b] + frac * dr[stage - 1, a, b]
+                # Eq. 7 with the integrated frame: the section load is R^T (n, m) plus the pressure load
+                n0, n1, n2 = n_half[k, j, 0], n_half[k, j, 1], n_half[k, j, 2]
+                m0, m1, m2 = m_half[k, j, 0], m_half[k, j, 1], m_half[k, j, 2]
+                ok, v0, v1, v2, u0, u1, u2 = strain_from_load(
+                    rs[0, 0] * n0 + rs[1, 0] * n1 + rs[2, 0] * n2 + fp[k, 0],
+                    rs[0, 1] * n0 + rs[1, 1] * n1 + rs[2, 1] * n2 + fp[k, 1],
+                    rs[0, 2] * n0 + rs[1, 2] * n1 + rs[2, 2] * n2 + fp[k, 2],
+                    rs[0, 0] * m0 + rs[1, 0] * m1 + rs[2, 0] * m2 + tp[k, 0],
+                    rs[0, 1] * m0 + rs[1, 1] * m1 + rs[2, 1] * m2 + tp[k, 1],
+                    rs[0, 2] * m0 + rs[1, 2] * m1 + rs[2, 2] * m2 + tp[k, 2],
+                    kv[k, 0], kv[k, 1], kv[k, 2], ku[k, 0], ku[k, 1], ku[k, 2], softening)
                 if not ok:
                     return SOFTENING_LIMIT
+                for a in range(3):
+                    dp[stage, a] = rs[a, 0] * v0 + rs[a, 1] * v1 + rs[a, 2] * v2
+                    # R [u]x, column b is R (u x e_b)
+                    dr[stage, a, 0] = rs[a, 1] * u2 - rs[a, 2] * u1
+                    dr[stage, a, 1] = rs[a, 2] * u0 - rs[a, 0] * u2
+                    dr[stage, a, 2] = rs[a, 0] * u1 - rs[a, 1] * u0
+                if stage == 0:
+                    for a in range(3):
+                        tangents[k, i, a] = dp[0, a]
+                    if i == n_seg:
+                        break
+            if i == n_seg:
+                break
             for a in range(3):
                 p[a] += h / 6.0 * (dp[0, a] + 2.0 * dp[1, a] + 2.0 * dp[2, a] + dp[3, a])
                 for b in range(3):
@@ -189,12 +181,16 @@ def _residual(method, q, force, torque, gravity, mu_half, ptip_half, pgrav_half,
 @njit(cache=True)
 def solve_newton(method, q0, force, torque, gravity, mu_half, ptip_half, pgrav_half, psi_grid, weights,  # type: ignore[no-untyped-def]
                  galerkin_matrix, node_grid, kv, ku, fp, tp, steps, softening, tol, max_iter, fd_step,
-                 points, frames, tangents):
-    """Damped Newton on the Ritz / Ritz-Galerkin residual with a finite-difference Jacobian.
+                 jac, jac_valid, points, frames, tangents):
+    """Quasi-Newton (Broyden) solve of the Ritz / Ritz-Galerkin residual.
+
+    The Jacobian starts as `jac` when `jac_valid` (a warm start reuses the previous solve's) or as a
+    finite-difference one; full steps that reduce the residual update it by Broyden's rank-one
+    formula, a step that does not refreshes it by finite differences, then backtracks.
 
     Returns:
-        (q, status, iterations, residual max-norm [m]); points/frames/tangents hold the forward
-        integration at the returned q.
+        (q, status, iterations, residual max-norm [m]); `jac` holds the last Jacobian and
+        points/frames/tangents the forward integration at the returned q.
     """
     n_q = q0.shape[0]
     n_mod, n_pts = mu_half.shape
@@ -203,51 +199,80 @@ def solve_newton(method, q0, force, torque, gravity, mu_half, ptip_half, pgrav_h
     q = q0.copy()
     r = np.empty(n_q)
     r_trial = np.empty(n_q)
-    jac = np.empty((n_q, n_q))
+    q_trial = np.empty(n_q)
     status = _residual(method, q, force, torque, gravity, mu_half, ptip_half, pgrav_half, psi_grid, weights,
                        galerkin_matrix, node_grid, kv, ku, fp, tp, steps, softening,
                        n_half, m_half, points, frames, tangents, r)
     if status != OK:
         return q, status, 0, np.inf
     norm = np.max(np.abs(r))
+    have_jac = jac_valid
+    fresh = False
     it = 0
     while norm > tol:
         if it >= max_iter:
             return q, MAX_ITERATIONS, it, norm
         it += 1
-        for c in range(n_q):
-            q_c = q[c]
-            q[c] = q_c + fd_step
-            st = _residual(method, q, force, torque, gravity, mu_half, ptip_half, pgrav_half, psi_grid,
-                           weights, galerkin_matrix, node_grid, kv, ku, fp, tp, steps, softening,
-                           n_half, m_half, points, frames, tangents, r_trial)
-            q[c] = q_c
+        if not have_jac:
+            st = _fd_jacobian(method, q, r, force, torque, gravity, mu_half, ptip_half, pgrav_half, psi_grid,
+                              weights, galerkin_matrix, node_grid, kv, ku, fp, tp, steps, softening, fd_step,
+                              n_half, m_half, points, frames, tangents, r_trial, jac)
             if st != OK:
                 return q, st, it, norm
-            for a in range(n_q):
-                jac[a, c] = (r_trial[a] - r[a]) / fd_step
+            have_jac = True
+            fresh = True
         step = np.linalg.solve(jac, -r)
         if not np.all(np.isfinite(step)):
             return q, SINGULAR, it, norm
         alpha = 1.0
         accepted = False
         for _ in range(12):
-            q_trial = q + alpha * step
+            for a in range(n_q):
+                q_trial[a] = q[a] + alpha * step[a]
             st = _residual(method, q_trial, force, torque, gravity, mu_half, ptip_half, pgrav_half,
                            psi_grid, weights, galerkin_matrix, node_grid, kv, ku, fp, tp, steps, softening,
                            n_half, m_half, points, frames, tangents, r_trial)
-            if st == OK:
-                trial_norm = np.max(np.abs(r_trial))
-                if trial_norm < norm or trial_norm <= tol:
-                    q = q_trial
-                    r[:] = r_trial
-                    norm = trial_norm
-                    accepted = True
-                    break
+            if st == OK and np.max(np.abs(r_trial)) < norm:
+                accepted = True
+                break
+            if not fresh:
+                break  # a stale Jacobian: refresh it before backtracking
             alpha *= 0.5
-        if not accepted:
-            _residual(method, q, force, torque, gravity, mu_half, ptip_half, pgrav_half, psi_grid, weights,
-                      galerkin_matrix, node_grid, kv, ku, fp, tp, steps, softening,
-                      n_half, m_half, points, frames, tangents, r)
+        if accepted:
+            if alpha == 1.0:
+                # Broyden: J += ((r+ - r) - J s) s^T / (s^T s)
+                y = r_trial - r - jac @ step
+                jac += np.outer(y, step) / (step @ step)
+                fresh = False
+            q[:] = q_trial
+            r[:] = r_trial
+            norm = np.max(np.abs(r))
+            continue
+        # rejected: put the geometry back at q
+        _residual(method, q, force, torque, gravity, mu_half, ptip_half, pgrav_half, psi_grid, weights,
+                  galerkin_matrix, node_grid, kv, ku, fp, tp, steps, softening,
+                  n_half, m_half, points, frames, tangents, r)
+        if fresh:
             return q, NO_DESCENT, it, norm
+        have_jac = False
     return q, OK, it, norm
+
+
+@njit(cache=True)
+def _fd_jacobian(method, q, r, force, torque, gravity, mu_half, ptip_half, pgrav_half, psi_grid, weights,  # type: ignore[no-untyped-def]
+                 galerkin_matrix, node_grid, kv, ku, fp, tp, steps, softening, fd_step,
+                 n_half, m_half, points, frames, tangents, r_work, jac):
+    """Forward-difference Jacobian of the residual at q (r is the residual there); fills `jac`."""
+    n_q = q.shape[0]
+    for c in range(n_q):
+        q_c = q[c]
+        q[c] = q_c + fd_step
+        st = _residual(method, q, force, torque, gravity, mu_half, ptip_half, pgrav_half, psi_grid,
+                       weights, galerkin_matrix, node_grid, kv, ku, fp, tp, steps, softening,
+                       n_half, m_half, points, frames, tangents, r_work)
+        q[c] = q_c
+        if st != OK:
+            return st
+        for a in range(n_q):
+            jac[a, c] = (r_work[a] - r[a]) / fd_step
+    return OK

@@ -59,7 +59,6 @@ def _residual(x: Array, lengths: Array, case: LoadCase) -> Array:
     arcs = _Arcs(lengths, x)
     n_mod = len(lengths)
     out = np.empty_like(x)
-    v, u = np.empty(3), np.empty(3)
     for k in range(n_mod):
         s_mid = 0.5 * lengths[k]
         p_mid, r_mid = arcs.pose(k, s_mid)
@@ -74,11 +73,12 @@ def _residual(x: Array, lengths: Array, case: LoadCase) -> Array:
             for xg, wg in zip(_GAUSS_X, _GAUSS_W, strict=True):
                 p = arcs.pose(kk, a + half * (1.0 + xg))[0]
                 m = m + np.cross(p - p_mid, case.line_mass[kk] * half * wg * case.gravity)
-        ok = strain_from_load(r_mid.T @ n + case.fp[k], r_mid.T @ m + case.tp[k], case.kv[k], case.ku[k],
-                              case.softening, v, u)
+        lf, lm = r_mid.T @ n + case.fp[k], r_mid.T @ m + case.tp[k]
+        ok, *strains = strain_from_load(*lf, *lm, *case.kv[k], *case.ku[k], case.softening)  # type: ignore[call-arg]
         if not ok:
             out[:] = np.nan
             return out
+        v, u = np.array(strains[:3]), np.array(strains[3:])
         out[6 * k:6 * k + 3] = (x[6 * k:6 * k + 3] - u) * lengths[k]
         out[6 * k + 3:6 * k + 6] = x[6 * k + 3:6 * k + 6] - v
     return out

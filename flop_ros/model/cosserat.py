@@ -30,12 +30,13 @@ def _rod_rhs(y, n, kv, ku, fp, tp, softening, out):  # type: ignore[no-untyped-d
     m = y[12:15]
     lf = rot.T @ n + fp
     lm = rot.T @ m + tp
-    v = np.empty(3)
-    u = np.empty(3)
-    if not strain_from_load(lf, lm, kv, ku, softening, v, u):
+    ok, v0, v1, v2, u0, u1, u2 = strain_from_load(lf[0], lf[1], lf[2], lm[0], lm[1], lm[2],
+                                                  kv[0], kv[1], kv[2], ku[0], ku[1], ku[2], softening)
+    if not ok:
         out[:] = np.nan
         return
-    dp = rot @ v
+    u = np.array([u0, u1, u2])
+    dp = rot @ np.array([v0, v1, v2])
     out[0:3] = dp
     drot = np.empty((3, 3))
     for i in range(3):

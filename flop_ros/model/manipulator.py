@@ -55,6 +55,13 @@ class Manipulator:
         self.line_mass = np.array([m.line_density for m in self.modules])
         self.cap_mass = np.array([m.tip_mass for m in self.modules])
         self._grids: dict[int, SeriesGrid] = {}
+        self._kv = np.array([m.linear_stiffness for m in self.modules])
+        self._ku = np.array([m.angular_stiffness for m in self.modules])
+        # (n, 3 inputs, 3) maps from pressures to the local pressure force and moment (Eq. 7, 9-10)
+        self._force_map = np.array([m.pressure_loads(np.eye(3)[i])[0] for m in self.modules for i in range(3)])
+        self._force_map = self._force_map.reshape(self.n_modules, 3, 3)
+        self._moment_map = np.array([m.pressure_loads(np.eye(3)[i])[1] for m in self.modules for i in range(3)])
+        self._moment_map = self._moment_map.reshape(self.n_modules, 3, 3)
 
     @property
     def n_modules(self) -> int:
@@ -92,11 +99,9 @@ class Manipulator:
                   tip_torque: ArrayLike = (0.0, 0.0, 0.0)) -> LoadCase:
         """Validated loads of one static problem."""
         p = self.pressures_array(pressures)
-        loads = [m.pressure_loads(p[k]) for k, m in enumerate(self.modules)]
         return LoadCase(
-            kv=np.array([m.linear_stiffness for m in self.modules]),
-            ku=np.array([m.angular_stiffness for m in self.modules]),
-            fp=np.array([f for f, _ in loads]), tp=np.array([t for _, t in loads]),
+            kv=self._kv, ku=self._ku,
+            fp=np.einsum('ki,kic->kc', p, self._force_map), tp=np.einsum('ki,kic->kc', p, self._moment_map),
             line_mass=self.line_mass, cap_mass=self.cap_mass,
             force=as_vector3(tip_force, 'tip_force'), torque=as_vector3(tip_torque, 'tip_torque'),
             gravity=self.gravity, softening=self.stretch_softening)

@@ -198,6 +198,7 @@ class SeriesGrid:
         self.galerkin_matrix = np.einsum('ki,kicq,kicr->qr', weights, self.psi_grid, dpsi_grid)
         self.arc = np.concatenate([g + np.sum(lengths[:k]) for k, g in enumerate(grid)])
         self.fd_step = 1e-7 * total
+        self._jacobians: dict[str, tuple[Array, bool]] = {}
         self.node_arc = np.concatenate([np.sum(lengths[:k]) + lengths[k] * np.arange(1, n_nodes + 1) / n_nodes
                                         for k in range(n_mod)])
 
@@ -224,14 +225,14 @@ class SeriesGrid:
             max_iter: Newton iteration cap.
         """
         start = self.straight_q() if q0 is None else np.array(q0, dtype=float)
-        eq = self._newton(method, case, start, tol, max_iter)
+        eq = self._newton(method, case, start, tol, max_iter, warm=q0 is not None)
         # load continuation when a direct start fails (strongly bent or S-shaped equilibria)
         for n_steps in (4, 16):
             if eq.converged:
                 break
             q, iterations = self.straight_q(), eq.iterations
             for alpha in np.linspace(1.0 / n_steps, 1.0, n_steps):
-                eq = self._newton(method, case.scaled(float(alpha)), q, tol, max_iter)
+                eq = self._newton(method, case.scaled(float(alpha)), q, tol, max_iter, warm=False)
                 iterations += eq.iterations
                 if not eq.converged:
                     break
@@ -239,17 +240,21 @@ class SeriesGrid:
             eq.iterations = iterations
         return eq
 
-    def _newton(self, method: str, case: LoadCase, start: Array, tol: float, max_iter: int) -> Equilibrium:
+    def _newton(self, method: str, case: LoadCase, start: Array, tol: float, max_iter: int,
+                warm: bool) -> Equilibrium:
         code = _kernels.RITZ if method == 'ritz' else _kernels.GALERKIN
         n_mod, n_grid = self.psi_grid.shape[:2]
         points = np.empty((n_mod, n_grid, 3))
         frames = np.empty((n_mod, n_grid, 3, 3))
         tangents = np.empty((n_mod, n_grid, 3))
+        jac, jac_valid = self._jacobians.get(method, (np.empty((self.n_q, self.n_q)), False))
         q, status, iterations, residual = _kernels.solve_newton(
             code, start, case.force, case.torque, case.gravity, self.mu_half, self.ptip_half,
             self.pgrav_half, self.psi_grid, self.weights, self.galerkin_matrix, self.node_grid,
             case.kv, case.ku, case.fp, case.tp, self.steps, case.softening, tol, max_iter,
-            self.fd_step, points, frames, tangents)
+            self.fd_step, jac, jac_valid and warm, points, frames, tangents)
+        # a warm start next time reuses this Jacobian
+        self._jacobians[method] = (jac, status == _kernels.OK)
         return Equilibrium(
             method=method, q=q, converged=status == _kernels.OK, message=STATUS_MESSAGES[status],
             residual=float(residual), iterations=int(iterations), arc=self.arc,
