@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -97,6 +98,12 @@ class ModuleParams:
                    chamber_offset=0.0085, youngs_modulus=205e3, density=1300.0, tip_mass=0.011,
                    damping_linear=1e-3, damping_angular=4e-5)
         return replace(base, **overrides) if overrides else base
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> ModuleParams:
+        """Build from a mapping such as a ROS parameter section; keys that are not fields are ignored."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in values.items() if k in names})
 
     @classmethod
     def stiff_flop_3d(cls, **overrides: Any) -> ModuleParams:

@@ -1,0 +1,17 @@
+# Physical parameters of the STIFF-FLOP module (Table I of Sadati et al., planar-test values), SI units.
+# Shared by every node through the `/**:` wildcard; the field names are those of flop_ros.model.ModuleParams.
+/**:
+  ros__parameters:
+    n_modules: 1
+    length: 0.044              # l [m]
+    outer_radius: 0.0125       # r_c2 [m] (3D tests: 0.012)
+    inner_radius: 0.0045       # r_c1 [m]
+    chamber_radius: 0.0025     # r_p1 [m]
+    chamber_offset: 0.0085     # r_o [m] (3D tests: 0.009)
+    youngs_modulus: 205000.0   # E [Pa]
+    density: 1300.0            # sigma [kg/m^3]
+    tip_mass: 0.011            # m_e [kg] (3D tests: 0.002)
+    damping_linear: 0.001      # mu_v [N s/m]
+    damping_angular: 0.00004   # mu_u [N m s/rad]
+    gravity: [0.0, 0.0, 9.81]  # [m/s^2] in flop_base
+    stretch_softening: true
