@@ -115,5 +115,5 @@ def solve_constant_curvature(lengths: Array, case: LoadCase, node_arc: Array,
                      float(np.max(np.abs(res))) * float(np.sum(lengths)), int(sol.nfev), arc,
                      np.array(points), np.array(tangents), arcs.tip[1],
                      extras={'strains': arcs.strains.copy()})
-    eq.q = eq.backbone_at(node_arc)
+    eq.q = eq.backbone_at(node_arc).ravel()
     return eq

@@ -49,6 +49,10 @@ def _rod_rhs(y, n, kv, ku, fp, tp, softening, out):  # type: ignore[no-untyped-d
     out[14] = -(dp[0] * n[1] - dp[1] * n[0])
 
 
+class _NoStretchRootError(Exception):
+    """The axial load exceeds E a/4 somewhere: stretch softening has no equilibrium stretch."""
+
+
 class _Shooter:
     """Integrates the rod for a given base moment and load scale."""
 
@@ -79,10 +83,15 @@ class _Shooter:
             def rhs(s: float, state: Array, k: int = k, fp: Array = fp, tp: Array = tp,
                     buf: Array = buf) -> Array:
                 _rod_rhs(state, self.force(k, s, scale), case.kv[k], case.ku[k], fp, tp, case.softening, buf)
+                if not np.isfinite(buf[0]):
+                    raise _NoStretchRootError  # solve_ivp would retry non-finite derivatives forever
                 return buf.copy()
 
             t_eval = np.linspace(0.0, length, SAMPLES_PER_MODULE + 1) if samples else None
-            sol = solve_ivp(rhs, (0.0, length), y, method='DOP853', rtol=RTOL, atol=ATOL, t_eval=t_eval)
+            try:
+                sol = solve_ivp(rhs, (0.0, length), y, method='DOP853', rtol=RTOL, atol=ATOL, t_eval=t_eval)
+            except _NoStretchRootError:
+                return np.full(15, np.nan), sampled
             if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
                 return np.full(15, np.nan), sampled
             y = sol.y[:, -1].copy()
@@ -162,9 +171,11 @@ def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float =
         n_steps *= 4
     _, sampled = shooter.integrate(m0, 1.0, samples=True)
     if len(sampled) < 2 * len(lengths):
+        nan = np.full((2, 3), np.nan)
         return Equilibrium('cosserat', np.full(3 * len(node_arc), np.nan), False,
-                           'integration failed (no stretch root or a non-finite state)', np.inf, iterations,
-                           np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.eye(3))
+                           'integration failed: axial load exceeds E a/4 (no stretch root under softening) '
+                           'or a non-finite state', np.inf, iterations,
+                           np.array([0.0, total]), nan, nan.copy(), np.full((3, 3), np.nan))
     states = np.concatenate(sampled[0::2])
     derivs = np.concatenate(sampled[1::2])
     arc = np.concatenate([np.linspace(0.0, length, SAMPLES_PER_MODULE + 1) + np.sum(lengths[:k])
@@ -173,5 +184,5 @@ def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float =
                      'converged' if ok else 'shooting did not converge', res * total, iterations,
                      arc, states[:, 0:3].copy(), derivs[:, 0:3].copy(), states[-1, 3:12].reshape(3, 3).copy(),
                      extras={'base_moment': m0})
-    eq.q = eq.backbone_at(node_arc)
+    eq.q = eq.backbone_at(node_arc).ravel()
     return eq

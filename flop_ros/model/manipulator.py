@@ -18,9 +18,18 @@ STATIC_METHODS: tuple[str, ...] = ('ritz', 'ritz_galerkin', 'cosserat', 'constan
 POINTS_PER_MODULE = (3, 4, 5)
 
 
+def as_float_array(value: ArrayLike, name: str) -> Array:
+    """np.asarray(value, dtype=float), raising ConfigError naming the argument when it is not numeric."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        msg = f'`{name}` must be an array of numbers, got {value!r}'
+        raise ConfigError(msg) from None
+
+
 def as_vector3(value: ArrayLike, name: str) -> Array:
     """Coerce a finite 3-vector, or raise ConfigError naming the argument."""
-    arr = np.asarray(value, dtype=float)
+    arr = as_float_array(value, name)
     if arr.shape != (3,):
         msg = f'`{name}` must have shape (3,), got {arr.shape}'
         raise ConfigError(msg)
@@ -85,7 +94,7 @@ class Manipulator:
 
     def pressures_array(self, pressures: ArrayLike) -> Array:
         """Validate pressures [Pa] given as (n_modules, 3) or (3 n_modules,); returns shape (n_modules, 3)."""
-        arr = np.asarray(pressures, dtype=float)
+        arr = as_float_array(pressures, 'pressures')
         if arr.shape not in ((self.n_modules, 3), (self.n_inputs,)):
             msg = (f'`pressures` must have shape ({self.n_modules}, 3) or ({self.n_inputs},) for '
                    f'{self.n_modules} module(s), got {arr.shape}')
@@ -132,7 +141,7 @@ class Manipulator:
         grid = self.series_grid(points_per_module)
         start = None
         if q0 is not None:
-            start = np.asarray(q0, dtype=float)
+            start = as_float_array(q0, 'q0')
             if start.shape != (grid.n_q,) or not np.all(np.isfinite(start)):
                 msg = f'`q0` must be a finite array of shape ({grid.n_q},), got shape {start.shape}'
                 raise ConfigError(msg)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any
@@ -62,15 +63,14 @@ class ModuleParams:
     damping_angular: float = 4e-5
 
     def __post_init__(self) -> None:
-        if self.pressure_area is None:
-            object.__setattr__(self, 'pressure_area', math.pi * float(self.chamber_radius) ** 2)
         for f in fields(self):
             value = getattr(self, f.name)
-            try:
-                value = float(value)
-            except (TypeError, ValueError):
+            if f.name == 'pressure_area' and value is None:
+                value = math.pi * self.chamber_radius**2  # chamber_radius is validated already
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 msg = f'`{f.name}` must be a real number, got {value!r}'
-                raise ConfigError(msg) from None
+                raise ConfigError(msg)
+            value = float(value)
             lower, upper, inclusive = _RANGES[f.name]
             inside = (lower <= value if inclusive else lower < value) and value <= upper
             if not (math.isfinite(value) and inside):

@@ -255,6 +255,9 @@ class SeriesGrid:
             self.fd_step, jac, jac_valid and warm, points, frames, tangents)
         # a warm start next time reuses this Jacobian
         self._jacobians[method] = (jac, status == _kernels.OK)
+        if status == _kernels.SOFTENING_LIMIT:
+            # the integration stopped part-way: there is no geometry to report
+            points[:], frames[:], tangents[:] = np.nan, np.nan, np.nan
         return Equilibrium(
             method=method, q=q, converged=status == _kernels.OK, message=STATUS_MESSAGES[status],
             residual=float(residual), iterations=int(iterations), arc=self.arc,
