@@ -84,7 +84,7 @@ def _strip_ros_args(argv: Sequence[str]) -> list[str]:
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """Command line of `flop_demo` (ROS arguments are ignored)."""
     parser = argparse.ArgumentParser(prog='flop_demo', description=__doc__.split('\n\n')[0])
-    parser.add_argument('--out', default='report', type=Path, help='output directory (default: report)')
+    parser.add_argument('--out', default='report', type=Path, metavar='DIR', help='output directory (default: report)')
     args = _strip_ros_args(sys.argv if argv is None else ['flop_demo', *argv])
     return parser.parse_args(args[1:])
 
@@ -143,7 +143,7 @@ def plot(cases: Sequence[DemoCase], all_results: Sequence[list[tuple[str, Equili
             ax = axes[row, col]
             for (method, points, label, _, style), (_, eq, _) in zip(METHODS, results, strict=True):
                 pts = eq.backbone(n_points) * 1e3
-                ax.plot(pts[:, lateral], pts[:, 2], label=label, **style)  # type: ignore[arg-type]
+                ax.plot(pts[:, lateral], pts[:, 2], label=label, **style)
                 if (method, points) == ('ritz_galerkin', 3):
                     nodes = np.reshape(eq.q, (-1, 3)) * 1e3
                     ax.plot(nodes[:, lateral], nodes[:, 2], 'o', color=style['color'], ms=5,
@@ -170,7 +170,7 @@ def plot(cases: Sequence[DemoCase], all_results: Sequence[list[tuple[str, Equili
         ax = axes[2, col]
         for (*_, style), (_, eq, _) in zip(METHODS[:-1], results[:-1], strict=True):
             dist = np.linalg.norm(eq.backbone(n_points) - ref_pts, axis=1) * 1e3
-            ax.semilogy(arc[1:], np.maximum(dist[1:], 1e-6), **style)  # type: ignore[arg-type]
+            ax.semilogy(arc[1:], np.maximum(dist[1:], 1e-6), **style)
         ax.set_ylim(5e-7, 10.0)
         ax.grid(True, which='major', lw=0.4, alpha=0.6)
         ax.set_xlabel('reference arc length s [mm]')

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Literal
 
@@ -27,13 +28,18 @@ def as_float_array(value: ArrayLike, name: str) -> Array:
         raise ConfigError(msg) from None
 
 
+def _all_finite(arr: Array) -> bool:
+    """Whether every entry is finite (a sum is NaN or inf if any entry is; cheaper than np.isfinite)."""
+    return math.isfinite(float(arr.sum()))
+
+
 def as_vector3(value: ArrayLike, name: str) -> Array:
     """Coerce a finite 3-vector, or raise ConfigError naming the argument."""
     arr = as_float_array(value, name)
     if arr.shape != (3,):
         msg = f'`{name}` must have shape (3,), got {arr.shape}'
         raise ConfigError(msg)
-    if not np.all(np.isfinite(arr)):
+    if not _all_finite(arr):
         msg = f'`{name}` must be finite, got {arr.tolist()}'
         raise ConfigError(msg)
     return arr
@@ -66,11 +72,14 @@ class Manipulator:
         self._grids: dict[int, SeriesGrid] = {}
         self._kv = np.array([m.linear_stiffness for m in self.modules])
         self._ku = np.array([m.angular_stiffness for m in self.modules])
-        # (n, 3 inputs, 3) maps from pressures to the local pressure force and moment (Eq. 7, 9-10)
-        self._force_map = np.array([m.pressure_loads(np.eye(3)[i])[0] for m in self.modules for i in range(3)])
-        self._force_map = self._force_map.reshape(self.n_modules, 3, 3)
-        self._moment_map = np.array([m.pressure_loads(np.eye(3)[i])[1] for m in self.modules for i in range(3)])
-        self._moment_map = self._moment_map.reshape(self.n_modules, 3, 3)
+        # block-diagonal maps from the flat pressures to the flat local pressure forces and moments
+        self._force_map = np.zeros((self.n_inputs, self.n_inputs))
+        self._moment_map = np.zeros((self.n_inputs, self.n_inputs))
+        for k, m in enumerate(self.modules):
+            for i in range(3):
+                f_p, tau_p = m.pressure_loads(np.eye(3)[i])
+                self._force_map[3 * k + i, 3 * k:3 * k + 3] = f_p
+                self._moment_map[3 * k + i, 3 * k:3 * k + 3] = tau_p
 
     @property
     def n_modules(self) -> int:
@@ -99,7 +108,7 @@ class Manipulator:
             msg = (f'`pressures` must have shape ({self.n_modules}, 3) or ({self.n_inputs},) for '
                    f'{self.n_modules} module(s), got {arr.shape}')
             raise ConfigError(msg)
-        if not np.all(np.isfinite(arr)):
+        if not _all_finite(arr):
             msg = f'`pressures` must be finite, got {arr.ravel().tolist()}'
             raise ConfigError(msg)
         return arr.reshape(self.n_modules, 3)
@@ -107,10 +116,10 @@ class Manipulator:
     def load_case(self, pressures: ArrayLike, tip_force: ArrayLike = (0.0, 0.0, 0.0),
                   tip_torque: ArrayLike = (0.0, 0.0, 0.0)) -> LoadCase:
         """Validated loads of one static problem."""
-        p = self.pressures_array(pressures)
+        p = self.pressures_array(pressures).ravel()
         return LoadCase(
             kv=self._kv, ku=self._ku,
-            fp=np.einsum('ki,kic->kc', p, self._force_map), tp=np.einsum('ki,kic->kc', p, self._moment_map),
+            fp=(p @ self._force_map).reshape(-1, 3), tp=(p @ self._moment_map).reshape(-1, 3),
             line_mass=self.line_mass, cap_mass=self.cap_mass,
             force=as_vector3(tip_force, 'tip_force'), torque=as_vector3(tip_torque, 'tip_torque'),
             gravity=self.gravity, softening=self.stretch_softening)
@@ -142,7 +151,7 @@ class Manipulator:
         start = None
         if q0 is not None:
             start = as_float_array(q0, 'q0')
-            if start.shape != (grid.n_q,) or not np.all(np.isfinite(start)):
+            if start.shape != (grid.n_q,) or not _all_finite(start):
                 msg = f'`q0` must be a finite array of shape ({grid.n_q},), got shape {start.shape}'
                 raise ConfigError(msg)
         if method in ('ritz', 'ritz_galerkin'):

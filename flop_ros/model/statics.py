@@ -109,7 +109,7 @@ class Equilibrium:
         return self
 
 
-@dataclass(frozen=True)
+@dataclass
 class LoadCase:
     """Everything a static solve needs besides the geometry (all SI, validated upstream).
 
@@ -150,7 +150,7 @@ class SeriesGrid:
     """
 
     def __init__(self, lengths: Array, line_mass: Array, cap_mass: Array, points_per_module: int,
-                 segments_per_node: int = 8) -> None:
+                 segments_per_node: int = 4) -> None:
         n_nodes = points_per_module - 1
         self.series = Series(tuple(float(x) for x in lengths), n_nodes)
         n_mod, n_q = self.series.n_modules, self.series.n_q

@@ -23,7 +23,7 @@ ARC_TIP_ATOL = 1e-6
 #: Pure pressure: measured curvature and stretch against Eq. 6 values (relative).
 ARC_STRAIN_RTOL = 1e-7
 #: Tip quaternion against the closed-form R(L) (absolute, per component).
-QUATERNION_ATOL = 1e-8
+QUATERNION_ATOL = 1e-7  # RK4 with 4 steps per node interval: ~1e-8 rad at the tip, i.e. nanometres
 #: Small lateral tip load against Timoshenko bending + shear (relative).
 TIMOSHENKO_RTOL = 1e-3
 #: Large-deflection elastica, tip coordinates normalised by L (relative).

@@ -1,0 +1,35 @@
+"""Run the benchmark sections: `python -m bench [SECTION ...]` (all sections by default)."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+
+from bench import statics
+
+#: (name, run) in the order they run; later issues append dynamics sections here
+SECTIONS: list[tuple[str, Callable[[], None]]] = [
+    ('statics', statics.run),
+]
+
+
+def main(argv: list[str]) -> int:
+    names = [name for name, _ in SECTIONS]
+    unknown = [a for a in argv if a not in names]
+    if unknown:
+        print(f'unknown section(s) {unknown}; available: {names}', file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    for name, run in SECTIONS:
+        if argv and name not in argv:
+            continue
+        print(f'=== bench: {name} ===')
+        run()
+        print()
+    print(f'bench finished in {time.perf_counter() - t0:.0f} s')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main(sys.argv[1:]))
