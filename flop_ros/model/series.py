@@ -97,18 +97,23 @@ class Series:
         Args:
             module: module index k.
             s: local arc-length coordinates in [0, l_k], shape (n,) [m].
-            derivative: 0 for Psi, 1 for dPsi/ds.
+            derivative: 0 for Psi, 1 for dPsi/ds, 2 for d^2 Psi/ds^2.
 
         Returns:
-            The maps, shape (n, 3, n_q): rho*(s_i) = out[i] @ q.
+            The maps, shape (n, 3, n_q): rho*(s_i) = out[i] @ q (or its s-derivative).
         """
+        if derivative not in (0, 1, 2):
+            msg = f'`derivative` must be 0, 1 or 2, got {derivative!r}'
+            raise ValueError(msg)
         coeff = self._module_maps()[module][2]
         n_deg = coeff.shape[1]
         powers = np.arange(n_deg)
         s = np.asarray(s, dtype=float)
         if derivative == 0:
             mono = s[:, None] ** powers[None, :]
-        else:
+        elif derivative == 1:
             mono = powers[None, :] * s[:, None] ** np.maximum(powers - 1, 0)[None, :]
+        else:
+            mono = (powers * (powers - 1))[None, :] * s[:, None] ** np.maximum(powers - 2, 0)[None, :]
         out: Array = np.einsum('nd,cdq->ncq', mono, coeff)
         return out

@@ -1,0 +1,182 @@
+"""Dynamics benchmark: cost of the Ritz EOM, real-time factor of the 1 ms driver step, linearised modes.
+
+- EOM evaluation: one call of the compiled kernel (`_dynamics_kernels.eom`, M, Q and C in one pass)
+  from Python with preallocated outputs, i.e. including numba's dispatch (~0.2 us per array
+  argument); time.perf_counter over CALLS calls after a warm-up, median of REPEATS such blocks.
+  Also the same calls from a compiled loop: the arithmetic alone, as the steppers see it.
+- Real-time factor: `RitzDynamics.step` (linearly implicit Euler, dt = 1 ms, input validation
+  included) over a 2 s pressure step from the straight arm at rest: simulated time / wall time,
+  median of REPEATS runs.
+- Modes: eigenvalues of the first-order system [[0, I], [M^-1 K, -M^-1 C]] of one module at rest
+  under gravity (K = dQ/dq), for both readings of the damping (see flop_ros.model.dynamics).
+
+Table I modules, stretch softening on, gravity along the backbone.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from flop_ros.model import Manipulator, ModuleParams
+from flop_ros.model import _dynamics_kernels as kernels
+from flop_ros.model.dynamics import RitzDynamics, RitzSystem
+
+Array = NDArray[np.float64]
+
+CALLS = 20000
+REPEATS = 5
+DURATION = 2.0
+DT = 1e-3
+#: targets at 3 points per module: EOM time [us] and real-time factor, per number of modules
+EOM_US = {1: 10.0, 2: 20.0}
+RTF = {1: 100.0, 2: 25.0}
+#: RK4's stability limit on the imaginary and negative real axis, |h lambda| <~ 2.8
+RK4_BOUND = 2.785
+
+
+def _robot(n_modules: int) -> Manipulator:
+    return Manipulator([ModuleParams.stiff_flop()] * n_modules, gravity=(0.0, 0.0, 9.81), stretch_softening=True)
+
+
+@njit(cache=True)
+def _eom_loop(n, q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_matrices,  # type: ignore[no-untyped-def]
+              want_gradients, m, f, c, kin, grad):
+    for _ in range(n):
+        kernels.eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_matrices,
+                    want_gradients, m, f, c, kin, grad)
+
+
+def eom_time(n_modules: int, points: int) -> tuple[float, float]:
+    """Median time of one compiled EOM evaluation called from Python and from compiled code [s]."""
+    system = RitzSystem(_robot(n_modules), points)
+    rng = np.random.default_rng(0)
+    q = system.straight_q() + 1e-4 * rng.standard_normal(system.n_q)
+    v = 1e-2 * rng.standard_normal(system.n_q)
+    loads = system.loads(np.full(3 * n_modules, 30e3), (0.01, 0.0, 0.0))
+    n_q, n_g = system.n_q, system.weights.shape[1]
+    args = (q, v, loads, system.basis, system.weights, system.coef, system.mass_t, system.gravity_force,
+            system.softening, system.law, True, False, np.empty((n_q, n_q)), np.empty(n_q), np.empty((n_q, n_q)),
+            np.empty((n_modules, n_g, 4)), np.empty((n_modules, n_g, 7, n_q)))
+    eom = kernels.eom
+    eom(*args)
+    _eom_loop(1, *args)
+    times, inner = [], []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        for _ in range(CALLS):
+            eom(*args)
+        times.append((time.perf_counter() - t0) / CALLS)
+        t0 = time.perf_counter()
+        _eom_loop(CALLS, *args)
+        inner.append((time.perf_counter() - t0) / CALLS)
+    return float(np.median(times)), float(np.median(inner))
+
+
+def realtime_factor(n_modules: int, points: int) -> tuple[float, float, float]:
+    """(median and best real-time factor, median step time [s]) of RitzDynamics.step at 1 ms, 2 s pressure step."""
+    dyn = RitzDynamics(_robot(n_modules), points)
+    pressures = np.zeros(3 * n_modules)
+    pressures[0], pressures[-2] = 100e3, 60e3
+    n_steps = round(DURATION / DT)
+    dyn.step(DT, pressures)
+    walls = []
+    for _ in range(REPEATS):
+        dyn.reset()
+        t0 = time.perf_counter()
+        for _ in range(n_steps):
+            dyn.step(DT, pressures)
+        walls.append(time.perf_counter() - t0)
+        if dyn.status != 'running':
+            raise RuntimeError(dyn.message)
+    wall = float(np.median(walls))
+    return DURATION / wall, DURATION / min(walls), wall / n_steps
+
+
+def modes(damping: str, points: int = 3) -> tuple[Array, Array, Array]:
+    """Linearised modes of one module at rest: (eigenvalues [1/s], undamped frequencies [Hz], axial share).
+
+    Eigenvalues are those with Im >= 0, sorted by modulus; the axial share of an undamped mode is the
+    fraction of its mass-weighted shape in the z coordinates.
+    """
+    dyn = RitzDynamics(_robot(1), points, damping=damping)  # type: ignore[arg-type]
+    system = dyn.system
+    pressures = np.zeros(3)
+    eq = dyn.equilibrium(pressures)
+    if not eq.converged:
+        raise RuntimeError(eq.message)
+    loads, zero = system.loads(pressures), np.zeros(system.n_q)
+    terms = system.evaluate(eq.q, zero, loads)
+    stiffness = system.stiffness(eq.q, zero, loads)
+    n_q = system.n_q
+    jac = np.block([[np.zeros((n_q, n_q)), np.eye(n_q)],
+                    [np.linalg.solve(terms.mass, stiffness), -np.linalg.solve(terms.mass, terms.damping)]])
+    eig = np.linalg.eigvals(jac)
+    eig = eig[eig.imag >= 0.0]
+    eig = eig[np.argsort(np.abs(eig))]
+    omega2, shapes = np.linalg.eig(-np.linalg.solve(terms.mass, stiffness))
+    order = np.argsort(omega2.real)
+    freqs = np.sqrt(omega2.real[order]) / (2 * np.pi)
+    shapes = shapes.real[:, order]
+    weighted = shapes * (terms.mass @ shapes)
+    axial = np.sum(weighted[2::3], axis=0) / np.sum(weighted, axis=0)
+    return eig, freqs, axial
+
+
+def _verdict(ok: bool) -> str:
+    return 'PASS' if ok else 'MISS'
+
+
+def run() -> None:
+    """Measure and print EOM cost, real-time factors and the linearised modes, then the targets."""
+    t_start = time.perf_counter()
+    print('Ritz dynamics (positions-only PVW, Eq. 8-19): Table I modules, stretch softening on, gravity along z')
+    checks: list[tuple[str, float, str, bool]] = []
+
+    print(f'\nEOM evaluation (compiled M, Q, C in one pass, called from Python; median of {REPEATS} x {CALLS} calls)')
+    print(f'{"modules":>7s} {"points":>6s} {"n_q":>4s} {"us/call":>8s} {"compiled loop":>14s}')
+    for n in (1, 2):
+        for points in (3, 4, 5):
+            seconds, inner = eom_time(n, points)
+            us = seconds * 1e6
+            print(f'{n:7d} {points:6d} {3 * (points - 1) * n:4d} {us:8.2f} {inner * 1e6:11.2f} us')
+            if points == 3:
+                checks.append((f'{n} mod EOM evaluation (3 pts)', us, f'<= {EOM_US[n]:g} us', us <= EOM_US[n]))
+
+    print(f'\nReal-time factor of RitzDynamics.step (implicit Euler, dt = {DT * 1e3:g} ms, {DURATION:g} s pressure '
+          f'step 100/60 kPa; median of {REPEATS} runs)')
+    print(f'{"modules":>7s} {"points":>6s} {"us/step":>8s} {"RTF":>7s} {"(best)":>8s}')
+    for n in (1, 2):
+        for points in (3, 4, 5):
+            rtf, best, step = realtime_factor(n, points)
+            print(f'{n:7d} {points:6d} {step * 1e6:8.2f} {rtf:7.1f}x {best:7.1f}x')
+            if points == 3:
+                checks.append((f'{n} mod real-time factor (3 pts)', rtf, f'>= {RTF[n]:g} x', rtf >= RTF[n]))
+
+    print('\nLinearised modes of one module at rest (hanging under gravity, no pressure)')
+    for damping in ('lumped', 'distributed'):
+        for points in (3, 5):
+            eig, freqs, axial = modes(damping, points)
+            is_axial = axial > 0.5
+            first_axial = freqs[is_axial][0]
+            first_bending = freqs[~is_axial][0]
+            fastest = eig[np.argmax(np.abs(eig))]
+            print(f'damping={damping:11s} points={points}: undamped first bending {first_bending:6.1f} Hz, first '
+                  f'axial {first_axial:6.1f} Hz; fastest eigenvalue {fastest.real:9.1f}{fastest.imag:+9.1f}j 1/s '
+                  f'(RK4 needs dt <~ {RK4_BOUND / np.abs(fastest) * 1e3:.2f} ms)')
+            shown = ', '.join(f'{e.real:.1f}{e.imag:+.1f}j' for e in eig)
+            print(f'    eigenvalues (Im >= 0) [1/s]: {shown}')
+
+    print('\ntargets')
+    for what, value, target, ok in checks:
+        unit = 'us' if 'EOM' in what else 'x'
+        print(f'  {what:40s} {value:9.4g} {unit:2s}  target {target:10s}  {_verdict(ok)}')
+    n_pass = sum(ok for *_, ok in checks)
+    print(f'{n_pass}/{len(checks)} targets met; dynamics benchmark took {time.perf_counter() - t_start:.0f} s')
+
+
+if __name__ == '__main__':
+    run()

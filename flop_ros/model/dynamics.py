@@ -1,0 +1,735 @@
+"""Positions-only principle-of-virtual-work ("Ritz") dynamics of stacked modules (Eq. 8-19, 22).
+
+Coordinates: q = the series nodes of every module in `flop_base` (DESIGN.md section 2), the same q
+as `Series` / `SeriesGrid`; the backbone is rho*(s) = Psi(s) q (Eq. 22), linear in q, so
+a = rho' = D1 q and b = rho'' = D2 q at the Gauss points (reference arc length s).
+
+Kinematics (a Kirchhoff rod: no shear, no torsion): stretch lambda = |a|, tangent t = a/lambda,
+curvature per reference length kappa_b = a x b / lambda^2 in `flop_base`. The section frame R(s)
+takes e_z to t by the shortest arc from the module's base frame (module k: R = R_{k-1}(l) SA(e_z ->
+R_{k-1}(l)^T t)); it only orients the pressure moment, R tau_p.
+
+Generalised forces by virtual work, per Gauss point (Eq. 8-15): axial (f_pz - N(lambda)) dlambda/dq
+with N = E a (lambda-1) (Eq. 11; E a (lambda-1)/lambda^2 under stretch softening, the static law of
+DESIGN.md section 2) or N = (E a/3)(lambda - 1/lambda^2) (Neo-Hookean, Eq. 12, not softened again);
+bending (R tau_p - m_b) . dkappa_b/dq with m_b = E J kappa_b (E J/lambda^3 under softening, Eq. 13);
+gravity sigma a_c Psi^T g plus the end caps (Eq. 14); tip force Psi_tip^T F (Eq. 15); tip torque
+(dt_tip/dq)^T (M x t_tip), the work of M on the virtual rotation t x dt of the tip tangent (its twist
+component M . t finds no coordinate to work on).
+The variation of R is dropped from the pressure work: on a virtual rotation dtheta = t x dt + phi t
+of the section, tau_p does the work tau_p . du = (R tau_p) . (dkappa_b - dtheta x kappa_b); with
+R tau_p and kappa_b normal to t, the bending part t x dt only adds a vector along t, which does no
+work, so using (R tau_p) . dkappa_b leaves out just phi (R tau_p) . (kappa_b x t), the work on the
+virtual twist phi about t, a freedom this model does not have (R follows t by the shortest arc).
+
+Inertia (TMT, Eq. 16-17): M = M_t + M_r(q) with the constant M_t = int sigma a_c Psi^T Psi ds + sum of
+end caps m_e Psi_cap^T Psi_cap and the rotary part M_r = int sigma J_bend (dt/dq)^T (dt/dq) ds from the
+kinetic energy sigma J_bend |t_dot|^2/2 (spin about t is absent); velocity terms int sigma J_bend
+(dt/dq)^T d/dt(dt/dq) q_dot ds.
+
+Damping (Eq. 18): the damping force is -C(q) q_dot with C = int (c_v dl^T dl + c_u dk^T dk) ds,
+dl = dlambda/dq, dk = dkappa_b/dq. By default (damping='lumped') Table I's mu_v [N s/m] and mu_u
+[N m s/rad] are read as lumped per module, so the distributed coefficients are c_v = mu_v l [N s] and
+c_u = mu_u l [N m^2 s]: a module stretching uniformly at elongation rate l lambda_dot dissipates
+mu_v (l lambda_dot)^2, one bending uniformly at angle rate l |kappa_dot| dissipates mu_u (l kappa_dot)^2.
+damping='distributed' reads Eq. 18 literally, c_v = mu_v and c_u = mu_u per metre of reference length
+(1/l = 22.7 times more damping for Table I); that reading reproduces the strongly overdamped bending
+mode (about -9300 1/s, one module, 3 points) of DESIGN.md's model notes.
+
+Without shear DOFs the equilibrium differs from the (sheared) statics by the shear compliance,
+about L/(G a) = 2.1 mm/N for Table I (DESIGN.md model notes); with pressure alone there is no shear.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from flop_ros.model import _dynamics_kernels as _k
+from flop_ros.model.errors import ConfigError, FlopError
+from flop_ros.model.integrators import implicit_euler_step, rk4_step
+from flop_ros.model.kinematics import quaternion_from_matrix
+from flop_ros.model.manipulator import POINTS_PER_MODULE, Manipulator, as_vector3
+from flop_ros.model.series import Series
+
+Array = NDArray[np.float64]
+AxialLaw = Literal['linear', 'neo_hookean']
+Damping = Literal['lumped', 'distributed']
+Method = Literal['implicit_euler', 'rk4']
+#: a constant input or a function of time t [s]
+Input = ArrayLike | Callable[[float], ArrayLike]
+
+AXIAL_LAWS: dict[str, int] = {'linear': _k.LINEAR, 'neo_hookean': _k.NEO_HOOKEAN}
+DAMPINGS: tuple[str, ...] = ('lumped', 'distributed')
+METHODS: tuple[str, ...] = ('implicit_euler', 'rk4')
+STATUS_MESSAGES = {
+    _k.NON_FINITE: 'the state became non-finite or degenerate (a zero tangent)',
+    _k.SOFTENING_LIMIT: ('a stretch reached 2, where the softened axial force E a (lambda-1)/lambda^2 peaks at '
+                         'E a/4: an axial load beyond E a/4 has no equilibrium stretch (or the step was unstable)'),
+    _k.FRAME_SINGULAR: "a module's tangent turned back on its base axis (shortest-arc frame undefined)",
+    _k.SINGULAR_MATRIX: 'singular iteration matrix',
+}
+_ZERO3 = (0.0, 0.0, 0.0)
+#: Gauss-Legendre points for the constant mass matrix and weight: exact for Psi^T Psi (degree <= 10)
+_EXACT_GAUSS = 8
+
+
+class DynamicsError(FlopError, RuntimeError):
+    """A dynamic simulation failed or was stepped after failing."""
+
+
+@dataclass(frozen=True)
+class EomTerms:
+    """M q_ddot = Q at one state, with the per-Gauss-point kinematics.
+
+    Attributes:
+        mass: M(q), shape (n_q, n_q) [kg].
+        force: Q(q, q_dot), shape (n_q,) [N].
+        damping: C(q), shape (n_q, n_q) [N s/m].
+        stretch: lambda at the Gauss points, shape (n_modules, n_gauss).
+        curvature: kappa_b in `flop_base`, shape (n_modules, n_gauss, 3) [1/m].
+        stretch_gradient: dlambda/dq, shape (n_modules, n_gauss, n_q) [1/m].
+        curvature_gradient: dkappa_b/dq, shape (n_modules, n_gauss, 3, n_q) [1/m^2].
+        tangent_gradient: dt/dq, shape (n_modules, n_gauss, 3, n_q) [1/m].
+    """
+
+    mass: Array
+    force: Array
+    damping: Array
+    stretch: Array
+    curvature: Array
+    stretch_gradient: Array
+    curvature_gradient: Array
+    tangent_gradient: Array
+
+
+@dataclass(frozen=True)
+class Energy:
+    """Mechanical energy of the hyperelastic model [J]; `total` is conserved without damping.
+
+    Attributes:
+        kinetic: v^T M(q) v / 2 (translation and rotary inertia).
+        elastic: int E a (lambda-1)^2/2 (or the Neo-Hookean energy, Eq. 12) + E J |kappa_b|^2/2 ds.
+        pressure: -int (f_pz lambda + (R tau_p) . kappa_b) ds (a potential for planar motion only).
+        gravity: -(weight of body and end caps) . position.
+        load: -F_tip . rho_tip (the tip torque has no potential here and is not included).
+    """
+
+    kinetic: float
+    elastic: float
+    pressure: float
+    gravity: float
+    load: float
+
+    @property
+    def total(self) -> float:
+        """Sum of all terms [J]."""
+        return self.kinetic + self.elastic + self.pressure + self.gravity + self.load
+
+
+@dataclass(frozen=True)
+class RitzEquilibrium:
+    """A rest state Q(q, 0) = 0 of the Ritz dynamics.
+
+    Attributes:
+        q: generalised coordinates, shape (n_q,) [m].
+        converged: whether max|Q| met the tolerance; otherwise q is the last iterate.
+        residual: max|Q(q, 0)| [N].
+        iterations: Newton iterations (all continuation stages together).
+        message: what happened, in words.
+    """
+
+    q: Array
+    converged: bool
+    residual: float
+    iterations: int
+    message: str
+
+    @property
+    def tip_position(self) -> Array:
+        """Series tip node of the last module, shape (3,) [m]."""
+        out: Array = self.q[-3:].copy()
+        return out
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A simulated motion, sampled at every step.
+
+    Attributes:
+        t: times, shape (T,) [s].
+        q: generalised coordinates, shape (T, n_q) [m].
+        v: their rates, shape (T, n_q) [m/s].
+        status: 'finished' or 'failed' (then the arrays end at the last good state).
+        message: what happened, in words.
+    """
+
+    t: Array
+    q: Array
+    v: Array
+    status: str
+    message: str
+
+    @property
+    def tip_position(self) -> Array:
+        """Series tip node of the last module, shape (T, 3) [m]."""
+        out: Array = self.q[:, -3:].copy()
+        return out
+
+
+def _shortest_arc(w: Array) -> Array:
+    """Rotation taking e_z to the unit vector w by the shortest arc, shape (3, 3)."""
+    opc = 1.0 + w[2]
+    return np.array([[1.0 - w[0] ** 2 / opc, -w[0] * w[1] / opc, w[0]],
+                     [-w[0] * w[1] / opc, 1.0 - w[1] ** 2 / opc, w[1]],
+                     [-w[0], -w[1], w[2]]])
+
+
+class RitzSystem:
+    """The Ritz EOM of one arm: precomputed series maps and module constants, compiled evaluation.
+
+    Args:
+        robot: the arm (modules, gravity, stretch softening).
+        points_per_module: series points per module including the base (3, 4 or 5).
+        axial_law: 'linear' (Eq. 11, softened when the robot softens) or 'neo_hookean' (Eq. 12).
+        gauss_points: Gauss-Legendre points per module for the nonlinear terms.
+        damping: 'lumped' (c = mu l, default) or 'distributed' (c = mu per metre, Eq. 18 literally).
+
+    Attributes:
+        n_modules, n_q: number of modules and of generalised coordinates (3 (points - 1) n_modules).
+        series: the chained series of Eq. 22.
+        basis: D1, D2 at the Gauss points and module tips, shape (n_modules, gauss_points + 1, 2, n_q)
+            (component-wise storage, see `_dynamics_kernels`).
+        weights: Gauss weights [m], shape (n_modules, gauss_points).
+        coef: module constants of the kernels (E a, E J, c_v, c_u, sigma J, pressure maps),
+            shape (n_modules, N_COEF).
+        mass_t: constant translational mass matrix [kg], shape (n_q, n_q).
+        gravity_force: constant generalised weight [N], shape (n_q,).
+        tip_d1: dPsi/ds at each module tip, shape (n_modules, 3, n_q).
+        model: basis, weights, coef, mass_t and gravity_force raveled into one array for the steppers.
+        fd_step: forward-difference step of dQ/dq [m].
+
+    Raises:
+        ConfigError: an unknown option.
+    """
+
+    def __init__(self, robot: Manipulator, points_per_module: int = 3, axial_law: AxialLaw = 'linear',
+                 gauss_points: int = 6, damping: Damping = 'lumped') -> None:
+        if points_per_module not in POINTS_PER_MODULE:
+            msg = f'`points_per_module` must be one of {POINTS_PER_MODULE}, got {points_per_module!r}'
+            raise ConfigError(msg)
+        if axial_law not in AXIAL_LAWS:
+            msg = f'`axial_law` must be one of {tuple(AXIAL_LAWS)}, got {axial_law!r}'
+            raise ConfigError(msg)
+        if not (isinstance(gauss_points, int) and 2 <= gauss_points <= 20):
+            msg = f'`gauss_points` must be an integer in [2, 20], got {gauss_points!r}'
+            raise ConfigError(msg)
+        if damping not in DAMPINGS:
+            msg = f'`damping` must be one of {DAMPINGS}, got {damping!r}'
+            raise ConfigError(msg)
+        self.robot = robot
+        self.points_per_module = points_per_module
+        self.axial_law = axial_law
+        self.damping = damping
+        self.law = AXIAL_LAWS[axial_law]
+        self.softening = robot.stretch_softening
+        self.series = Series(tuple(float(x) for x in robot.lengths), points_per_module - 1)
+        n_mod, n_q = self.series.n_modules, self.series.n_q
+        self.n_modules, self.n_q = n_mod, n_q
+
+        x, w = np.polynomial.legendre.leggauss(gauss_points)
+        self.basis = np.zeros((n_mod, gauss_points + 1, 2, n_q))
+        self.weights = np.zeros((n_mod, gauss_points))
+        self.coef = np.zeros((n_mod, _k.N_COEF))
+        xe, we = np.polynomial.legendre.leggauss(_EXACT_GAUSS)
+        self.mass_t = np.zeros((n_q, n_q))
+        self.gravity_force = np.zeros(n_q)
+        self.tip_d1 = np.zeros((n_mod, 3, n_q))
+        off_component = np.arange(3)[:, None] != np.arange(n_q)[None, :] % 3  # entries (c, j) with c != j % 3
+        for k, module in enumerate(robot.modules):
+            length = module.length
+            s = np.append(0.5 * length * (x + 1.0), length)
+            d1, d2 = self.series.evaluate(k, s, 1), self.series.evaluate(k, s, 2)
+            later = slice(3 * (points_per_module - 1) * (k + 1), None)  # coordinates of modules after k
+            if (np.any(d1 * off_component) or np.any(d2 * off_component) or np.any(d1[..., later])
+                    or np.any(d2[..., later])):
+                msg = 'the series is not component-wise and causal (the kernels rely on both)'
+                raise AssertionError(msg)
+            self.basis[k, :, 0] = np.sum(d1, axis=1)  # the one nonzero entry of each column
+            self.basis[k, :, 1] = np.sum(d2, axis=1)
+            self.weights[k] = 0.5 * length * w
+            self.tip_d1[k] = d1[-1]
+            sigma_a = module.line_density
+            psi = self.series.evaluate(k, 0.5 * length * (xe + 1.0))
+            half_w = 0.5 * length * we
+            # Eq. 16 (translation) and Eq. 14: constant, so integrated exactly here
+            self.mass_t += sigma_a * np.einsum('g,gcq,gcr->qr', half_w, psi, psi)
+            self.gravity_force += sigma_a * np.einsum('g,gcq,c->q', half_w, psi, robot.gravity)
+            cap = self.series.node_index(k, points_per_module - 1)
+            self.mass_t[cap, cap] += module.tip_mass * np.eye(3)
+            self.gravity_force[cap] += module.tip_mass * robot.gravity
+            ea = module.youngs_modulus * module.area
+            ej = module.youngs_modulus * module.bending_inertia
+            per_length = length if damping == 'lumped' else 1.0  # Eq. 18, see the module docstring
+            self.coef[k, [_k.EA, _k.EJ, _k.CV, _k.CU, _k.SJ]] = (
+                ea, ej, module.damping_linear * per_length, module.damping_angular * per_length,
+                module.density * module.bending_inertia)
+            for i in range(3):
+                f_p, tau_p = module.pressure_loads(np.eye(3)[i])
+                self.coef[k, _k.FZ + i] = f_p[2]
+                self.coef[k, _k.TX + i] = tau_p[0]
+                self.coef[k, _k.TY + i] = tau_p[1]
+        self.fd_step = 1e-7 * float(np.sum(robot.lengths))
+        self.model = np.concatenate([self.basis.ravel(), self.weights.ravel(), self.coef.ravel(),
+                                     self.mass_t.ravel(), self.gravity_force])
+        self._backbone_maps: dict[int, Array] = {}
+
+    def straight_q(self) -> Array:
+        """Coordinates of the undeformed straight arm, shape (n_q,) [m]."""
+        q = np.zeros(self.n_q)
+        n_nodes = self.points_per_module - 1
+        starts = np.concatenate([[0.0], np.cumsum(self.robot.lengths)[:-1]])
+        q[2::3] = np.concatenate([s0 + length * np.arange(1, n_nodes + 1) / n_nodes
+                                  for s0, length in zip(starts, self.robot.lengths, strict=True)])
+        return q
+
+    def pressures_vector(self, pressures: ArrayLike) -> Array:
+        """Validated pressures [Pa] of shape (n_modules, 3) or (3 n_modules,), flattened to (3 n_modules,)."""
+        return np.ascontiguousarray(self.robot.pressures_array(pressures).reshape(-1))
+
+    def loads(self, pressures: ArrayLike, tip_force: ArrayLike = _ZERO3, tip_torque: ArrayLike = _ZERO3) -> Array:
+        """The kernels' loads vector [F_tip, M_tip, (f_pz, tau_px, tau_py) per module], shape (6 + 3 n_modules,).
+
+        Args:
+            pressures: gauge pressures, shape (n_modules, 3) or (3 n_modules,) [Pa].
+            tip_force: force at the tip in `flop_base`, shape (3,) [N].
+            tip_torque: torque at the tip in `flop_base`, shape (3,) [N m].
+
+        Raises:
+            ConfigError: a malformed or non-finite input (named).
+        """
+        out = np.empty(6 + 3 * self.n_modules)
+        _k.assemble_loads(self.pressures_vector(pressures), as_vector3(tip_force, 'tip_force'),
+                          as_vector3(tip_torque, 'tip_torque'), self.coef, out)
+        return out
+
+    def validated_state(self, q: ArrayLike, name: str) -> Array:
+        """The array q (or v) as contiguous floats of shape (n_q,); ConfigError naming `name` otherwise."""
+        arr = np.ascontiguousarray(q, dtype=float)
+        if arr.shape != (self.n_q,) or not np.all(np.isfinite(arr)):
+            msg = f'`{name}` must be a finite array of shape ({self.n_q},), got shape {arr.shape}'
+            raise ConfigError(msg)
+        return arr
+
+    def validated_loads(self, loads: ArrayLike) -> Array:
+        """A loads vector (see `loads`) as contiguous floats of shape (6 + 3 n_modules,), or ConfigError."""
+        arr = np.ascontiguousarray(loads, dtype=float)
+        if arr.shape != (6 + 3 * self.n_modules,) or not np.all(np.isfinite(arr)):
+            msg = f'`loads` must be a finite array of shape ({6 + 3 * self.n_modules},) (see loads()), got {arr.shape}'
+            raise ConfigError(msg)
+        return arr
+
+    def evaluate(self, q: ArrayLike, v: ArrayLike, loads: ArrayLike, gravity_scale: float = 1.0) -> EomTerms:
+        """M, Q and C at (q, v) and the Gauss-point kinematics.
+
+        Args:
+            q: generalised coordinates, shape (n_q,) [m].
+            v: their rates, shape (n_q,) [m/s].
+            loads: from `loads`, shape (6 + 3 n_modules,).
+            gravity_scale: factor on the weight (load continuation).
+
+        Raises:
+            ConfigError: q, v or loads malformed or non-finite.
+            DynamicsError: the EOM is undefined at q (status message).
+        """
+        q_arr, v_arr = self.validated_state(q, 'q'), self.validated_state(v, 'v')
+        loads = self.validated_loads(loads)
+        n_q, n_mod, n_g = self.n_q, self.n_modules, self.weights.shape[1]
+        m, c, f = np.empty((n_q, n_q)), np.empty((n_q, n_q)), np.empty(n_q)
+        kin, grad = np.empty((n_mod, n_g, 4)), np.zeros((n_mod, n_g, 7, n_q))  # eom skips the zero columns
+        status = _k.eom(q_arr, v_arr, loads, self.basis, self.weights, self.coef, self.mass_t,
+                        gravity_scale * self.gravity_force, self.softening, self.law, True, True, m, f, c, kin, grad)
+        if status != _k.OK:
+            raise DynamicsError(STATUS_MESSAGES[status])
+        return EomTerms(mass=m, force=f, damping=c, stretch=kin[..., 0], curvature=kin[..., 1:],
+                        stretch_gradient=grad[:, :, 0], curvature_gradient=grad[:, :, 1:4],
+                        tangent_gradient=grad[:, :, 4:])
+
+    def stiffness(self, q: ArrayLike, v: ArrayLike, loads: ArrayLike, gravity_scale: float = 1.0) -> Array:
+        """The Jacobian dQ/dq at (q, v) by forward differences, shape (n_q, n_q) [N/m]; arguments as `evaluate`.
+
+        Raises:
+            ConfigError: q, v or loads malformed or non-finite.
+            DynamicsError: the EOM is undefined at or next to q.
+        """
+        q_arr, v_arr = self.validated_state(q, 'q'), self.validated_state(v, 'v')
+        loads = self.validated_loads(loads)
+        base = self.evaluate(q_arr, v_arr, loads, gravity_scale).force
+        n_q, n_mod, n_g = self.n_q, self.n_modules, self.weights.shape[1]
+        jac = np.empty((n_q, n_q))
+        status = _k.stiffness(q_arr, v_arr, loads, self.basis, self.weights, self.coef, self.mass_t,
+                              gravity_scale * self.gravity_force, self.softening, self.law, base, self.fd_step, jac,
+                              np.empty(n_q), np.empty((n_q, n_q)), np.empty((n_q, n_q)), np.empty((n_mod, n_g, 4)),
+                              np.empty((n_mod, n_g, 7, n_q)))
+        if status != _k.OK:
+            raise DynamicsError(STATUS_MESSAGES[status])
+        return jac
+
+    def energy(self, q: ArrayLike, v: ArrayLike, loads: ArrayLike) -> Energy:
+        """Mechanical energy of the hyperelastic model at (q, v) (see `Energy`); arguments as `evaluate`.
+
+        Raises:
+            ConfigError: stretch softening is on (its laws have no stored energy), or a malformed input.
+            DynamicsError: the EOM is undefined at q.
+        """
+        if self.softening:
+            msg = 'the energy is defined for the hyperelastic model only: build the robot with stretch_softening=False'
+            raise ConfigError(msg)
+        q_arr, v_arr = self.validated_state(q, 'q'), self.validated_state(v, 'v')
+        loads = self.validated_loads(loads)
+        status, elastic, pressure = _k.potentials(q_arr, loads, self.basis, self.weights, self.coef, self.law)
+        if status != _k.OK:
+            raise DynamicsError(STATUS_MESSAGES[status])
+        mass = self.evaluate(q_arr, v_arr, loads).mass
+        return Energy(kinetic=0.5 * float(v_arr @ mass @ v_arr), elastic=float(elastic), pressure=float(pressure),
+                      gravity=-float(self.gravity_force @ q_arr), load=-float(loads[:3] @ q_arr[-3:]))
+
+    def tip_frame(self, q: ArrayLike) -> Array:
+        """R at the tip of the last module, the shortest arcs composed module by module, shape (3, 3)."""
+        q_arr = self.validated_state(q, 'q')
+        rot = np.eye(3)
+        for k in range(self.n_modules):
+            a = self.tip_d1[k] @ q_arr
+            rot = rot @ _shortest_arc(rot.T @ (a / np.linalg.norm(a)))
+        return rot
+
+    def backbone(self, q: ArrayLike, n: int = 50) -> Array:
+        """Points of rho* = Psi q, n of them evenly spaced in reference arc length along the arm, shape (n, 3) [m]."""
+        if not (isinstance(n, int) and n >= 2):
+            msg = f'`n` must be an integer of at least 2, got {n!r}'
+            raise ConfigError(msg)
+        if n not in self._backbone_maps:
+            ends = np.cumsum(self.robot.lengths)
+            arc = np.linspace(0.0, ends[-1], n)
+            module = np.minimum(np.searchsorted(ends, arc, side='left'), self.n_modules - 1)
+            starts = ends - self.robot.lengths
+            self._backbone_maps[n] = np.concatenate(
+                [self.series.evaluate(k, arc[module == k] - starts[k]) for k in range(self.n_modules)])
+        out: Array = self._backbone_maps[n] @ self.validated_state(q, 'q')
+        return out
+
+
+class RitzDynamics:
+    """A stepping simulator of the Ritz dynamics, M(q) q_ddot = Q(q, q_dot, inputs).
+
+    Args:
+        robot: the arm.
+        points_per_module: series points per module including the base (3, 4 or 5).
+        method: 'implicit_euler' (production: linearly implicit Euler, stable at 1 ms) or 'rk4'.
+        axial_law: 'linear' or 'neo_hookean' (see the module docstring).
+        gauss_points: Gauss points per module for the nonlinear terms.
+        damping: 'lumped' (c = mu l, default) or 'distributed' (c = mu per metre), see the module docstring.
+        jacobian_every: implicit Euler refreshes dQ/dq after this many steps...
+        jacobian_move: ...or when q has moved by more than this since [m].
+
+    Attributes:
+        t: simulated time [s].
+        status: 'running' or 'failed'; a failed simulator raises DynamicsError (a RuntimeError) on step().
+        message: why it failed ('' while running).
+        system: the EOM (`RitzSystem`).
+
+    Raises:
+        ConfigError: an unknown option.
+    """
+
+    def __init__(self, robot: Manipulator, points_per_module: int = 3, method: Method = 'implicit_euler',
+                 axial_law: AxialLaw = 'linear', gauss_points: int = 6, damping: Damping = 'lumped',
+                 jacobian_every: int = 20, jacobian_move: float = 3e-3) -> None:
+        if method not in METHODS:
+            msg = f'`method` must be one of {METHODS}, got {method!r}'
+            raise ConfigError(msg)
+        if not (isinstance(jacobian_every, int) and jacobian_every >= 1):
+            msg = f'`jacobian_every` must be a positive integer, got {jacobian_every!r}'
+            raise ConfigError(msg)
+        if not (isinstance(jacobian_move, (int, float)) and jacobian_move > 0.0):
+            msg = f'`jacobian_move` must be a positive length [m], got {jacobian_move!r}'
+            raise ConfigError(msg)
+        self.system = RitzSystem(robot, points_per_module, axial_law, gauss_points, damping)
+        self.method = method
+        self.jacobian_every = jacobian_every
+        self.jacobian_move = float(jacobian_move)
+        n_q = self.system.n_q
+        self._y = np.zeros(2 * n_q)
+        self._jac = np.zeros((n_q, n_q))
+        self._jac_info = np.zeros(1 + n_q)
+        self._zeros = np.zeros(3)
+        sys = self.system
+        # the stepper and its trailing arguments, bound once (attribute look-ups cost per step)
+        model = (sys.model, sys.n_modules, sys.weights.shape[1], sys.softening, sys.law)
+        self._stepper: Callable[..., int] = implicit_euler_step if method == 'implicit_euler' else rk4_step
+        self._step_args: tuple[object, ...] = model
+        if method == 'implicit_euler':
+            self._step_args = (*model, self._jac, self._jac_info, self.jacobian_every, self.jacobian_move,
+                               sys.fd_step)
+        self._n_inputs = (3 * sys.n_modules,)
+        self.t = 0.0
+        self.status = 'running'
+        self.message = ''
+        self.reset()
+
+    @property
+    def q(self) -> Array:
+        """Generalised coordinates (series nodes in `flop_base`), shape (n_q,) [m]."""
+        out: Array = self._y[:self.system.n_q].copy()
+        return out
+
+    @property
+    def v(self) -> Array:
+        """Rates of q, shape (n_q,) [m/s]."""
+        out: Array = self._y[self.system.n_q:].copy()
+        return out
+
+    @property
+    def tip_position(self) -> Array:
+        """Series tip node of the last module, shape (3,) [m]."""
+        out: Array = self._y[self.system.n_q - 3:self.system.n_q].copy()
+        return out
+
+    @property
+    def tip_orientation(self) -> Array:
+        """Tip frame R(L) as a quaternion (x, y, z, w), w >= 0, shape (4,)."""
+        return quaternion_from_matrix(self.system.tip_frame(self.q))
+
+    def backbone(self, n: int = 50) -> Array:
+        """Points of the current backbone rho* = Psi q, n of them evenly spaced in arc length, shape (n, 3) [m]."""
+        return self.system.backbone(self.q, n)
+
+    def reset(self, q: ArrayLike | None = None, v: ArrayLike | None = None, t: float = 0.0) -> None:
+        """Set the state (default: the straight arm at rest) and the time [s]; clears a failure."""
+        n_q = self.system.n_q
+        q_new = self.system.straight_q() if q is None else self.system.validated_state(q, 'q')
+        v_new = np.zeros(n_q) if v is None else self.system.validated_state(v, 'v')
+        t = float(t)
+        if not math.isfinite(t):
+            msg = f'`t` must be finite, got {t!r}'
+            raise ConfigError(msg)
+        self._y[:n_q], self._y[n_q:], self.t = q_new, v_new, t
+        self._jac_info[0] = self.jacobian_every  # refresh dQ/dq on the next implicit step
+        self.status = 'running'
+        self.message = ''
+
+    def step(self, dt: float, pressures: ArrayLike, tip_force: ArrayLike = _ZERO3,
+             tip_torque: ArrayLike = _ZERO3) -> None:
+        """Advance by dt [s] with the inputs held constant.
+
+        Args:
+            dt: step [s], positive.
+            pressures: gauge pressures, shape (n_modules, 3) or (3 n_modules,) [Pa].
+            tip_force: tip force in `flop_base`, shape (3,) [N].
+            tip_torque: tip torque in `flop_base`, shape (3,) [N m].
+
+        Raises:
+            ConfigError (a ValueError): a malformed or non-finite argument (named); the state is unchanged.
+            DynamicsError (a RuntimeError): the simulator has failed before (see `message`).
+        """
+        if self.status == 'failed':
+            msg = f'step() on a failed simulation (t = {self.t:.6g} s): {self.message}'
+            raise DynamicsError(msg)
+        try:
+            h = float(dt)
+        except (TypeError, ValueError):
+            msg = f'`dt` must be a positive number of seconds, got {dt!r}'
+            raise ConfigError(msg) from None
+        if not (h > 0.0 and math.isfinite(h)):
+            msg = f'`dt` must be a positive finite number of seconds, got {dt!r}'
+            raise ConfigError(msg)
+        p = np.ascontiguousarray(pressures, dtype=float)
+        if p.shape != self._n_inputs:
+            p = self.system.pressures_vector(p)  # validates the (n_modules, 3) form, raises otherwise
+        f = self._zeros if tip_force is _ZERO3 else np.ascontiguousarray(tip_force, dtype=float)
+        m = self._zeros if tip_torque is _ZERO3 else np.ascontiguousarray(tip_torque, dtype=float)
+        if f.shape != (3,):
+            as_vector3(f, 'tip_force')
+        if m.shape != (3,):
+            as_vector3(m, 'tip_torque')
+        status = self._stepper(self._y, h, p, f, m, *self._step_args)
+        if status == _k.OK:
+            self.t += h
+        elif status == _k.BAD_INPUT:
+            self.system.pressures_vector(p)
+            as_vector3(f, 'tip_force')
+            as_vector3(m, 'tip_torque')
+        else:
+            self.status = 'failed'
+            self.message = f'at t = {self.t:.6g} s: {STATUS_MESSAGES[status]}'
+
+    def equilibrium(self, pressures: ArrayLike, tip_force: ArrayLike = _ZERO3, tip_torque: ArrayLike = _ZERO3,
+                    q0: ArrayLike | None = None, tol: float = 1e-9, max_iter: int = 50) -> RitzEquilibrium:
+        """Rest state Q(q, 0) = 0 for constant inputs, by damped Newton on the compiled residual.
+
+        dQ/dq is a forward difference of the compiled Q. From the straight arm (q0 None) a failed
+        direct solve is retried with load continuation (pressures, tip load and weight scaled up in
+        4, then 16 stages). The simulator's state is not changed.
+
+        Args:
+            pressures: gauge pressures, shape (n_modules, 3) or (3 n_modules,) [Pa].
+            tip_force: tip force in `flop_base`, shape (3,) [N].
+            tip_torque: tip torque in `flop_base`, shape (3,) [N m].
+            q0: start, shape (n_q,) [m]; None starts from the straight arm.
+            tol: residual tolerance max|Q| [N].
+            max_iter: Newton iterations per stage.
+
+        Returns:
+            The rest state; check `converged`.
+
+        Raises:
+            ConfigError: a malformed or non-finite input.
+        """
+        sys = self.system
+        loads = sys.loads(pressures, tip_force, tip_torque)
+        start = sys.straight_q() if q0 is None else sys.validated_state(q0, 'q0')
+        eq = self._newton(loads, start, 1.0, tol, max_iter)
+        iterations = eq.iterations
+        for n_stages in (4, 16) if q0 is None else ():
+            if eq.converged:
+                break
+            q = sys.straight_q()
+            for alpha in np.linspace(1.0 / n_stages, 1.0, n_stages):
+                load_vec = loads * alpha
+                eq = self._newton(load_vec, q, float(alpha), tol, max_iter)
+                iterations += eq.iterations
+                if not eq.converged:
+                    break
+                q = eq.q
+        return RitzEquilibrium(q=eq.q, converged=eq.converged, residual=eq.residual, iterations=iterations,
+                               message=eq.message)
+
+    def _newton(self, loads: Array, q: Array, gravity_scale: float, tol: float, max_iter: int) -> RitzEquilibrium:
+        sys = self.system
+        zero = np.zeros(sys.n_q)
+
+        def residual(x: Array) -> tuple[Array | None, str]:
+            try:
+                return sys.evaluate(x, zero, loads, gravity_scale).force, ''
+            except DynamicsError as err:
+                return None, str(err)
+
+        q = q.copy()
+        r, why = residual(q)
+        if r is None:
+            return RitzEquilibrium(q, False, math.inf, 0, why)
+        norm = float(np.max(np.abs(r)))
+        for it in range(max_iter + 1):
+            if norm <= tol:
+                return RitzEquilibrium(q, True, norm, it, 'converged')
+            if it == max_iter:
+                break
+            try:
+                step = np.linalg.solve(sys.stiffness(q, zero, loads, gravity_scale), -r)
+            except (np.linalg.LinAlgError, DynamicsError) as err:
+                return RitzEquilibrium(q, False, norm, it, f'no Newton step: {err}')
+            alpha = 1.0
+            while alpha >= 2.0**-12:
+                trial = q + alpha * step
+                r_trial, why = residual(trial)
+                if r_trial is not None and float(np.max(np.abs(r_trial))) < norm:
+                    q, r, norm = trial, r_trial, float(np.max(np.abs(r_trial)))
+                    break
+                alpha *= 0.5
+            else:
+                reason = f' ({why})' if why else ''
+                return RitzEquilibrium(q, False, norm, it + 1, f'line search found no step that reduces the residual'
+                                                              f'{reason}')
+        return RitzEquilibrium(q, False, norm, max_iter, 'maximum number of iterations reached')
+
+    def energy(self, pressures: ArrayLike, tip_force: ArrayLike = _ZERO3, q: ArrayLike | None = None,
+               v: ArrayLike | None = None) -> Energy:
+        """Mechanical energy (hyperelastic model only) at (q, v), default the current state (see `Energy`).
+
+        Raises:
+            ConfigError: stretch softening is on, or a malformed input.
+        """
+        return self.system.energy(self.q if q is None else q, self.v if v is None else v,
+                                  self.system.loads(pressures, tip_force))
+
+
+def _as_function(value: Input, name: str) -> Callable[[float], ArrayLike]:
+    if callable(value):
+        return value
+    arr = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        msg = f'`{name}` must be finite, got {arr.tolist()}'
+        raise ConfigError(msg)
+    return lambda t: arr
+
+
+def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: Input = _ZERO3,
+             tip_torque: Input = _ZERO3, dt: float = 1e-3, q0: ArrayLike | None = None,
+             v0: ArrayLike | None = None, method: Method = 'implicit_euler', points_per_module: int = 3,
+             axial_law: AxialLaw = 'linear', damping: Damping = 'lumped') -> Trajectory:
+    """Simulate the Ritz dynamics for `duration` seconds (DESIGN.md section 3, Manipulator.simulate).
+
+    Inputs may be constants or functions of t [s]; each is sampled at the start of every step and
+    held over it (zero-order hold, as the driver does). The last step is shortened to end at `duration`.
+
+    Args:
+        robot: the arm.
+        duration: simulated time [s], positive.
+        pressures: gauge pressures [Pa], shape (n_modules, 3) or (3 n_modules,), or t -> such an array.
+        tip_force: tip force in `flop_base` [N], shape (3,), or t -> such an array.
+        tip_torque: tip torque in `flop_base` [N m], shape (3,), or t -> such an array.
+        dt: time step [s].
+        q0: initial coordinates, shape (n_q,) [m]; None starts at rest in the equilibrium for the
+            inputs at t = 0.
+        v0: initial rates, shape (n_q,) [m/s]; None is rest.
+        method: 'implicit_euler' or 'rk4'.
+        points_per_module: series points per module including the base (3, 4 or 5).
+        axial_law: 'linear' or 'neo_hookean'.
+        damping: 'lumped' or 'distributed' (see the module docstring).
+
+    Returns:
+        The trajectory at t = 0 and after every step; status 'failed' ends it at the last good state.
+
+    Raises:
+        ConfigError: a malformed argument or input value.
+        DynamicsError: q0 is None and the initial equilibrium did not converge.
+    """
+    duration, dt = float(duration), float(dt)
+    if not (duration > 0.0 and math.isfinite(duration)):
+        msg = f'`duration` must be a positive finite number of seconds, got {duration!r}'
+        raise ConfigError(msg)
+    if not (dt > 0.0 and math.isfinite(dt)):
+        msg = f'`dt` must be a positive finite number of seconds, got {dt!r}'
+        raise ConfigError(msg)
+    dyn = RitzDynamics(robot, points_per_module, method, axial_law, damping=damping)
+    p_of, f_of, m_of = (_as_function(pressures, 'pressures'), _as_function(tip_force, 'tip_force'),
+                        _as_function(tip_torque, 'tip_torque'))
+    if q0 is None:
+        eq = dyn.equilibrium(p_of(0.0), f_of(0.0), m_of(0.0))
+        if not eq.converged:
+            msg = f'no initial equilibrium for the inputs at t = 0: {eq.message} (residual {eq.residual:.3g} N)'
+            raise DynamicsError(msg)
+        q0 = eq.q
+    dyn.reset(q0, v0)
+    n_steps = max(1, math.ceil(duration / dt - 1e-9))
+    times = np.minimum(np.arange(n_steps + 1) * dt, duration)
+    times[-1] = duration
+    ys = np.empty((n_steps + 1, 2 * dyn.system.n_q))
+    ys[0] = dyn._y
+    done = 0
+    for i in range(n_steps):
+        t = float(times[i])
+        dyn.step(float(times[i + 1]) - t, p_of(t), f_of(t), m_of(t))
+        if dyn.status == 'failed':
+            break
+        done = i + 1
+        ys[done] = dyn._y
+    n_q = dyn.system.n_q
+    return Trajectory(t=times[:done + 1].copy(), q=ys[:done + 1, :n_q].copy(), v=ys[:done + 1, n_q:].copy(),
+                      status='failed' if dyn.status == 'failed' else 'finished',
+                      message=dyn.message or 'finished')

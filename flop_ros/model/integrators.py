@@ -1,0 +1,236 @@
+"""Time integrators of the Ritz dynamics M(q) q_ddot = Q(q, q_dot, inputs) on y = (q, v).
+
+- `implicit_euler_step` (production): the linearly implicit Euler (a first-order Rosenbrock-W
+  method) (I - h J) dy = h f(y) with J = [[0, I], [M^-1 K, -M^-1 C]], K = dQ/dq by forward
+  differences, refreshed every `every` steps or when q has moved by more than `move_tol` since,
+  and the damping matrix C exact each step. The block system is solved without M^-1:
+  (M + h C - h^2 K) dv = h (Q + h K v), then v += dv, q += h v. The method is first order for
+  any K (a stale K only costs accuracy in the stiff modes, never consistency) and L-stable with the
+  exact K. Explicit schemes are out of reach at 1 ms: Eq. 18 read literally (damping='distributed')
+  puts a bending mode near -9300 1/s, and with 5 points per module even the lumped reading has one
+  near -7500 1/s (one module, see bench/dynamics.py).
+- `rk4_step`: classical fixed-step RK4, for reference (stable for dt <~ 2.7 ms at 3 points and
+  lumped damping, 0.3 ms with distributed damping, one module; less with more points or modules).
+- `integrate_solve_ivp`: scipy.integrate.solve_ivp with any of its methods, for reference.
+
+Inputs are held constant over a step (zero-order hold, as the driver does). A step that fails
+(status != OK) leaves y untouched.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from flop_ros.model._dynamics_kernels import (
+    LINEAR,
+    NON_FINITE,
+    OK,
+    SINGULAR_MATRIX,
+    SOFTENING_LIMIT,
+    assemble_loads,
+    eom,
+    solve_in_place,
+    stiffness,
+    unpack_model,
+)
+
+if TYPE_CHECKING:
+    from flop_ros.model.dynamics import RitzSystem
+
+Array = NDArray[np.float64]
+
+
+@njit(cache=True)
+def _stretch_ok(q, basis, softening, law):  # type: ignore[no-untyped-def]
+    """False when a Gauss-point stretch reaches 2 under softening with the linear law (no root)."""
+    if not softening or law != LINEAR:
+        return True
+    n_mod = basis.shape[0]
+    n_g = basis.shape[1] - 1
+    per_mod = q.shape[0] // n_mod
+    for k in range(n_mod):
+        for g in range(n_g):
+            a0 = 0.0
+            a1 = 0.0
+            a2 = 0.0
+            for j in range(0, per_mod * (k + 1), 3):
+                a0 += basis[k, g, 0, j] * q[j]
+                a1 += basis[k, g, 0, j + 1] * q[j + 1]
+                a2 += basis[k, g, 0, j + 2] * q[j + 2]
+            if a0 * a0 + a1 * a1 + a2 * a2 >= 4.0:
+                return False
+    return True
+
+
+@njit(cache=True)
+def implicit_euler_step(y, h, pressures, force, torque, model, n_mod, n_g, softening, law,  # type: ignore[no-untyped-def]
+                        jac, jac_info, every, move_tol, fd_step):
+    """One linearly implicit Euler step of size h [s] on y = (q, v), shape (2 n_q,), in place.
+
+    Args:
+        pressures: (3 n_mod,) [Pa]; force, torque: tip load (3,) [N], [N m].
+        model: the packed model (`unpack_model`) of n_mod modules with n_g Gauss points each.
+        softening, law: stretch softening on/off and the axial law code.
+        jac: dQ/dq [N/m], shape (n_q, n_q), reused between steps.
+        jac_info: (1 + n_q,) [steps since the refresh of jac, q at that refresh]; set
+            jac_info[0] >= every to force a refresh.
+        every: refresh jac after this many steps; move_tol [m]: or when max|q - q_ref| exceeds it.
+        fd_step: forward-difference step of the refresh [m].
+
+    Returns:
+        Status code of `flop_ros.model._dynamics_kernels` (OK, BAD_INPUT, NON_FINITE, SOFTENING_LIMIT,
+        FRAME_SINGULAR, SINGULAR_MATRIX); y changes only on OK.
+    """
+    n_q = y.shape[0] // 2
+    basis, weights, coef, mass, gravity = unpack_model(model, n_mod, n_g, n_q)
+    loads = np.empty(6 + 3 * n_mod)
+    status = assemble_loads(pressures, force, torque, coef, loads)
+    if status != OK:
+        return status
+    q = y[:n_q]
+    v = y[n_q:]
+    mats = np.empty((3, n_q, n_q))
+    m, c, a = mats[0], mats[1], mats[2]
+    vecs = np.empty((3, n_q))
+    f, rhs, q_new = vecs[0], vecs[1], vecs[2]
+    kin = np.empty((0, 0, 4))  # per-point outputs, not wanted here
+    grad = np.empty((0, 0, 7, 0))
+    status = eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, True, False, m, f, c, kin, grad)
+    if status != OK:
+        return status
+    refresh = jac_info[0] >= every
+    if not refresh:
+        for i in range(n_q):
+            if abs(q[i] - jac_info[1 + i]) > move_tol:
+                refresh = True
+                break
+    if refresh:
+        q_work = np.empty(n_q)
+        status = stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, f, fd_step,
+                           jac, q_work, m, c, kin, grad)
+        if status != OK:
+            return status
+        jac_info[0] = 0.0
+        for i in range(n_q):
+            jac_info[1 + i] = q[i]
+    # (M + h C - h^2 K) dv = h (Q + h K v)
+    h2 = h * h
+    for i in range(n_q):
+        kv = 0.0
+        for j in range(n_q):
+            a[i, j] = m[i, j] + h * c[i, j] - h2 * jac[i, j]
+            kv += jac[i, j] * v[j]
+        rhs[i] = h * (f[i] + h * kv)
+    if not solve_in_place(a, rhs):
+        return SINGULAR_MATRIX
+    for i in range(n_q):
+        rhs[i] += v[i]  # v_new
+        q_new[i] = q[i] + h * rhs[i]
+        if not (math.isfinite(q_new[i]) and math.isfinite(rhs[i])):
+            return NON_FINITE
+    if not _stretch_ok(q_new, basis, softening, law):
+        return SOFTENING_LIMIT
+    for i in range(n_q):
+        q[i] = q_new[i]
+        v[i] = rhs[i]
+    jac_info[0] += 1.0
+    return OK
+
+
+@njit(cache=True)
+def _acceleration(q, v, loads, basis, weights, coef, mass, gravity, softening, law, m, c, kin, grad, out):  # type: ignore[no-untyped-def]
+    """Set out = M(q)^-1 Q(q, v); returns a status code."""
+    status = eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, True, False, m, out, c, kin,
+                 grad)
+    if status != OK:
+        return status
+    if not solve_in_place(m, out):
+        return SINGULAR_MATRIX
+    return OK
+
+
+@njit(cache=True)
+def rk4_step(y, h, pressures, force, torque, model, n_mod, n_g, softening, law):  # type: ignore[no-untyped-def]
+    """One classical RK4 step of size h [s] on y = (q, v), shape (2 n_q,), in place; returns a status.
+
+    Arguments as for `implicit_euler_step`.
+    """
+    n_q = y.shape[0] // 2
+    basis, weights, coef, mass, gravity = unpack_model(model, n_mod, n_g, n_q)
+    loads = np.empty(6 + 3 * n_mod)
+    status = assemble_loads(pressures, force, torque, coef, loads)
+    if status != OK:
+        return status
+    m = np.empty((n_q, n_q))
+    c = np.empty((n_q, n_q))
+    kin = np.empty((0, 0, 4))  # per-point outputs, not wanted here
+    grad = np.empty((0, 0, 7, 0))
+    dq = np.empty((4, n_q))
+    dv = np.empty((4, n_q))
+    qs = np.empty(n_q)
+    vs = np.empty(n_q)
+    for stage in range(4):
+        for i in range(n_q):
+            qs[i] = y[i]
+            vs[i] = y[n_q + i]
+        if stage > 0:
+            frac = 0.5 * h if stage < 3 else h
+            for i in range(n_q):
+                qs[i] += frac * dq[stage - 1, i]
+                vs[i] += frac * dv[stage - 1, i]
+        status = _acceleration(qs, vs, loads, basis, weights, coef, mass, gravity, softening, law, m, c, kin,
+                               grad, dv[stage])
+        if status != OK:
+            return status
+        for i in range(n_q):
+            dq[stage, i] = vs[i]
+    y_new = np.empty(2 * n_q)
+    for i in range(n_q):
+        y_new[i] = y[i] + h / 6.0 * (dq[0, i] + 2.0 * dq[1, i] + 2.0 * dq[2, i] + dq[3, i])
+        y_new[n_q + i] = y[n_q + i] + h / 6.0 * (dv[0, i] + 2.0 * dv[1, i] + 2.0 * dv[2, i] + dv[3, i])
+    for i in range(2 * n_q):
+        if not math.isfinite(y_new[i]):
+            return NON_FINITE
+    if not _stretch_ok(y_new[:n_q], basis, softening, law):
+        return SOFTENING_LIMIT
+    y[:] = y_new
+    return OK
+
+
+def integrate_solve_ivp(system: RitzSystem, t_span: tuple[float, float], y0: Array,
+                        loads: Callable[[float], Array], method: str = 'Radau', rtol: float = 1e-8,
+                        atol: float = 1e-12, t_eval: Array | None = None) -> object:
+    """Reference integration with scipy.integrate.solve_ivp.
+
+    Args:
+        system: the Ritz EOM of an arm.
+        t_span: (t0, t1) [s].
+        y0: initial state (q, v), shape (2 n_q,) [m, m/s].
+        loads: t -> the loads vector of `RitzSystem.loads`, shape (6 + 3 n_modules,).
+        method: any solve_ivp method ('RK45', 'DOP853', 'Radau', 'BDF', 'LSODA'); the stiff ones
+            estimate their Jacobian by finite differences.
+        rtol, atol: solve_ivp tolerances.
+        t_eval: output times, shape (T,) [s]; None lets the solver choose.
+
+    Returns:
+        scipy's OdeResult (t, y of shape (2 n_q, T), status, message).
+
+    Raises:
+        DynamicsError: the EOM could not be evaluated at a state the solver tried.
+    """
+    n_q = system.n_q
+
+    def rhs(t: float, y: Array) -> Array:
+        terms = system.evaluate(y[:n_q], y[n_q:], loads(t))
+        return np.concatenate([y[n_q:], np.linalg.solve(terms.mass, terms.force)])
+
+    result: object = solve_ivp(rhs, t_span, np.asarray(y0, dtype=float), method=method, rtol=rtol, atol=atol,
+                               t_eval=t_eval)
+    return result
