@@ -6,11 +6,12 @@ import sys
 import time
 from collections.abc import Callable
 
-from bench import statics
+from bench import dynamics, statics
 
-#: (name, run) in the order they run; later issues append dynamics sections here
+#: (name, run) in the order they run
 SECTIONS: list[tuple[str, Callable[[], None]]] = [
     ('statics', statics.run),
+    ('dynamics', dynamics.run),
 ]
 
 

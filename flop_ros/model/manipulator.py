@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -12,6 +12,9 @@ from numpy.typing import ArrayLike, NDArray
 from flop_ros.model.errors import ConfigError
 from flop_ros.model.params import ModuleParams
 from flop_ros.model.statics import Equilibrium, LoadCase, SeriesGrid
+
+if TYPE_CHECKING:
+    from flop_ros.model.dynamics import Trajectory
 
 Array = NDArray[np.float64]
 StaticMethod = Literal['ritz', 'ritz_galerkin', 'cosserat', 'constant_curvature']
@@ -161,3 +164,22 @@ class Manipulator:
             return solve_cosserat(self.lengths, case, grid.node_arc)
         from flop_ros.model.constant_curvature import solve_constant_curvature
         return solve_constant_curvature(self.lengths, case, grid.node_arc)
+
+    def simulate(self, duration: float, pressures: Any, tip_force: Any = (0.0, 0.0, 0.0),
+                 tip_torque: Any = (0.0, 0.0, 0.0), dt: float = 1e-3, q0: ArrayLike | None = None,
+                 **options: Any) -> Trajectory:
+        """Simulate the Ritz dynamics; see `flop_ros.model.dynamics.simulate` for every option.
+
+        Args:
+            duration: simulated time [s].
+            pressures: gauge pressures [Pa], shape (n_modules, 3) or (3 n_modules,), or a function of t.
+            tip_force: tip force in `flop_base` [N], shape (3,), or a function of t.
+            tip_torque: tip torque in `flop_base` [N m], shape (3,), or a function of t.
+            dt: time step [s].
+            q0: initial coordinates; None starts at rest in the equilibrium for the inputs at t = 0.
+
+        Returns:
+            The trajectory: t (T,), q (T, n_states), tip_position (T, 3).
+        """
+        from flop_ros.model.dynamics import simulate
+        return simulate(self, duration, pressures, tip_force, tip_torque, dt=dt, q0=q0, **options)
