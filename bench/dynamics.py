@@ -4,9 +4,11 @@
   from Python with preallocated outputs, i.e. including numba's dispatch (~0.2 us per array
   argument); time.perf_counter over CALLS calls after a warm-up, median of REPEATS such blocks.
   Also the same calls from a compiled loop: the arithmetic alone, as the steppers see it.
-- Real-time factor: `RitzDynamics.step` (linearly implicit Euler, dt = 1 ms, input validation
-  included) over a 2 s pressure step from the straight arm at rest: simulated time / wall time,
-  median of REPEATS runs.
+- Real-time factor: `RitzDynamics.step` (the production ROS2 Rosenbrock-W and the linearly implicit
+  Euler, dt = 1 ms, input validation included) over a 2 s pressure step from the straight arm at
+  rest: simulated time / wall time, median of REPEATS runs.
+- Accuracy at 1 ms: the largest tip deviation from a fine RK4 solution (dt = 10 us) during the
+  first 0.3 s after a 100 kPa step, when the lightly damped 46 Hz axial mode rings.
 - Modes: eigenvalues of the first-order system [[0, I], [M^-1 K, -M^-1 C]] of one module at rest
   under gravity (K = dQ/dq), for both readings of the damping (see flop_ros.model.dynamics).
 
@@ -76,9 +78,9 @@ def eom_time(n_modules: int, points: int) -> tuple[float, float]:
     return float(np.median(times)), float(np.median(inner))
 
 
-def realtime_factor(n_modules: int, points: int) -> tuple[float, float, float]:
+def realtime_factor(n_modules: int, points: int, method: str) -> tuple[float, float, float]:
     """(median and best real-time factor, median step time [s]) of RitzDynamics.step at 1 ms, 2 s pressure step."""
-    dyn = RitzDynamics(_robot(n_modules), points)
+    dyn = RitzDynamics(_robot(n_modules), points, method=method)  # type: ignore[arg-type]
     pressures = np.zeros(3 * n_modules)
     pressures[0], pressures[-2] = 100e3, 60e3
     n_steps = round(DURATION / DT)
@@ -94,6 +96,21 @@ def realtime_factor(n_modules: int, points: int) -> tuple[float, float, float]:
             raise RuntimeError(dyn.message)
     wall = float(np.median(walls))
     return DURATION / wall, DURATION / min(walls), wall / n_steps
+
+
+ACCURACY_T = 0.3
+
+
+def step_response(n_modules: int, method: str, dt: float) -> Array:
+    """Tip positions [m] every dt after a 100 kPa step on input 1 of every module, from rest, shape (T, 3)."""
+    dyn = RitzDynamics(_robot(n_modules), 3, method=method)  # type: ignore[arg-type]
+    dyn.reset(dyn.equilibrium(np.zeros(3 * n_modules)).q)
+    pressures = np.tile([100e3, 0.0, 0.0], n_modules)
+    tips = []
+    for _ in range(round(ACCURACY_T / dt)):
+        dyn.step(dt, pressures)
+        tips.append(dyn.tip_position)
+    return np.array(tips)
 
 
 def modes(damping: str, points: int = 3) -> tuple[Array, Array, Array]:
@@ -146,15 +163,25 @@ def run() -> None:
             if points == 3:
                 checks.append((f'{n} mod EOM evaluation (3 pts)', us, f'<= {EOM_US[n]:g} us', us <= EOM_US[n]))
 
-    print(f'\nReal-time factor of RitzDynamics.step (implicit Euler, dt = {DT * 1e3:g} ms, {DURATION:g} s pressure '
+    print(f'\nReal-time factor of RitzDynamics.step (dt = {DT * 1e3:g} ms, {DURATION:g} s pressure '
           f'step 100/60 kPa; median of {REPEATS} runs)')
-    print(f'{"modules":>7s} {"points":>6s} {"us/step":>8s} {"RTF":>7s} {"(best)":>8s}')
+    print(f'{"method":>14s} {"modules":>7s} {"points":>6s} {"us/step":>8s} {"RTF":>7s} {"(best)":>8s}')
+    for method in ('rosenbrock2', 'implicit_euler'):
+        for n in (1, 2):
+            for points in (3, 4, 5):
+                rtf, best, step = realtime_factor(n, points, method)
+                print(f'{method:>14s} {n:7d} {points:6d} {step * 1e6:8.2f} {rtf:7.1f}x {best:7.1f}x')
+                if points == 3:
+                    checks.append((f'{n} mod real-time factor ({method}, 3 pts)', rtf, f'>= {RTF[n]:g} x',
+                                   rtf >= RTF[n]))
+
+    print(f'\nAccuracy at dt = 1 ms: largest tip deviation from RK4 (dt = 10 us) in the first {ACCURACY_T:g} s '
+          'after a 100 kPa step on input 1 (3 points)')
     for n in (1, 2):
-        for points in (3, 4, 5):
-            rtf, best, step = realtime_factor(n, points)
-            print(f'{n:7d} {points:6d} {step * 1e6:8.2f} {rtf:7.1f}x {best:7.1f}x')
-            if points == 3:
-                checks.append((f'{n} mod real-time factor (3 pts)', rtf, f'>= {RTF[n]:g} x', rtf >= RTF[n]))
+        reference = step_response(n, 'rk4', 1e-5)[::100]
+        for method in ('rosenbrock2', 'implicit_euler'):
+            deviation = np.max(np.linalg.norm(step_response(n, method, DT) - reference, axis=1))
+            print(f'  {n} module(s) {method:>14s}: {deviation * 1e3:7.3f} mm')
 
     print('\nLinearised modes of one module at rest (hanging under gravity, no pressure)')
     for damping in ('lumped', 'distributed'):

@@ -52,7 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from flop_ros.model import _dynamics_kernels as _k
 from flop_ros.model.errors import ConfigError, FlopError
-from flop_ros.model.integrators import implicit_euler_step, rk4_step
+from flop_ros.model.integrators import implicit_euler_step, rk4_step, rosenbrock2_step
 from flop_ros.model.kinematics import quaternion_from_matrix
 from flop_ros.model.manipulator import POINTS_PER_MODULE, Manipulator, as_vector3
 from flop_ros.model.series import Series
@@ -60,13 +60,15 @@ from flop_ros.model.series import Series
 Array = NDArray[np.float64]
 AxialLaw = Literal['linear', 'neo_hookean']
 Damping = Literal['lumped', 'distributed']
-Method = Literal['implicit_euler', 'rk4']
+Method = Literal['rosenbrock2', 'implicit_euler', 'rk4']
 #: a constant input or a function of time t [s]
 Input = ArrayLike | Callable[[float], ArrayLike]
 
 AXIAL_LAWS: dict[str, int] = {'linear': _k.LINEAR, 'neo_hookean': _k.NEO_HOOKEAN}
 DAMPINGS: tuple[str, ...] = ('lumped', 'distributed')
-METHODS: tuple[str, ...] = ('implicit_euler', 'rk4')
+METHODS: tuple[str, ...] = ('rosenbrock2', 'implicit_euler', 'rk4')
+_STEPPERS: dict[str, Callable[..., int]] = {
+    'rosenbrock2': rosenbrock2_step, 'implicit_euler': implicit_euler_step, 'rk4': rk4_step}
 STATUS_MESSAGES = {
     _k.NON_FINITE: 'the state became non-finite or degenerate (a zero tangent)',
     _k.SOFTENING_LIMIT: ('a stretch reached 2, where the softened axial force E a (lambda-1)/lambda^2 peaks at '
@@ -430,7 +432,8 @@ class RitzDynamics:
     Args:
         robot: the arm.
         points_per_module: series points per module including the base (3, 4 or 5).
-        method: 'implicit_euler' (production: linearly implicit Euler, stable at 1 ms) or 'rk4'.
+        method: 'rosenbrock2' (production: second-order Rosenbrock-W, stable at 1 ms), 'implicit_euler'
+            (first order, fastest, damps the lightly damped modes numerically) or 'rk4' (reference).
         axial_law: 'linear' or 'neo_hookean' (see the module docstring).
         gauss_points: Gauss points per module for the nonlinear terms.
         damping: 'lumped' (c = mu l, default) or 'distributed' (c = mu per metre), see the module docstring.
@@ -447,7 +450,7 @@ class RitzDynamics:
         ConfigError: an unknown option.
     """
 
-    def __init__(self, robot: Manipulator, points_per_module: int = 3, method: Method = 'implicit_euler',
+    def __init__(self, robot: Manipulator, points_per_module: int = 3, method: Method = 'rosenbrock2',
                  axial_law: AxialLaw = 'linear', gauss_points: int = 6, damping: Damping = 'lumped',
                  jacobian_every: int = 20, jacobian_move: float = 3e-3) -> None:
         if method not in METHODS:
@@ -471,9 +474,9 @@ class RitzDynamics:
         sys = self.system
         # the stepper and its trailing arguments, bound once (attribute look-ups cost per step)
         model = (sys.model, sys.n_modules, sys.weights.shape[1], sys.softening, sys.law)
-        self._stepper: Callable[..., int] = implicit_euler_step if method == 'implicit_euler' else rk4_step
+        self._stepper = _STEPPERS[method]
         self._step_args: tuple[object, ...] = model
-        if method == 'implicit_euler':
+        if method != 'rk4':
             self._step_args = (*model, self._jac, self._jac_info, self.jacobian_every, self.jacobian_move,
                                sys.fd_step)
         self._n_inputs = (3 * sys.n_modules,)
@@ -670,7 +673,7 @@ def _as_function(value: Input, name: str) -> Callable[[float], ArrayLike]:
 
 def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: Input = _ZERO3,
              tip_torque: Input = _ZERO3, dt: float = 1e-3, q0: ArrayLike | None = None,
-             v0: ArrayLike | None = None, method: Method = 'implicit_euler', points_per_module: int = 3,
+             v0: ArrayLike | None = None, method: Method = 'rosenbrock2', points_per_module: int = 3,
              axial_law: AxialLaw = 'linear', damping: Damping = 'lumped') -> Trajectory:
     """Simulate the Ritz dynamics for `duration` seconds (DESIGN.md section 3, Manipulator.simulate).
 
@@ -687,7 +690,7 @@ def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: I
         q0: initial coordinates, shape (n_q,) [m]; None starts at rest in the equilibrium for the
             inputs at t = 0.
         v0: initial rates, shape (n_q,) [m/s]; None is rest.
-        method: 'implicit_euler' or 'rk4'.
+        method: 'rosenbrock2' (default), 'implicit_euler' or 'rk4'.
         points_per_module: series points per module including the base (3, 4 or 5).
         axial_law: 'linear' or 'neo_hookean'.
         damping: 'lumped' or 'distributed' (see the module docstring).

@@ -1,6 +1,6 @@
 """Time integrators of the Ritz dynamics M(q) q_ddot = Q(q, q_dot, inputs) on y = (q, v).
 
-- `implicit_euler_step` (production): the linearly implicit Euler (a first-order Rosenbrock-W
+- `implicit_euler_step`: the linearly implicit Euler (a first-order Rosenbrock-W
   method) (I - h J) dy = h f(y) with J = [[0, I], [M^-1 K, -M^-1 C]], K = dQ/dq by forward
   differences, refreshed every `every` steps or when q has moved by more than `move_tol` since,
   and the damping matrix C exact each step. The block system is solved without M^-1:
@@ -9,6 +9,10 @@
   exact K. Explicit schemes are out of reach at 1 ms: Eq. 18 read literally (damping='distributed')
   puts a bending mode near -9300 1/s, and with 5 points per module even the lumped reading has one
   near -7500 1/s (one module, see bench/dynamics.py).
+- `rosenbrock2_step` (production): the two-stage Rosenbrock-W method ROS2 (Verwer et al. 1999,
+  gamma = 1 + 1/sqrt 2) with the same iteration matrix: second order for any K (a W-method), L-stable
+  with the exact K, so it keeps the lightly damped 46 Hz axial mode that implicit Euler damps out at
+  1 ms (time constant ~25 ms instead of ~34 s) while the stiff modes stay stable.
 - `rk4_step`: classical fixed-step RK4, for reference (stable for dt <~ 2.7 ms at 3 points and
   lumped damping, 0.3 ms with distributed damping, one module; less with more points or modules).
 - `integrate_solve_ivp`: scipy.integrate.solve_ivp with any of its methods, for reference.
@@ -105,21 +109,10 @@ def implicit_euler_step(y, h, pressures, force, torque, model, n_mod, n_g, softe
     status = eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, True, False, m, f, c, kin, grad)
     if status != OK:
         return status
-    refresh = jac_info[0] >= every
-    if not refresh:
-        for i in range(n_q):
-            if abs(q[i] - jac_info[1 + i]) > move_tol:
-                refresh = True
-                break
-    if refresh:
-        q_work = np.empty(n_q)
-        status = stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, f, fd_step,
-                           jac, q_work, m, c, kin, grad)
-        if status != OK:
-            return status
-        jac_info[0] = 0.0
-        for i in range(n_q):
-            jac_info[1 + i] = q[i]
+    status = _refresh_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, f, a, a,
+                                kin, grad, jac, jac_info, every, move_tol, fd_step)
+    if status != OK:
+        return status
     # (M + h C - h^2 K) dv = h (Q + h K v)
     h2 = h * h
     for i in range(n_q):
@@ -140,6 +133,131 @@ def implicit_euler_step(y, h, pressures, force, torque, model, n_mod, n_g, softe
     for i in range(n_q):
         q[i] = q_new[i]
         v[i] = rhs[i]
+    jac_info[0] += 1.0
+    return OK
+
+
+@njit(cache=True)
+def _refresh_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, f, m, c, kin, grad,  # type: ignore[no-untyped-def]
+                       jac, jac_info, every, move_tol, fd_step):
+    """Refresh K = dQ/dq by forward differences when it is `every` steps old or q moved by > move_tol."""
+    n_q = q.shape[0]
+    refresh = jac_info[0] >= every
+    if not refresh:
+        for i in range(n_q):
+            if abs(q[i] - jac_info[1 + i]) > move_tol:
+                refresh = True
+                break
+    if not refresh:
+        return OK
+    q_work = np.empty(n_q)
+    status = stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, f, fd_step,
+                       jac, q_work, m, c, kin, grad)
+    if status != OK:
+        return status
+    jac_info[0] = 0.0
+    for i in range(n_q):
+        jac_info[1 + i] = q[i]
+    return OK
+
+
+@njit(cache=True)
+def _w_solve(m, c, jac, g, rq, rv, out_q, out_v):  # type: ignore[no-untyped-def]
+    """Solve (I - g W) (kq, kv) = (rq, M^-1 Mrv) with W = [[0, I], [M^-1 K, -M^-1 C]].
+
+    `rv` is passed premultiplied by M; eliminating kq = rq + g kv leaves
+    (M + g C - g^2 K) kv = M rv + g K rq. Returns False for a singular matrix.
+    """
+    n_q = rq.shape[0]
+    a = np.empty((n_q, n_q))
+    for i in range(n_q):
+        acc = rv[i]
+        for j in range(n_q):
+            a[i, j] = m[i, j] + g * c[i, j] - g * g * jac[i, j]
+            acc += g * jac[i, j] * rq[j]
+        out_v[i] = acc
+    if not solve_in_place(a, out_v):
+        return False
+    for i in range(n_q):
+        out_q[i] = rq[i] + g * out_v[i]
+    return True
+
+
+ROS2_GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+
+
+@njit(cache=True)
+def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softening, law,  # type: ignore[no-untyped-def]
+                     jac, jac_info, every, move_tol, fd_step):
+    """One ROS2 (Rosenbrock-W, order 2) step of size h [s] on y = (q, v), in place.
+
+    (I - gamma h W) k1 = F(y_n);  (I - gamma h W) k2 = F(y_n + h k1) - 2 k1;
+    y_n+1 = y_n + h (3 k1 + k2)/2, with W built from M, C at y_n and the refreshed K.
+    Arguments and return value as for `implicit_euler_step`.
+    """
+    n_q = y.shape[0] // 2
+    basis, weights, coef, mass, gravity = unpack_model(model, n_mod, n_g, n_q)
+    loads = np.empty(6 + 3 * n_mod)
+    status = assemble_loads(pressures, force, torque, coef, loads)
+    if status != OK:
+        return status
+    q = y[:n_q]
+    v = y[n_q:]
+    m = np.empty((n_q, n_q))
+    c = np.empty((n_q, n_q))
+    m2 = np.empty((n_q, n_q))
+    c2 = np.empty((n_q, n_q))
+    f = np.empty(n_q)
+    kin = np.empty((0, 0, 4))  # per-point outputs, not wanted here
+    grad = np.empty((0, 0, 7, 0))
+    status = eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, True, False, m, f, c, kin, grad)
+    if status != OK:
+        return status
+    status = _refresh_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, f, m2, c2,
+                                kin, grad, jac, jac_info, every, move_tol, fd_step)
+    if status != OK:
+        return status
+    g = ROS2_GAMMA * h
+    k1q = np.empty(n_q)
+    k1v = np.empty(n_q)
+    if not _w_solve(m, c, jac, g, v, f, k1q, k1v):
+        return SINGULAR_MATRIX
+    q_s = np.empty(n_q)
+    v_s = np.empty(n_q)
+    for i in range(n_q):
+        q_s[i] = q[i] + h * k1q[i]
+        v_s[i] = v[i] + h * k1v[i]
+    if not _stretch_ok(q_s, basis, softening, law):
+        return SOFTENING_LIMIT
+    a_s = np.empty(n_q)
+    status = _acceleration(q_s, v_s, loads, basis, weights, coef, mass, gravity, softening, law, m2, c2, kin,
+                           grad, a_s)
+    if status != OK:
+        return status
+    # second right-hand side F(y*) - 2 k1, its v part premultiplied by M(y_n)
+    rq = np.empty(n_q)
+    rv = np.empty(n_q)
+    for i in range(n_q):
+        rq[i] = v_s[i] - 2.0 * k1q[i]
+    for i in range(n_q):
+        acc = 0.0
+        for j in range(n_q):
+            acc += m[i, j] * (a_s[j] - 2.0 * k1v[j])
+        rv[i] = acc
+    k2q = np.empty(n_q)
+    k2v = np.empty(n_q)
+    if not _w_solve(m, c, jac, g, rq, rv, k2q, k2v):
+        return SINGULAR_MATRIX
+    for i in range(n_q):
+        q_s[i] = q[i] + 0.5 * h * (3.0 * k1q[i] + k2q[i])
+        v_s[i] = v[i] + 0.5 * h * (3.0 * k1v[i] + k2v[i])
+        if not (math.isfinite(q_s[i]) and math.isfinite(v_s[i])):
+            return NON_FINITE
+    if not _stretch_ok(q_s, basis, softening, law):
+        return SOFTENING_LIMIT
+    for i in range(n_q):
+        q[i] = q_s[i]
+        v[i] = v_s[i]
     jac_info[0] += 1.0
     return OK
 

@@ -230,7 +230,7 @@ def test_energy_conserved_without_damping(n_modules, axial_law):
     np.testing.assert_allclose(dyn.q[1::3], 0.0, atol=1e-12)  # stays planar
 
 
-@pytest.mark.parametrize(('method', 'dt'), [('rk4', 1e-5), ('implicit_euler', 1e-3)])
+@pytest.mark.parametrize(('method', 'dt'), [('rk4', 1e-5), ('implicit_euler', 1e-3), ('rosenbrock2', 1e-3)])
 def test_energy_decays_monotonically_with_damping(method, dt):
     robot = Manipulator([ModuleParams.stiff_flop()] * 2, gravity=(0, 0, 9.81), stretch_softening=False)
     dyn = RitzDynamics(robot, 3, method=method)
@@ -255,7 +255,9 @@ def test_energy_refuses_softening():
 @pytest.mark.parametrize(('n_modules', 'damping'), [(1, 'lumped'), (2, 'distributed')])
 def test_long_simulation_comes_to_rest_at_equilibrium(n_modules, damping):
     robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)
-    dyn = RitzDynamics(robot, 3, damping=damping)
+    # implicit Euler: its numerical damping lets the almost undamped 46 Hz axial mode (Table I damping,
+    # decay time ~34 s) settle within the run; ROS2 keeps it ringing, as the physics does
+    dyn = RitzDynamics(robot, 3, damping=damping, method='implicit_euler')
     pressures = np.tile([60 * KPA, 20 * KPA, 0.0], n_modules)
     force = (0.02, -0.01, 0.0)
     eq = dyn.equilibrium(pressures, force)
@@ -284,27 +286,39 @@ def test_simulate_with_functions_of_time():
     assert traj.tip_position[-1, 0] < -1e-3  # input 1 bends toward -x
 
 
+def test_rosenbrock2_converges_at_second_order():
+    robot = Manipulator([ModuleParams.stiff_flop()])
+    q0 = RitzDynamics(robot).equilibrium(np.zeros(3)).q
+    pressures = [50 * KPA, 0.0, 0.0]
+    reference = simulate(robot, 0.02, pressures, q0=q0, dt=2.5e-6, method='rk4').q[-1]
+    errors = [np.max(np.abs(simulate(robot, 0.02, pressures, q0=q0, dt=dt, method='rosenbrock2').q[-1] - reference))
+              for dt in (1e-4, 5e-5, 2.5e-5)]
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((ratios > 3.5) & (ratios < 4.6)), ratios  # measured 4.07, 4.15
+
+
 def test_implicit_euler_converges_at_first_order():
     robot = Manipulator([ModuleParams.stiff_flop()])
     q0 = RitzDynamics(robot).equilibrium(np.zeros(3)).q
     pressures = [50 * KPA, 0.0, 0.0]
     reference = simulate(robot, 0.04, pressures, q0=q0, dt=2e-5, method='rk4').q[-1]
-    errors = [np.max(np.abs(simulate(robot, 0.04, pressures, q0=q0, dt=dt).q[-1] - reference))
-              for dt in (2e-3, 1e-3, 5e-4, 2.5e-4)]
+    errors = [np.max(np.abs(simulate(robot, 0.04, pressures, q0=q0, dt=dt, method='implicit_euler').q[-1]
+                            - reference)) for dt in (2e-3, 1e-3, 5e-4, 2.5e-4)]
     ratios = np.array(errors[:-1]) / np.array(errors[1:])
     assert np.all((ratios > 1.7) & (ratios < 2.3)), ratios  # measured 1.90, 1.84, 1.96
     assert errors[1] < 0.5 * MM
 
 
+@pytest.mark.parametrize('method', ['rosenbrock2', 'implicit_euler'])
 @pytest.mark.parametrize('damping', ['lumped', 'distributed'])
 @pytest.mark.parametrize('points', [3, 4, 5])
 @pytest.mark.parametrize('n_modules', [1, 2])
-def test_implicit_euler_stable_at_1ms(n_modules, points, damping):
+def test_implicit_methods_stable_at_1ms(n_modules, points, damping, method):
     robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)
     pressures = np.zeros(3 * n_modules)
     pressures[0], pressures[-2] = 100 * KPA, 60 * KPA
     traj = simulate(robot, 2.0, lambda t: pressures * (t >= 0.1), dt=1e-3, points_per_module=points,
-                    damping=damping)
+                    damping=damping, method=method)
     assert traj.status == 'finished' and traj.t.shape == (2001,)
     assert np.all(np.isfinite(traj.q)) and np.all(np.isfinite(traj.v))
     assert np.max(np.abs(traj.q)) < 0.1 * n_modules and np.max(np.abs(traj.v)) < 1.0
@@ -328,7 +342,7 @@ def test_rk4_and_implicit_euler_agree_with_solve_ivp():
 
 # --- failures and validation -------------------------------------------------------------------
 
-@pytest.mark.parametrize('method', ['implicit_euler', 'rk4'])
+@pytest.mark.parametrize('method', ['rosenbrock2', 'implicit_euler', 'rk4'])
 def test_softening_limit_fails_then_step_raises(method):
     robot = Manipulator([ModuleParams.stiff_flop()], stretch_softening=True)
     dyn = RitzDynamics(robot, method=method)
