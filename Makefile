@@ -35,7 +35,14 @@ test: lint typecheck unit
 demo: venv
 	$(BIN)/flop_demo --out report
 
-bench: venv
+BENCH_STAMP := $(VENV)/.bench-installed
+
+$(BENCH_STAMP): requirements-bench.txt $(STAMP)
+	$(BIN)/python -m pip install -q -r requirements-bench.txt 2>&1 | { grep -v 'is ignored: it is neither' || true; }
+	touch $(BENCH_STAMP)
+
+# PyElastica is a benchmark extra only (requirements-bench.txt), never a runtime dependency
+bench: $(BENCH_STAMP)
 	$(BIN)/python -m bench
 
 clean:
