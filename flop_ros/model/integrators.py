@@ -74,6 +74,22 @@ def _stretch_ok(q, basis, softening, law):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
+def _accept(q, v, q_new, v_new, basis, softening, law, jac_info):  # type: ignore[no-untyped-def]
+    """Copy the new state into (q, v) if it is finite and every stretch has a root; returns a status."""
+    n_q = q.shape[0]
+    for i in range(n_q):
+        if not (math.isfinite(q_new[i]) and math.isfinite(v_new[i])):
+            return NON_FINITE
+    if not _stretch_ok(q_new, basis, softening, law):
+        return SOFTENING_LIMIT
+    for i in range(n_q):
+        q[i] = q_new[i]
+        v[i] = v_new[i]
+    jac_info[0] += 1.0
+    return OK
+
+
+@njit(cache=True)
 def implicit_euler_step(y, h, pressures, force, torque, model, n_mod, n_g, softening, law,  # type: ignore[no-untyped-def]
                         jac, jac_info, every, move_tol, fd_step):
     """One linearly implicit Euler step of size h [s] on y = (q, v), shape (2 n_q,), in place.
@@ -126,15 +142,7 @@ def implicit_euler_step(y, h, pressures, force, torque, model, n_mod, n_g, softe
     for i in range(n_q):
         rhs[i] += v[i]  # v_new
         q_new[i] = q[i] + h * rhs[i]
-        if not (math.isfinite(q_new[i]) and math.isfinite(rhs[i])):
-            return NON_FINITE
-    if not _stretch_ok(q_new, basis, softening, law):
-        return SOFTENING_LIMIT
-    for i in range(n_q):
-        q[i] = q_new[i]
-        v[i] = rhs[i]
-    jac_info[0] += 1.0
-    return OK
+    return _accept(q, v, q_new, rhs, basis, softening, law, jac_info)
 
 
 @njit(cache=True)
@@ -251,15 +259,7 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softenin
     for i in range(n_q):
         q_s[i] = q[i] + 0.5 * h * (3.0 * k1q[i] + k2q[i])
         v_s[i] = v[i] + 0.5 * h * (3.0 * k1v[i] + k2v[i])
-        if not (math.isfinite(q_s[i]) and math.isfinite(v_s[i])):
-            return NON_FINITE
-    if not _stretch_ok(q_s, basis, softening, law):
-        return SOFTENING_LIMIT
-    for i in range(n_q):
-        q[i] = q_s[i]
-        v[i] = v_s[i]
-    jac_info[0] += 1.0
-    return OK
+    return _accept(q, v, q_s, v_s, basis, softening, law, jac_info)
 
 
 @njit(cache=True)
