@@ -18,6 +18,7 @@ Table I modules, stretch softening on, gravity along the backbone.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 from numba import njit
@@ -25,6 +26,7 @@ from numpy.typing import NDArray
 
 from flop_ros.model import Manipulator, ModuleParams
 from flop_ros.model import _dynamics_kernels as kernels
+from flop_ros.model.cosserat import solve_cosserat
 from flop_ros.model.dynamics import RitzDynamics, RitzSystem
 
 Array = NDArray[np.float64]
@@ -147,6 +149,41 @@ def _verdict(ok: bool) -> str:
     return 'PASS' if ok else 'MISS'
 
 
+#: (label, pressures per module [Pa], tip force [N]) for the equilibrium comparison
+EQUILIBRIUM_CASES = [
+    ('150 kPa input 1', (150e3, 0.0, 0.0), (0.0, 0.0, 0.0)),
+    ('150 kPa + 1 N axial', (150e3, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    ('150 kPa + 0.5 N in plane', (150e3, 0.0, 0.0), (0.5, 0.0, 0.0)),
+    ('150 kPa + 1 N out of plane', (150e3, 0.0, 0.0), (0.0, 1.0, 0.0)),
+]
+
+
+def equilibrium_gaps() -> None:
+    """Print how far the positions-only dynamics' equilibrium lies from the Cosserat statics, and why.
+
+    The Cosserat reference is solved as is, with torsion made rigid (K_u,z x 1e6), and with shear and
+    torsion made rigid (K_v,xy x 1e6 too): the last one is the Kirchhoff rod the dynamics models.
+    """
+    print('\nDynamics equilibrium (3 points, F(q, 0) = 0) vs Cosserat statics: tip distance [mm]')
+    print(f'{"modules":>7s} {"case":28s} {"cosserat":>9s} {"no twist":>9s} {"Kirchhoff":>10s}')
+    for n in (1, 2):
+        robot = _robot(n)
+        grid = robot.series_grid(3)
+        dyn = RitzDynamics(robot, 3)
+        for label, per_module, force in EQUILIBRIUM_CASES:
+            pressures = np.tile(per_module, n)
+            tip = dyn.equilibrium(pressures, force).q[-3:]
+            case = robot.load_case(pressures, force)
+            ku_rigid = case.ku * np.array([1.0, 1.0, 1e6])
+            kv_rigid = case.kv * np.array([1e6, 1e6, 1.0])
+            refs = [solve_cosserat(robot.lengths, c, grid.node_arc).tip_position
+                    for c in (case, replace(case, ku=ku_rigid), replace(case, ku=ku_rigid, kv=kv_rigid))]
+            gaps = ' '.join(f'{np.linalg.norm(tip - r) * 1e3:9.3f}' for r in refs)
+            print(f'{n:7d} {label:28s} {gaps}')
+    print('  (shear, about L/(G a) = 2.1 mm/N, and torsion under out-of-plane loads are not in the '
+          'positions-only model)')
+
+
 def run() -> None:
     """Measure and print EOM cost, real-time factors and the linearised modes, then the targets."""
     t_start = time.perf_counter()
@@ -182,6 +219,8 @@ def run() -> None:
         for method in ('rosenbrock2', 'implicit_euler'):
             deviation = np.max(np.linalg.norm(step_response(n, method, DT) - reference, axis=1))
             print(f'  {n} module(s) {method:>14s}: {deviation * 1e3:7.3f} mm')
+
+    equilibrium_gaps()
 
     print('\nLinearised modes of one module at rest (hanging under gravity, no pressure)')
     for damping in ('lumped', 'distributed'):
