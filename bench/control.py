@@ -1,0 +1,144 @@
+"""Control and observation benchmark (Eq. 23, flop_ros.model.control).
+
+- Circle tracking: `TipController` (defaults: three closed-loop poles at 50 rad/s, x, y of the tip
+  plus the 75 kPa common-mode row, pressures in [0, 150 kPa]) at 1 kHz on the nominal Table I model,
+  against a 1 ms implicit-Euler Ritz plant: nominal, E -10 %, E +10 %, tip mass +20 %, a 20 ms
+  first-order pressure lag, and all of E -10 %, mass +20 %, lag together. The circle: 5 mm radius in
+  x-y about the axis, period 3 s, the radius ramped in over 1 s; z is not commanded, the 75 kPa
+  common mode sets the height (~47.4 mm, 3.3 mm above rest) and keeps every chamber between ~25 and
+  ~125 kPa around the circle. Metrics over t >= 1.5 s (two full turns): lateral RMS and max error,
+  commanded pressures outside the bounds (samples), infeasible ticks, controller wall time per tick
+  (median and 99th percentile, `TipController.update` including its model evaluations).
+- Observer: `ForceObserver` (defaults) at 1 kHz against the plant at a constant 50 kPa common mode
+  with a lateral tip force, constant (0.2, -0.1) N or 0.5 Hz (0.2 sin, 0.1 cos) N, tip measured with
+  0.02 mm (1 sigma, per axis, white) noise; error = RMS over t >= 0.5 s of the lateral error vector,
+  in % of the force amplitude (|(0.2, -0.1)| resp. 0.2 N). Matched model, E -10 % and E +10 %
+  plants, and the paper's 'coupled' form (all three tip rows) for comparison.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flop_ros.model import Manipulator, ModuleParams
+from flop_ros.model.control import (
+    CircleReference,
+    ControllerParams,
+    ForceObserver,
+    ObserverParams,
+    TipController,
+    make_plant,
+    run_tip_tracking,
+)
+
+Array = NDArray[np.float64]
+
+MM = 1e-3
+KPA = 1e3
+P_MIN, P_MAX = 0.0, 150 * KPA
+CIRCLE = CircleReference(radius=5 * MM, period=3.0, ramp=1.0)
+DURATION = 7.0
+SETTLE = 1.5
+NOISE = 0.02 * MM
+#: targets: circle RMS [mm] nominal / with +-10 % stiffness; observer lateral error [%] matched / 10 % stiffness
+RMS_NOMINAL, RMS_STIFFNESS = 0.2, 0.5
+OBS_MATCHED, OBS_STIFFNESS = 5.0, 10.0
+
+PLANTS: list[tuple[str, dict[str, float]]] = [
+    ('nominal', {}),
+    ('E -10 %', {'youngs_scale': 0.9}),
+    ('E +10 %', {'youngs_scale': 1.1}),
+    ('tip mass +20 %', {'tip_mass_scale': 1.2}),
+    ('20 ms pressure lag', {'pressure_lag': 0.02}),
+    ('E -10 %, mass +20 %, lag', {'youngs_scale': 0.9, 'tip_mass_scale': 1.2, 'pressure_lag': 0.02}),
+]
+
+
+def _verdict(ok: bool) -> str:
+    return 'PASS' if ok else 'MISS'
+
+
+def circle(robot: Manipulator, plant_kw: dict[str, float]) -> dict[str, float]:
+    run = run_tip_tracking(make_plant(**plant_kw), TipController(robot), CIRCLE, DURATION)
+    m = run.t >= SETTLE
+    err = np.linalg.norm((run.tip - run.reference)[m, :2], axis=1)
+    out_of_bounds = int(np.sum((run.command < P_MIN) | (run.command > P_MAX)))
+    return {'rms': float(np.sqrt(np.mean(err**2))) / MM, 'max': float(np.max(err)) / MM, 'oob': out_of_bounds,
+            'infeasible': int(np.sum(~run.feasible)), 'p_lo': float(run.command.min()) / KPA,
+            'p_hi': float(run.command.max()) / KPA, 'z': float(np.mean(run.tip[m, 2])) / MM,
+            'tick_med': float(np.median(run.tick_time)) * 1e6,
+            'tick_p99': float(np.percentile(run.tick_time, 99)) * 1e6, 'failed': run.status != 'finished'}
+
+
+def _constant(t: float) -> Array:
+    return np.array([0.2, -0.1, 0.0])
+
+
+def _sine(t: float) -> Array:
+    return np.array([0.2 * np.sin(np.pi * t), 0.1 * np.cos(np.pi * t), 0.0])
+
+
+def observer(robot: Manipulator, sinusoid: bool, youngs_scale: float = 1.0, params: ObserverParams | None = None,
+             duration: float = 3.0) -> tuple[float, float, float]:
+    """Lateral RMS and max error [% of amplitude] and the median tick time [us]."""
+    force = _sine if sinusoid else _constant
+    amplitude = 0.2 if sinusoid else float(np.linalg.norm([0.2, -0.1]))
+    plant = make_plant(youngs_scale=youngs_scale)
+    p = np.full(3, 50 * KPA)
+    plant.settle(p, force(0.0))
+    obs = ForceObserver(robot, params)
+    obs.reset(pressures=p)
+    rng = np.random.default_rng(7)
+    n = int(round(duration * 1e3))
+    err, ticks = [], []
+    for i in range(n):
+        t = i * 1e-3
+        measured = plant.tip_position + NOISE * rng.standard_normal(3)
+        c0 = time.perf_counter()
+        out = obs.update(t, measured, plant.applied)
+        ticks.append(time.perf_counter() - c0)
+        if t >= 0.5:
+            err.append(float(np.linalg.norm(out.force[:2] - force(t)[:2])))
+        plant.step(1e-3, p, force(t))
+    e = np.array(err) / amplitude * 100.0
+    return float(np.sqrt(np.mean(e**2))), float(np.max(e)), float(np.median(ticks)) * 1e6
+
+
+def run() -> None:
+    robot = Manipulator([ModuleParams.stiff_flop()])
+    par = ControllerParams()
+    print(f'circle: radius {CIRCLE.radius / MM:g} mm, period {CIRCLE.period:g} s, common mode '
+          f'{par.common_mode / KPA if isinstance(par.common_mode, float) else par.common_mode} kPa, bounds '
+          f'[{P_MIN / KPA:g}, {P_MAX / KPA:g}] kPa, gains kp {par.kp:g} 1/s^2, kd {par.kd:g} 1/s, ki {par.ki:g} 1/s^3')
+    print(f'{"plant":26s} {"RMS mm":>8s} {"max mm":>8s} {"out-of-bounds":>13s} {"infeasible":>10s} '
+          f'{"p range kPa":>13s} {"z mm":>6s} {"tick us (med/p99)":>18s}  verdict')
+    for name, kw in PLANTS:
+        r = circle(robot, kw)
+        target = RMS_NOMINAL if not kw else RMS_STIFFNESS
+        ok = not r['failed'] and r['rms'] <= target and r['oob'] == 0
+        print(f'{name:26s} {r["rms"]:8.4f} {r["max"]:8.4f} {r["oob"]:13d} {r["infeasible"]:10d} '
+              f'{r["p_lo"]:6.1f}-{r["p_hi"]:<6.1f} {r["z"]:6.2f} {r["tick_med"]:8.0f}/{r["tick_p99"]:<8.0f}  '
+              f'{_verdict(ok)} (RMS <= {target:g} mm, 0 out of bounds)')
+
+    print(f'observer: 50 kPa common mode, tip noise {NOISE / MM:g} mm, lateral error in % of the amplitude '
+          '(RMS / max over t >= 0.5 s)')
+    cases: list[tuple[str, float, ObserverParams | None, float | None]] = [
+        ('matched', 1.0, None, OBS_MATCHED),
+        ('E -10 % plant', 0.9, None, OBS_STIFFNESS),
+        ('E +10 % plant', 1.1, None, OBS_STIFFNESS),
+        ("E -10 % plant, 'coupled' form", 0.9, ObserverParams(axial='coupled'), None),
+    ]
+    for name, scale, params, target in cases:
+        for sinusoid in (False, True):
+            rms, peak, tick = observer(robot, sinusoid, scale, params)
+            kind = '0.5 Hz sinusoid' if sinusoid else 'constant'
+            verdict = ('(comparison: the paper\'s form, no target)' if target is None
+                       else f'{_verdict(rms <= target)} (<= {target:g} %)')
+            print(f'  {name:31s} {kind:15s} {rms:6.2f} % / {peak:6.2f} %   tick {tick:4.0f} us  {verdict}')
+
+
+if __name__ == '__main__':
+    run()
