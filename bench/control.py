@@ -2,7 +2,7 @@
 
 - Circle tracking: `TipController` (defaults: three closed-loop poles at 50 rad/s, x, y of the tip
   plus the 75 kPa common-mode row, pressures in [0, 150 kPa]) at 1 kHz on the nominal Table I model,
-  against a 1 ms implicit-Euler Ritz plant: nominal, E -10 %, E +10 %, tip mass +20 %, a 20 ms
+  against a 1 ms Ritz plant (production ROS2 stepper): nominal, E -10 %, E +10 %, tip mass +20 %, a 20 ms
   first-order pressure lag, and all of E -10 %, mass +20 %, lag together. The circle: 5 mm radius in
   x-y about the axis, period 3 s, the radius ramped in over 1 s; z is not commanded, the 75 kPa
   common mode sets the height (~47.4 mm, 3.3 mm above rest) and keeps every chamber between ~25 and

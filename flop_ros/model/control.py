@@ -1138,7 +1138,7 @@ class ForceObserver:
 # --- plants and scenarios for tests and benchmarks ------------------------------------------------
 
 class LaggedPlant:
-    """The Ritz dynamics (1 ms implicit Euler) behind a first-order pressure lag: the test plant.
+    """The Ritz dynamics (production ROS2 stepper) behind a first-order pressure lag: the test plant.
 
     p_applied' = (p_command - p_applied) / lag, discretised exactly over each step (lag 0: no lag).
 
@@ -1156,7 +1156,7 @@ class LaggedPlant:
         _check_positive('pressure_lag', pressure_lag)
         self.robot = robot
         self.pressure_lag = float(pressure_lag)
-        self.dynamics = RitzDynamics(robot, points_per_module, 'implicit_euler')
+        self.dynamics = RitzDynamics(robot, points_per_module)
         system = self.dynamics.system
         self._tip = system.series.node_index(system.n_modules - 1, system.points_per_module - 1)
         self.applied = np.zeros(3 * system.n_modules)
