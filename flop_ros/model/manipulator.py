@@ -24,6 +24,8 @@ POINTS_PER_MODULE = (3, 4, 5)
 
 def as_float_array(value: ArrayLike, name: str) -> Array:
     """np.asarray(value, dtype=float), raising ConfigError naming the argument when it is not numeric."""
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        return value  # the common case, without numpy's conversion machinery
     try:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -32,8 +34,8 @@ def as_float_array(value: ArrayLike, name: str) -> Array:
 
 
 def _all_finite(arr: Array) -> bool:
-    """Whether every entry is finite (a sum is NaN or inf if any entry is; cheaper than np.isfinite)."""
-    return math.isfinite(float(arr.sum()))
+    """Whether every entry is finite (for the few entries of an input, cheaper than np.isfinite)."""
+    return all(map(math.isfinite, arr.ravel().tolist()))
 
 
 def as_vector3(value: ArrayLike, name: str) -> Array:

@@ -154,6 +154,7 @@ class SeriesGrid:
         n_nodes = points_per_module - 1
         self.series = Series(tuple(float(x) for x in lengths), n_nodes)
         n_mod, n_q = self.series.n_modules, self.series.n_q
+        self.n_q = n_q  #: number of generalised coordinates
         n_seg = segments_per_node * n_nodes
         self.steps = np.asarray(lengths, dtype=float) / n_seg
         self.node_grid = np.arange(1, n_nodes + 1) * segments_per_node
@@ -202,11 +203,6 @@ class SeriesGrid:
         self.node_arc = np.concatenate([np.sum(lengths[:k]) + lengths[k] * np.arange(1, n_nodes + 1) / n_nodes
                                         for k in range(n_mod)])
 
-    @property
-    def n_q(self) -> int:
-        """Number of generalised coordinates."""
-        return self.series.n_q
-
     def straight_q(self) -> Array:
         """Q of the undeformed straight arm, shape (n_q,) [m]."""
         q = np.zeros(self.n_q)
@@ -247,7 +243,8 @@ class SeriesGrid:
         points = np.empty((n_mod, n_grid, 3))
         frames = np.empty((n_mod, n_grid, 3, 3))
         tangents = np.empty((n_mod, n_grid, 3))
-        jac, jac_valid = self._jacobians.get(method, (np.empty((self.n_q, self.n_q)), False))
+        stored = self._jacobians.get(method)
+        jac, jac_valid = stored if stored is not None else (np.empty((self.n_q, self.n_q)), False)
         q, status, iterations, residual = _kernels.solve_newton(
             code, start, case.force, case.torque, case.gravity, self.mu_half, self.ptip_half,
             self.pgrav_half, self.psi_grid, self.weights, self.galerkin_matrix, self.node_grid,
