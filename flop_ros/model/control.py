@@ -285,6 +285,8 @@ class InputTerms:
         pressure: C_p = dQ/dp, shape (n_q, 3 n_modules) [N/Pa] (None when not requested).
         force: C_f = dQ/df_tip, shape (n_q, 3) [N/N] (None when not requested).
         loads: the loads vector h was evaluated with, shape (n_loads,).
+        zero_load_force: Q(q, v) with every load zero (weight and internal forces only), shape (n_q,) [N].
+        inputs: B = dQ/dloads (`RitzSystem.force_and_inputs`), shape (n_q, n_loads).
     """
 
     mass: Array
@@ -292,6 +294,8 @@ class InputTerms:
     pressure: Array | None
     force: Array | None
     loads: Array
+    zero_load_force: Array | None = None
+    inputs: Array | None = None
 
 
 class ModelTerms:
@@ -299,9 +303,11 @@ class ModelTerms:
 
     Q(q, v, loads) is linear in the loads vector (DESIGN.md; `RitzSystem.loads`), and the loads
     vector is linear in (p, f, tau). Both maps are read once from `RitzSystem.loads`, so this class
-    does not assume the layout of the loads vector; an input column is Q(q, v, base + e_j) - Q(q, v, base)
-    for the loads entries j the input touches. The tip-force columns are cached when they do not
-    depend on q (the positions-only model: Psi_tip^T).
+    does not assume the layout of the loads vector. `at` takes M, Q at zero loads and B = dQ/dloads
+    from one compiled pass (`RitzSystem.force_and_inputs`, no Gauss-point gradients), then
+    h = Q0 + B loads(known inputs), C_p = B dloads/dp, C_f = B dloads/df (~25 us per tick for one
+    module instead of 1 + 3 n_modules full evaluations); `_columns` keeps the reference form by
+    differences of `RitzSystem.evaluate`, Q(q, v, base + e_j) - Q(q, v, base).
 
     Args:
         system: the nominal model.
@@ -391,13 +397,12 @@ class ModelTerms:
         f = np.zeros(3) if (tip_force is None or want_force) else tip_force
         tau = np.zeros(3) if tip_torque is None else tip_torque
         base = self.loads(p, f, tau)
-        terms = self.system.evaluate(q, v, base)
-        c_p = self._columns(q, v, base, self._p_rows, self.per_pressure, terms.force) if want_pressure else None
-        c_f = None
-        if want_force:
-            c_f = (self._force_cache if self._force_cache is not None
-                   else self._columns(q, v, base, self._f_rows, self.per_force, terms.force))
-        return InputTerms(mass=terms.mass, h=terms.force, pressure=c_p, force=c_f, loads=base)
+        # one compiled pass: M, Q at zero loads and B = dQ/dloads (Q is linear in the loads vector)
+        mass, q0, b_loads = self.system.force_and_inputs(q, v)
+        h = q0 + b_loads @ base
+        c_p = b_loads[:, self._p_rows] @ self.per_pressure[self._p_rows] if want_pressure else None
+        c_f = b_loads[:, self._f_rows] @ self.per_force[self._f_rows] if want_force else None
+        return InputTerms(mass=mass, h=h, pressure=c_p, force=c_f, loads=base, zero_load_force=q0, inputs=b_loads)
 
 
 def _axes_indices(axes: str, name: str) -> NDArray[np.intp]:
@@ -454,11 +459,19 @@ class ControllerParams:
             (or mid-range).
         mode: 'position' or 'force' (tip-force control for a known position profile, Sec. IV).
         force_axes: force-controlled components ('force' mode), a subset of `axes`.
-        force_kp: proportional gain on the force error [N/N] (force mode).
-        force_ki: integral gain on the force error [1/s] (force mode).
+        force_kp: proportional gain on the force error [N/N] (force mode). Default 0: the model's tip
+            force f_sp + force_kp (f_sp - f) with f = -k x acts as (1 + force_kp) times the contact
+            stiffness on the tip, which the pressure lag cannot damp (0.5 rang up slowly on a
+            300 N/m contact behind a 20 ms lag); the integral alone makes the force exact.
+        force_ki: integral gain on the force error [1/s] (force mode): the force loop's bandwidth.
         contact_kp: position gain on the force-controlled axes [1/s^2] (force mode; 0 = the paper's
             pure known-profile rows).
-        contact_kd: velocity damping on the force-controlled axes [1/s] (force mode).
+        contact_kd: velocity damping injected on the force-controlled axes [1/s] (force mode). The
+            contact mode (tip mass on the arm's and the contact's stiffness, ~150 rad/s for 300 N/m)
+            is lightly damped and sits far above the pressure bandwidth (1/lag = 50 rad/s for 20 ms),
+            where only a fraction of the demanded damping arrives: 1000 1/s keeps that mode damped
+            even when the contact is emulated with a held (sampled) force, whose half-step delay adds
+            k dt/2 of negative damping (test_tip_force_control_known_position).
     """
 
     kp: float = 7500.0
@@ -479,10 +492,10 @@ class ControllerParams:
     node: tuple[int, int] | tuple[tuple[int, int], ...] | None = None
     mode: ControlMode = 'position'
     force_axes: str = ''
-    force_kp: float = 0.5
+    force_kp: float = 0.0
     force_ki: float = 30.0
     contact_kp: float = 0.0
-    contact_kd: float = 40.0
+    contact_kd: float = 1000.0
 
     def __post_init__(self) -> None:
         for name in ('kp', 'kd', 'ki', 'common_mode_weight', 'regularization', 'velocity_filter',
@@ -1084,8 +1097,8 @@ class ForceObserver:
         h = terms.h + (terms.force @ f_known if decoupled else 0.0)  # the known axial load, not estimated
         internal_mode = par.axial == 'internal'
         if internal_mode:  # lateral tip force and a uniform internal axial force as the unknowns
-            c_u = np.column_stack([terms.force[:, :2],
-                                   self.terms.internal_axial_column(self.q_hat, self.v_hat, terms.loads, terms.h)])
+            assert terms.inputs is not None
+            c_u = np.column_stack([terms.force[:, :2], terms.inputs[:, self.terms.axial_load_rows].sum(axis=1)])
         else:
             c_u = terms.force[:, ax]
         b_tip = (self._a_filt + par.kd * (v_f - self.v_hat[tip]) + par.kp * (x_f - self.q_hat[tip]))[ax]

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from flop_ros.model import _dynamics_kernels as _k
@@ -79,6 +80,39 @@ STATUS_MESSAGES = {
 _ZERO3 = (0.0, 0.0, 0.0)
 #: Gauss-Legendre points for the constant mass matrix and weight: exact for Psi^T Psi (degree <= 10)
 _EXACT_GAUSS = 8
+
+
+@njit(cache=True)
+def _force_and_inputs_kernel(q, v, basis, weights, coef, mass, gravity, softening, law, m_out, q0_out, b_out,  # type: ignore[no-untyped-def]
+                             f_j, c_scratch, kin, grad):
+    """`RitzSystem.force_and_inputs` in one compiled call: M, Q0 at zero loads, then B column by column.
+
+    Reuses `_dynamics_kernels.eom` (matrices once, no gradients; force-only for the unit loads); the tip
+    force enters Q as Psi_tip^T F on the last node's coordinates, so its columns are unit vectors.
+    Returns the first non-OK status of eom, else OK.
+    """
+    n_q = q.shape[0]
+    n_loads = b_out.shape[1]
+    loads = np.zeros(n_loads)
+    status = _k.eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, True, False,
+                    m_out, q0_out, c_scratch, kin, grad)
+    if status != _k.OK:
+        return status
+    for j in range(n_loads):
+        if j < 3:
+            for i in range(n_q):
+                b_out[i, j] = 0.0
+            b_out[n_q - 3 + j, j] = 1.0
+            continue
+        loads[j] = 1.0
+        status = _k.eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, False, False,
+                        m_out, f_j, c_scratch, kin, grad)
+        loads[j] = 0.0
+        if status != _k.OK:
+            return status
+        for i in range(n_q):
+            b_out[i, j] = f_j[i] - q0_out[i]
+    return _k.OK
 
 
 class DynamicsError(FlopError, RuntimeError):
@@ -361,6 +395,42 @@ class RitzSystem:
         return EomTerms(mass=m, force=f, damping=c, stretch=kin[..., 0], curvature=kin[..., 1:],
                         stretch_gradient=grad[:, :, 0], curvature_gradient=grad[:, :, 1:4],
                         tangent_gradient=grad[:, :, 4:])
+
+    def force_and_inputs(self, q: ArrayLike, v: ArrayLike, gravity_scale: float = 1.0) -> tuple[Array, Array, Array]:
+        """M(q), Q(q, v) at zero loads and the input matrix B = dQ/dloads: Q(q, v, loads) = Q0 + B loads.
+
+        The fast path of the controllers: Q is linear in the loads vector (`loads`), so B is exact
+        (column j = Q(q, v, e_j) - Q0, rounding aside). One call of the compiled kernel with the
+        matrices but without the Gauss-point gradients, then one force-only call per loads entry
+        (the damping matrix and the kinematics of `evaluate` are not returned).
+
+        Args:
+            q: generalised coordinates, shape (n_q,) [m].
+            v: their rates, shape (n_q,) [m/s].
+            gravity_scale: factor on the weight (load continuation).
+
+        Returns:
+            (M, Q0, B) with shapes (n_q, n_q) [kg], (n_q,) [N], (n_q, 6 + 3 n_modules) [N per loads unit].
+
+        Raises:
+            ConfigError: q or v malformed or non-finite.
+            DynamicsError: the EOM is undefined at q (status message).
+        """
+        q_arr, v_arr = self.validated_state(q, 'q'), self.validated_state(v, 'v')
+        n_q, n_loads = self.n_q, 6 + 3 * self.n_modules
+        work = getattr(self, '_fast_work', None)
+        if work is None:
+            # scratch the kernel needs but does not write without gradients (matching ndim, minimal size)
+            work = (np.empty((n_q, n_q)), np.empty((1, 1, 4)), np.empty((1, 1, 7, 1)), np.empty(n_q))
+            self._fast_work = work
+        c_scratch, kin, grad, f_j = work
+        gravity = self.gravity_force if gravity_scale == 1.0 else gravity_scale * self.gravity_force
+        m, q0, b_mat = np.empty((n_q, n_q)), np.empty(n_q), np.empty((n_q, n_loads))
+        status = _force_and_inputs_kernel(q_arr, v_arr, self.basis, self.weights, self.coef, self.mass_t, gravity,
+                                          self.softening, self.law, m, q0, b_mat, f_j, c_scratch, kin, grad)
+        if status != _k.OK:
+            raise DynamicsError(STATUS_MESSAGES[status])
+        return m, q0, b_mat
 
     def stiffness(self, q: ArrayLike, v: ArrayLike, loads: ArrayLike, gravity_scale: float = 1.0) -> Array:
         """The Jacobian dQ/dq at (q, v) by forward differences, shape (n_q, n_q) [N/m]; arguments as `evaluate`.

@@ -190,14 +190,15 @@ def test_infeasible_setpoint_reported_no_windup(robot):
     assert recovery['freeze'] < recovery['none']
 
 
-@pytest.mark.xfail(strict=True, reason='against the production ROS2 plant, which keeps the lightly damped '
-                   'lateral mode ringing (Table I damping), the force PI loop on a 300 N/m contact with a 20 ms '
-                   'lag oscillates (+-7 N after 4 s); it settled only against the numerically damped '
-                   'implicit-Euler plant. Needs damping injection / a force-loop redesign.')
-def test_tip_force_control_known_position(robot):
-    """Force rows: the tip pressed into a 300 N/m contact reaches the force setpoint (20 ms lag plant)."""
+@pytest.mark.parametrize('youngs_scale', [0.9, 1.0, 1.1], ids=['E-10', 'E', 'E+10'])
+def test_tip_force_control_known_position(robot, youngs_scale):
+    """Force rows: the tip pressed into a 300 N/m contact reaches the force setpoint (20 ms lag plant, E +-10 %).
+
+    The contact force is sampled once per tick and held over the plant step, as a real sensor loop would:
+    its half-step delay is negative damping (k dt / 2) the force mode's damping injection must beat.
+    """
     k_env = 300.0
-    plant = make_plant(pressure_lag=0.02)
+    plant = make_plant(youngs_scale=youngs_scale, pressure_lag=0.02)
     ctl = TipController(robot, ControllerParams(mode='force', force_axes='x'))
     p0 = np.full(3, 75 * KPA)
     plant.settle(p0)
@@ -213,6 +214,7 @@ def test_tip_force_control_known_position(robot):
         plant.step(1e-3, out.pressures, f_env)
         forces.append(f_env[0])
     np.testing.assert_allclose(np.mean(forces[-200:]), -0.1, rtol=0.03)
+    assert np.ptp(forces[-200:]) < 0.02  # settled, not ringing (the old PI loop rang up to +-7 N)
     assert abs(plant.tip_position[1]) < 0.05 * MM
 
 
