@@ -122,10 +122,7 @@ def implicit_euler_step(y, h, pressures, force, torque, model, n_mod, n_g, softe
     f, rhs, q_new = vecs[0], vecs[1], vecs[2]
     kin = np.empty((0, 0, 4))  # per-point outputs, not wanted here
     grad = np.empty((0, 0, 7, 0))
-    status = eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, True, False, m, f, c, kin, grad)
-    if status != OK:
-        return status
-    status = _refresh_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, f, a, a,
+    status = _eom_and_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, m, f, c, a,
                                 kin, grad, jac, jac_info, every, move_tol, fd_step)
     if status != OK:
         return status
@@ -146,9 +143,16 @@ def implicit_euler_step(y, h, pressures, force, torque, model, n_mod, n_g, softe
 
 
 @njit(cache=True)
-def _refresh_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, f, m, c, kin, grad,  # type: ignore[no-untyped-def]
-                       jac, jac_info, every, move_tol, fd_step):
-    """Refresh K = dQ/dq by forward differences when it is `every` steps old or q moved by > move_tol."""
+def _eom_and_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, m, f, c, work,  # type: ignore[no-untyped-def]
+                       kin, grad, jac, jac_info, every, move_tol, fd_step):
+    """M, Q, C at the start of a step (into m, f, c) and a refreshed K = dQ/dq (into jac).
+
+    K is refreshed by forward differences when it is `every` steps old or q has moved by more than
+    move_tol since; `work` is scratch of shape (n_q, n_q).
+    """
+    status = eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, True, False, m, f, c, kin, grad)
+    if status != OK:
+        return status
     n_q = q.shape[0]
     refresh = jac_info[0] >= every
     if not refresh:
@@ -160,7 +164,7 @@ def _refresh_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softeni
         return OK
     q_work = np.empty(n_q)
     status = stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, f, fd_step,
-                       jac, q_work, m, c, kin, grad)
+                       jac, q_work, work, work, kin, grad)
     if status != OK:
         return status
     jac_info[0] = 0.0
@@ -218,10 +222,7 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softenin
     f = np.empty(n_q)
     kin = np.empty((0, 0, 4))  # per-point outputs, not wanted here
     grad = np.empty((0, 0, 7, 0))
-    status = eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, True, False, m, f, c, kin, grad)
-    if status != OK:
-        return status
-    status = _refresh_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, f, m2, c2,
+    status = _eom_and_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, m, f, c, m2,
                                 kin, grad, jac, jac_info, every, move_tol, fd_step)
     if status != OK:
         return status
