@@ -306,8 +306,7 @@ class ModelTerms:
     does not assume the layout of the loads vector. `at` takes M, Q at zero loads and B = dQ/dloads
     from one compiled pass (`RitzSystem.force_and_inputs`, no Gauss-point gradients), then
     h = Q0 + B loads(known inputs), C_p = B dloads/dp, C_f = B dloads/df (~25 us per tick for one
-    module instead of 1 + 3 n_modules full evaluations); `_columns` keeps the reference form by
-    differences of `RitzSystem.evaluate`, Q(q, v, base + e_j) - Q(q, v, base).
+    module instead of 1 + 3 n_modules full evaluations).
 
     Args:
         system: the nominal model.
@@ -333,7 +332,6 @@ class ModelTerms:
         self.per_torque = np.column_stack([system.loads(zero_p, z3, eye3[i]) for i in range(3)])
         self._p_rows = np.flatnonzero(np.any(self.per_pressure != 0.0, axis=1))
         self._f_rows = np.flatnonzero(np.any(self.per_force != 0.0, axis=1))
-        self._n_loads = base.shape[0]
         # the loads entry of each module's axial pressure force: all three chambers load it equally
         axial = []
         for k in range(system.n_modules):
@@ -344,37 +342,10 @@ class ModelTerms:
                 raise ConfigError(msg)
             axial.append(int(hits[0]))
         self.axial_load_rows = np.array(axial, dtype=np.intp)
-        self._force_cache: Array | None = None
-        q0, v0 = system.straight_q(), np.zeros(system.n_q)
-        rng = np.random.default_rng(0)
-        q1 = q0 + 1e-3 * float(np.sum(system.robot.lengths)) * rng.standard_normal(system.n_q)
-        c0 = self._columns(q0, v0, np.zeros(self._n_loads), self._f_rows, self.per_force)
-        c1 = self._columns(q1, v0, np.zeros(self._n_loads), self._f_rows, self.per_force)
-        if np.allclose(c0, c1, rtol=0.0, atol=1e-12):
-            self._force_cache = c0
 
     def loads(self, pressures: Array, tip_force: Array, tip_torque: Array) -> Array:
         """The loads vector of `RitzSystem.loads` from (p [Pa], f [N], tau [N m]), by the linear maps."""
         out: Array = self.per_pressure @ pressures + self.per_force @ tip_force + self.per_torque @ tip_torque
-        return out
-
-    def _columns(self, q: Array, v: Array, base: Array, rows: NDArray[np.intp], per: Array,
-                 q_base: Array | None = None) -> Array:
-        system = self.system
-        ref = system.evaluate(q, v, base).force if q_base is None else q_base
-        cols = np.empty((system.n_q, rows.shape[0]))
-        for k, j in enumerate(rows):
-            load = base.copy()
-            load[j] += 1.0
-            cols[:, k] = system.evaluate(q, v, load).force - ref
-        out: Array = cols @ per[rows]
-        return out
-
-    def internal_axial_column(self, q: Array, v: Array, base: Array, q_base: Array) -> Array:
-        """dQ/dN for an internal axial force N [N] added to every module's axial pressure force, shape (n_q,)."""
-        load = base.copy()
-        load[self.axial_load_rows] += 1.0
-        out: Array = self.system.evaluate(q, v, load).force - q_base
         return out
 
     def at(self, q: Array, v: Array, pressures: Array | None = None, tip_force: Array | None = None,

@@ -38,16 +38,6 @@ def quaternion_from_matrix(rot: Array) -> Array:
     return quat if quat[3] >= 0.0 else -quat
 
 
-def matrix_from_quaternion(quat: Array) -> Array:
-    """Rotation matrix of a quaternion (x, y, z, w), shape (3, 3)."""
-    x, y, z, w = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
 def skew(vec: Array) -> Array:
     """[a]x such that [a]x b = a x b, shape (3, 3)."""
     a = np.asarray(vec, dtype=float)
