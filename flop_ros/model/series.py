@@ -10,6 +10,7 @@ keeps the series linear in q (DESIGN.md, model notes).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -64,12 +65,13 @@ class Series:
         start = 3 * (self.nodes_per_module * module + node - 1)
         return slice(start, start + 3)
 
-    def _module_maps(self) -> list[tuple[Array, Array, Array]]:
-        """Per module: base value map B (3, n_q), base slope map D (3, n_q), coefficient tensor.
+    @cached_property
+    def _coefficients(self) -> list[Array]:
+        """Per module the coefficient tensor A, shape (3, n_deg, n_q): rho*_c(s) = sum_d s^d A[c, d] q.
 
-        The coefficient tensor A has shape (3, n_deg, n_q): rho*_c(s) = sum_d s^d A[c, d] q.
+        Module k >= 1 takes its base value and slope from module k-1's tip (the chain).
         """
-        maps: list[tuple[Array, Array, Array]] = []
+        maps: list[Array] = []
         n_nodes = self.nodes_per_module
         base = np.zeros((3, self.n_q))
         slope = np.zeros((3, self.n_q))
@@ -84,7 +86,7 @@ class Series:
                 conditions = [base[c]] + ([slope[c]] if with_slope else []) + [m[c] for m in node_maps]
                 cond = np.array(conditions)
                 coeff[c, :basis.shape[0]] = basis @ cond
-            maps.append((base.copy(), slope.copy(), coeff))
+            maps.append(coeff)
             base = node_maps[-1]
             powers = np.arange(n_deg)
             dpow = np.where(powers > 0, powers * length ** np.maximum(powers - 1, 0), 0.0)
@@ -105,7 +107,7 @@ class Series:
         if derivative not in (0, 1, 2):
             msg = f'`derivative` must be 0, 1 or 2, got {derivative!r}'
             raise ValueError(msg)
-        coeff = self._module_maps()[module][2]
+        coeff = self._coefficients[module]
         n_deg = coeff.shape[1]
         powers = np.arange(n_deg)
         s = np.asarray(s, dtype=float)
