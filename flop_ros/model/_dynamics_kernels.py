@@ -13,8 +13,7 @@ Layout (n_mod modules, n_g Gauss points per module, n_q generalised coordinates)
     mass: (n_q, n_q) constant translational mass matrix M_t [kg]; gravity: (n_q,) the constant
         generalised weight [N]; both precomputed exactly.
     loads: (6 + 3 n_mod,) F_tip [N] (3), M_tip [N m] (3), then per module f_pz [N], tau_px, tau_py [N m].
-    model: basis, weights, coef, mass and gravity raveled into one array (`unpack_model`): the
-        steppers take that one argument, as each array argument costs ~0.2 us of numba dispatch.
+    The steppers take these arrays packed into one (`flop_ros.model._packed`).
     kin: (n_mod, n_g, 4) output: stretch lambda and curvature kappa_b (3) at the Gauss points.
     grad: (n_mod, n_g, 7, n_q) output: dlambda/dq (row 0), dkappa_b/dq (rows 1-3), dt/dq (rows 4-6);
         module k depends on the first 3 N (k + 1) coordinates only, the other columns are not written.
@@ -52,18 +51,6 @@ N_COEF = 14
 
 #: 1 + t_z below which a module's tangent has turned back on its base axis (shortest arc undefined)
 _FRAME_EPS = 1e-9
-
-
-@njit(cache=True)
-def unpack_model(model, n_mod, n_g, n_q):  # type: ignore[no-untyped-def]
-    """Views (basis, weights, coef, mass, gravity) of a model raveled in that order."""
-    sizes = (n_mod * (n_g + 1) * 2 * n_q, n_mod * n_g, n_mod * N_COEF, n_q * n_q)
-    o1 = sizes[0]
-    o2 = o1 + sizes[1]
-    o3 = o2 + sizes[2]
-    o4 = o3 + sizes[3]
-    return (model[:o1].reshape((n_mod, n_g + 1, 2, n_q)), model[o1:o2].reshape((n_mod, n_g)),
-            model[o2:o3].reshape((n_mod, N_COEF)), model[o3:o4].reshape((n_q, n_q)), model[o4:o4 + n_q])
 
 
 @njit(cache=True)
@@ -323,26 +310,6 @@ def eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_m
     for i in range(n_q):
         if not math.isfinite(q_out[i]):
             return NON_FINITE
-    return OK
-
-
-@njit(cache=True)
-def stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, q_base, step,  # type: ignore[no-untyped-def]
-              jac, q_work, m_work, c_work, kin, grad):
-    """Forward-difference dQ/dq at (q, v) into `jac` (n_q, n_q) [N/m]; q_base = Q(q, v), step [m]."""
-    n_q = q.shape[0]
-    for i in range(n_q):
-        q_work[i] = q[i]
-    f = np.empty(n_q)
-    for j in range(n_q):
-        q_work[j] = q[j] + step
-        status = eom(q_work, v, loads, basis, weights, coef, mass, gravity, softening, law, False, False,
-                     m_work, f, c_work, kin, grad)
-        q_work[j] = q[j]
-        if status != OK:
-            return status
-        for i in range(n_q):
-            jac[i, j] = (f[i] - q_base[i]) / step
     return OK
 
 

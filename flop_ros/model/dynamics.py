@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -52,6 +52,8 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from flop_ros.model import _dynamics_kernels as _k
+from flop_ros.model import _packed
+from flop_ros.model import _shear_kernels as _s
 from flop_ros.model.errors import ConfigError, FlopError
 from flop_ros.model.integrators import implicit_euler_step, rk4_step, rosenbrock2_step
 from flop_ros.model.kinematics import quaternion_from_matrix
@@ -83,30 +85,29 @@ _EXACT_GAUSS = 8
 
 
 @njit(cache=True)
-def _force_and_inputs_kernel(q, v, basis, weights, coef, mass, gravity, softening, law, m_out, q0_out, b_out,  # type: ignore[no-untyped-def]
-                             f_j, c_scratch, kin, grad):
+def _force_and_inputs_kernel(model, n_mod, n_g, q, v, softening, law, m_out, q0_out, b_out):  # type: ignore[no-untyped-def]
     """`RitzSystem.force_and_inputs` in one compiled call: M, Q0 at zero loads, then B column by column.
 
-    Reuses `_dynamics_kernels.eom` (matrices once, no gradients; force-only for the unit loads); the tip
-    force enters Q as Psi_tip^T F on the last node's coordinates, so its columns are unit vectors.
-    Returns the first non-OK status of eom, else OK.
+    Q is linear in the loads, so column j is Q(e_j) - Q0; in the Kirchhoff model the tip force enters
+    Q as Psi_tip^T F on the last node's coordinates, so its columns are unit vectors. Returns the
+    first non-OK status of the EOM, else OK.
     """
     n_q = q.shape[0]
     n_loads = b_out.shape[1]
     loads = np.zeros(n_loads)
-    status = _k.eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, True, False,
-                    m_out, q0_out, c_scratch, kin, grad)
+    c_scratch = np.empty((n_q, n_q))
+    status = _packed.evaluate(model, n_mod, n_g, q, v, loads, softening, law, True, m_out, q0_out, c_scratch)
     if status != _k.OK:
         return status
+    f_j = np.empty(n_q)
     for j in range(n_loads):
-        if j < 3:
+        if j < 3 and model[0] == _packed.KIRCHHOFF:
             for i in range(n_q):
                 b_out[i, j] = 0.0
             b_out[n_q - 3 + j, j] = 1.0
             continue
         loads[j] = 1.0
-        status = _k.eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, False, False,
-                        m_out, f_j, c_scratch, kin, grad)
+        status = _packed.evaluate(model, n_mod, n_g, q, v, loads, softening, law, False, m_out, f_j, c_scratch)
         loads[j] = 0.0
         if status != _k.OK:
             return status
@@ -129,9 +130,11 @@ class EomTerms:
         damping: C(q), shape (n_q, n_q) [N s/m].
         stretch: lambda at the Gauss points, shape (n_modules, n_gauss).
         curvature: kappa_b in `flop_base`, shape (n_modules, n_gauss, 3) [1/m].
-        stretch_gradient: dlambda/dq, shape (n_modules, n_gauss, n_q) [1/m].
-        curvature_gradient: dkappa_b/dq, shape (n_modules, n_gauss, 3, n_q) [1/m^2].
-        tangent_gradient: dt/dq, shape (n_modules, n_gauss, 3, n_q) [1/m].
+        stretch_gradient: dlambda/dq, shape (n_modules, n_gauss, n_q) [1/m] (Kirchhoff model only).
+        curvature_gradient: dkappa_b/dq, shape (n_modules, n_gauss, 3, n_q) [1/m^2] (Kirchhoff model only).
+        tangent_gradient: dt/dq, shape (n_modules, n_gauss, 3, n_q) [1/m] (Kirchhoff model only).
+        shear_strain: |v_perp| at the Gauss points, shape (n_modules, n_gauss) (sheared model only).
+        torsion: u_z at the Gauss points, shape (n_modules, n_gauss) [1/m] (sheared model only).
     """
 
     mass: Array
@@ -139,9 +142,11 @@ class EomTerms:
     damping: Array
     stretch: Array
     curvature: Array
-    stretch_gradient: Array
-    curvature_gradient: Array
-    tangent_gradient: Array
+    stretch_gradient: Array | None = None
+    curvature_gradient: Array | None = None
+    tangent_gradient: Array | None = None
+    shear_strain: Array | None = None
+    torsion: Array | None = None
 
 
 @dataclass(frozen=True)
@@ -178,6 +183,7 @@ class RitzEquilibrium:
         residual: max|Q(q, 0)| [N].
         iterations: Newton iterations (all continuation stages together).
         message: what happened, in words.
+        tip_slice: where q holds the tip node (`RitzSystem.tip_slice`).
     """
 
     q: Array
@@ -185,11 +191,12 @@ class RitzEquilibrium:
     residual: float
     iterations: int
     message: str
+    tip_slice: slice = field(default_factory=lambda: slice(-3, None))
 
     @property
     def tip_position(self) -> Array:
         """Series tip node of the last module, shape (3,) [m]."""
-        out: Array = self.q[-3:].copy()
+        out: Array = self.q[self.tip_slice].copy()
         return out
 
 
@@ -203,6 +210,7 @@ class Trajectory:
         v: their rates, shape (T, n_q) [m/s].
         status: 'finished' or 'failed' (then the arrays end at the last good state).
         message: what happened, in words.
+        tip_slice: where q holds the tip node (`RitzSystem.tip_slice`).
     """
 
     t: Array
@@ -210,12 +218,24 @@ class Trajectory:
     v: Array
     status: str
     message: str
+    tip_slice: slice = field(default_factory=lambda: slice(-3, None))
 
     @property
     def tip_position(self) -> Array:
         """Series tip node of the last module, shape (T, 3) [m]."""
-        out: Array = self.q[:, -3:].copy()
+        out: Array = self.q[:, self.tip_slice].copy()
         return out
+
+
+def _lagrange(degree: int, x: Array, derivative: int = 0) -> Array:
+    """Lagrange basis on the nodes i/degree (i = 0..degree) at x, or its x-derivative, shape (degree + 1, len(x))."""
+    nodes = np.arange(degree + 1) / degree
+    rows = []
+    for i in range(degree + 1):
+        poly = np.polynomial.Polynomial.fromroots(np.delete(nodes, i))
+        poly = poly / poly(nodes[i])
+        rows.append(poly.deriv(derivative)(x) if derivative else poly(x))
+    return np.array(rows)
 
 
 def _shortest_arc(w: Array) -> Array:
@@ -255,7 +275,8 @@ class RitzSystem:
     """
 
     def __init__(self, robot: Manipulator, points_per_module: int = 3, axial_law: AxialLaw = 'linear',
-                 gauss_points: int = 6, damping: Damping = 'lumped') -> None:
+                 gauss_points: int = 6, damping: Damping = 'lumped', shear: bool = False, shear_nodes: int = 1,
+                 twist_degree: int = 2) -> None:
         if points_per_module not in POINTS_PER_MODULE:
             msg = f'`points_per_module` must be one of {POINTS_PER_MODULE}, got {points_per_module!r}'
             raise ConfigError(msg)
@@ -268,44 +289,54 @@ class RitzSystem:
         if damping not in DAMPINGS:
             msg = f'`damping` must be one of {DAMPINGS}, got {damping!r}'
             raise ConfigError(msg)
+        if not isinstance(shear, bool):
+            msg = f'`shear` must be True or False, got {shear!r}'
+            raise ConfigError(msg)
+        for name, value in (('shear_nodes', shear_nodes), ('twist_degree', twist_degree)):
+            if not (isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 4):
+                msg = f'`{name}` must be an integer in [1, 4], got {value!r}'
+                raise ConfigError(msg)
         self.robot = robot
         self.points_per_module = points_per_module
         self.axial_law = axial_law
         self.damping = damping
+        self.shear = shear
         self.law = AXIAL_LAWS[axial_law]
         self.softening = robot.stretch_softening
-        self.series = Series(tuple(float(x) for x in robot.lengths), points_per_module - 1)
-        n_mod, n_q = self.series.n_modules, self.series.n_q
+        self.series = Series(tuple(float(x) for x in robot.lengths), points_per_module - 1, free_base_slope=shear)
+        n_mod, n_series = self.series.n_modules, self.series.n_q
+        self.n_shear, self.n_twist = (shear_nodes, twist_degree) if shear else (0, 0)
+        self.extras_per_module = 2 * self.n_shear + self.n_twist
+        n_q = n_series + self.extras_per_module * n_mod
         self.n_modules, self.n_q = n_mod, n_q
+        #: q[tip_slice] is the series tip node (the arm's tip position)
+        self.tip_slice = self.series.node_index(n_mod - 1, points_per_module - 1)
 
         x, w = np.polynomial.legendre.leggauss(gauss_points)
-        self.basis = np.zeros((n_mod, gauss_points + 1, 2, n_q))
-        self.weights = np.zeros((n_mod, gauss_points))
-        self.coef = np.zeros((n_mod, _k.N_COEF))
         xe, we = np.polynomial.legendre.leggauss(_EXACT_GAUSS)
+        self.weights = np.zeros((n_mod, gauss_points))
+        self.coef = np.zeros((n_mod, _s.N_COEF_SHEAR if shear else _k.N_COEF))
         self.mass_t = np.zeros((n_q, n_q))
         self.gravity_force = np.zeros(n_q)
-        self.tip_d1 = np.zeros((n_mod, 3, n_q))
-        off_component = np.arange(3)[:, None] != np.arange(n_q)[None, :] % 3  # entries (c, j) with c != j % 3
+        d1 = np.zeros((n_mod, gauss_points + 1, 3, n_q))
+        d2 = np.zeros((n_mod, gauss_points + 1, 3, n_q))
+        d1_base = np.zeros((n_mod, 3, n_q))
+        shear_basis = np.zeros((n_mod, gauss_points + 1, 2, self.n_shear + 1))
+        twist_basis = np.zeros((n_mod, gauss_points + 1, 2, self.n_twist))
         for k, module in enumerate(robot.modules):
             length = module.length
             s = np.append(0.5 * length * (x + 1.0), length)
-            d1, d2 = self.series.evaluate(k, s, 1), self.series.evaluate(k, s, 2)
-            later = slice(3 * (points_per_module - 1) * (k + 1), None)  # coordinates of modules after k
-            if (np.any(d1 * off_component) or np.any(d2 * off_component) or np.any(d1[..., later])
-                    or np.any(d2[..., later])):
-                msg = 'the series is not component-wise and causal (the kernels rely on both)'
-                raise AssertionError(msg)
-            self.basis[k, :, 0] = np.sum(d1, axis=1)  # the one nonzero entry of each column
-            self.basis[k, :, 1] = np.sum(d2, axis=1)
+            d1[k, ..., :n_series] = self.series.evaluate(k, s, 1)
+            d2[k, ..., :n_series] = self.series.evaluate(k, s, 2)
+            d1_base[k, :, :n_series] = self.series.evaluate(k, np.zeros(1), 1)[0]
             self.weights[k] = 0.5 * length * w
-            self.tip_d1[k] = d1[-1]
             sigma_a = module.line_density
-            psi = self.series.evaluate(k, 0.5 * length * (xe + 1.0))
+            se = 0.5 * length * (xe + 1.0)
+            psi = self.series.evaluate(k, se)
             half_w = 0.5 * length * we
             # Eq. 16 (translation) and Eq. 14: constant, so integrated exactly here
-            self.mass_t += sigma_a * np.einsum('g,gcq,gcr->qr', half_w, psi, psi)
-            self.gravity_force += sigma_a * np.einsum('g,gcq,c->q', half_w, psi, robot.gravity)
+            self.mass_t[:n_series, :n_series] += sigma_a * np.einsum('g,gcq,gcr->qr', half_w, psi, psi)
+            self.gravity_force[:n_series] += sigma_a * np.einsum('g,gcq,c->q', half_w, psi, robot.gravity)
             cap = self.series.node_index(k, points_per_module - 1)
             self.mass_t[cap, cap] += module.tip_mass * np.eye(3)
             self.gravity_force[cap] += module.tip_mass * robot.gravity
@@ -320,9 +351,43 @@ class RitzSystem:
                 self.coef[k, _k.FZ + i] = f_p[2]
                 self.coef[k, _k.TX + i] = tau_p[0]
                 self.coef[k, _k.TY + i] = tau_p[1]
+            if shear:
+                self.coef[k, _s.GA] = module.shear_modulus * module.area
+                self.coef[k, _s.GJ] = module.shear_modulus * module.polar_inertia
+                shear_basis[k, :, 0] = _lagrange(self.n_shear, s / length).T
+                shear_basis[k, :, 1] = _lagrange(self.n_shear, s / length, 1).T / length
+                powers = np.arange(1, self.n_twist + 1)
+                twist_basis[k, :, 0] = (s[:, None] / length) ** powers
+                twist_basis[k, :, 1] = powers * (s[:, None] / length) ** (powers - 1) / length
+                # constant rotary inertia of the shear nodes and twist coefficients (see _shear_kernels)
+                ext = n_series + self.extras_per_module * k
+                lag = _lagrange(self.n_shear, se / length)[1:]
+                block = module.density * module.bending_inertia * np.einsum('g,ig,jg->ij', half_w, lag, lag)
+                for c in range(2):
+                    idx = ext + c + 2 * np.arange(self.n_shear)
+                    self.mass_t[np.ix_(idx, idx)] += block
+                mono = (se[None, :] / length) ** np.arange(1, self.n_twist + 1)[:, None]
+                idx = ext + 2 * self.n_shear + np.arange(self.n_twist)
+                self.mass_t[np.ix_(idx, idx)] += module.density * module.polar_inertia * np.einsum(
+                    'g,ig,jg->ij', half_w, mono, mono)
+        self.tip_d1 = d1[:, -1]
+        if shear:
+            tip_map = np.zeros((3, n_q))
+            tip_map[:, :n_series] = self.series.evaluate(n_mod - 1, np.array([robot.lengths[-1]]))[0]
+            self.model = _packed.pack(_packed.SHEARED, self.n_shear, self.n_twist, self.coef, d1, d2, d1_base,
+                                      shear_basis, twist_basis, self.weights, self.mass_t, self.gravity_force, tip_map)
+        else:
+            off_component = np.arange(3)[:, None] != np.arange(n_q)[None, :] % 3  # entries (c, j) with c != j % 3
+            for k in range(n_mod):
+                later = slice(3 * (points_per_module - 1) * (k + 1), None)  # coordinates of modules after k
+                if np.any(d1[k] * off_component) or np.any(d2[k] * off_component) or np.any(d1[k, ..., later]) \
+                        or np.any(d2[k, ..., later]):
+                    msg = 'the series is not component-wise and causal (the kernels rely on both)'
+                    raise AssertionError(msg)
+            self.basis = np.stack([d1.sum(axis=2), d2.sum(axis=2)], axis=2)  # the one nonzero entry of each column
+            self.model = _packed.pack(_packed.KIRCHHOFF, 0, 0, self.coef, self.basis, self.weights, self.mass_t,
+                                      self.gravity_force)
         self.fd_step = 1e-7 * float(np.sum(robot.lengths))
-        self.model = np.concatenate([self.basis.ravel(), self.weights.ravel(), self.coef.ravel(),
-                                     self.mass_t.ravel(), self.gravity_force])
         self._backbone_maps: dict[int, Array] = {}
 
     def straight_q(self) -> Array:
@@ -330,8 +395,8 @@ class RitzSystem:
         q = np.zeros(self.n_q)
         n_nodes = self.points_per_module - 1
         starts = np.concatenate([[0.0], np.cumsum(self.robot.lengths)[:-1]])
-        q[2::3] = np.concatenate([s0 + length * np.arange(1, n_nodes + 1) / n_nodes
-                                  for s0, length in zip(starts, self.robot.lengths, strict=True)])
+        q[2:self.series.n_nodes_q:3] = np.concatenate([s0 + length * np.arange(1, n_nodes + 1) / n_nodes
+                                                       for s0, length in zip(starts, self.robot.lengths, strict=True)])
         return q
 
     def pressures_vector(self, pressures: ArrayLike) -> Array:
@@ -370,6 +435,26 @@ class RitzSystem:
             raise ConfigError(msg)
         return arr
 
+    def _model_for(self, gravity_scale: float) -> Array:
+        """The packed model, with the weight scaled by gravity_scale (load continuation)."""
+        if gravity_scale == 1.0:
+            return self.model
+        model = self.model.copy()
+        start = model.size - self.n_q - (3 * self.n_q if self.shear else 0)  # gravity, then (sheared) tip_map
+        model[start:start + self.n_q] *= gravity_scale
+        return model
+
+    def _sheared_eom(self, q: Array, v: Array, loads: Array, gravity_scale: float, kin: Array,
+                     m: Array, f: Array, c: Array) -> Array:
+        """The sheared kernel with its per-point and energy/frame outputs; returns `out` (see _shear_kernels)."""
+        out = np.empty(11)
+        arrays = _packed.sheared_arrays(self._model_for(gravity_scale), self.n_modules, self.weights.shape[1],
+                                        self.n_q)
+        status = _s.eom(q, v, loads, *arrays, self.softening, self.law, True, m, f, c, kin, out)  # type: ignore[call-arg]
+        if status != _k.OK:
+            raise DynamicsError(STATUS_MESSAGES[status])
+        return out
+
     def evaluate(self, q: ArrayLike, v: ArrayLike, loads: ArrayLike, gravity_scale: float = 1.0) -> EomTerms:
         """M, Q and C at (q, v) and the Gauss-point kinematics.
 
@@ -387,6 +472,11 @@ class RitzSystem:
         loads = self.validated_loads(loads)
         n_q, n_mod, n_g = self.n_q, self.n_modules, self.weights.shape[1]
         m, c, f = np.empty((n_q, n_q)), np.empty((n_q, n_q)), np.empty(n_q)
+        if self.shear:
+            kin6 = np.empty((n_mod, n_g, 6))
+            self._sheared_eom(q_arr, v_arr, loads, gravity_scale, kin6, m, f, c)
+            return EomTerms(mass=m, force=f, damping=c, stretch=kin6[..., 0], curvature=kin6[..., 1:4],
+                            shear_strain=kin6[..., 4], torsion=kin6[..., 5])
         kin, grad = np.empty((n_mod, n_g, 4)), np.zeros((n_mod, n_g, 7, n_q))  # eom skips the zero columns
         status = _k.eom(q_arr, v_arr, loads, self.basis, self.weights, self.coef, self.mass_t,
                         gravity_scale * self.gravity_force, self.softening, self.law, True, True, m, f, c, kin, grad)
@@ -401,8 +491,8 @@ class RitzSystem:
 
         The fast path of the controllers: Q is linear in the loads vector (`loads`), so B is exact
         (column j = Q(q, v, e_j) - Q0, rounding aside). One call of the compiled kernel with the
-        matrices but without the Gauss-point gradients, then one force-only call per loads entry
-        (the damping matrix and the kinematics of `evaluate` are not returned).
+        matrices, then one force-only call per loads entry (the damping matrix and the kinematics of
+        `evaluate` are not returned).
 
         Args:
             q: generalised coordinates, shape (n_q,) [m].
@@ -418,16 +508,9 @@ class RitzSystem:
         """
         q_arr, v_arr = self.validated_state(q, 'q'), self.validated_state(v, 'v')
         n_q, n_loads = self.n_q, 6 + 3 * self.n_modules
-        work = getattr(self, '_fast_work', None)
-        if work is None:
-            # scratch the kernel needs but does not write without gradients (matching ndim, minimal size)
-            work = (np.empty((n_q, n_q)), np.empty((1, 1, 4)), np.empty((1, 1, 7, 1)), np.empty(n_q))
-            self._fast_work = work
-        c_scratch, kin, grad, f_j = work
-        gravity = self.gravity_force if gravity_scale == 1.0 else gravity_scale * self.gravity_force
         m, q0, b_mat = np.empty((n_q, n_q)), np.empty(n_q), np.empty((n_q, n_loads))
-        status = _force_and_inputs_kernel(q_arr, v_arr, self.basis, self.weights, self.coef, self.mass_t, gravity,
-                                          self.softening, self.law, m, q0, b_mat, f_j, c_scratch, kin, grad)
+        status = _force_and_inputs_kernel(self._model_for(gravity_scale), self.n_modules, self.weights.shape[1], q_arr,
+                                          v_arr, self.softening, self.law, m, q0, b_mat)
         if status != _k.OK:
             raise DynamicsError(STATUS_MESSAGES[status])
         return m, q0, b_mat
@@ -442,12 +525,9 @@ class RitzSystem:
         q_arr, v_arr = self.validated_state(q, 'q'), self.validated_state(v, 'v')
         loads = self.validated_loads(loads)
         base = self.evaluate(q_arr, v_arr, loads, gravity_scale).force
-        n_q, n_mod, n_g = self.n_q, self.n_modules, self.weights.shape[1]
-        jac = np.empty((n_q, n_q))
-        status = _k.stiffness(q_arr, v_arr, loads, self.basis, self.weights, self.coef, self.mass_t,
-                              gravity_scale * self.gravity_force, self.softening, self.law, base, self.fd_step, jac,
-                              np.empty(n_q), np.empty((n_q, n_q)), np.empty((n_q, n_q)), np.empty((n_mod, n_g, 4)),
-                              np.empty((n_mod, n_g, 7, n_q)))
+        jac = np.empty((self.n_q, self.n_q))
+        status = _packed.stiffness(self._model_for(gravity_scale), self.n_modules, self.weights.shape[1], q_arr, v_arr,
+                                   loads, self.softening, self.law, base, self.fd_step, jac)
         if status != _k.OK:
             raise DynamicsError(STATUS_MESSAGES[status])
         return jac
@@ -464,16 +544,32 @@ class RitzSystem:
             raise ConfigError(msg)
         q_arr, v_arr = self.validated_state(q, 'q'), self.validated_state(v, 'v')
         loads = self.validated_loads(loads)
-        status, elastic, pressure = _k.potentials(q_arr, loads, self.basis, self.weights, self.coef, self.law)
-        if status != _k.OK:
-            raise DynamicsError(STATUS_MESSAGES[status])
-        mass = self.evaluate(q_arr, v_arr, loads).mass
+        if self.shear:
+            n = self.n_q
+            mass = np.empty((n, n))
+            out = self._sheared_eom(q_arr, v_arr, loads, 1.0, np.empty((0, 0, 6)), mass, np.empty(n), np.empty((n, n)))
+            elastic, pressure = float(out[0]), float(out[1])
+        else:
+            status, elastic, pressure = _k.potentials(q_arr, loads, self.basis, self.weights, self.coef, self.law)
+            if status != _k.OK:
+                raise DynamicsError(STATUS_MESSAGES[status])
+            mass = self.evaluate(q_arr, v_arr, loads).mass
         return Energy(kinetic=0.5 * float(v_arr @ mass @ v_arr), elastic=float(elastic), pressure=float(pressure),
-                      gravity=-float(self.gravity_force @ q_arr), load=-float(loads[:3] @ q_arr[-3:]))
+                      gravity=-float(self.gravity_force @ q_arr), load=-float(loads[:3] @ q_arr[self.tip_slice]))
 
     def tip_frame(self, q: ArrayLike) -> Array:
-        """R at the tip of the last module, the shortest arcs composed module by module, shape (3, 3)."""
+        """R at the tip of the last module, shape (3, 3).
+
+        Kirchhoff: the shortest arcs of the tangents composed module by module; sheared: the section frame.
+        """
         q_arr = self.validated_state(q, 'q')
+        if self.shear:
+            n = self.n_q
+            loads = np.zeros(6 + 3 * self.n_modules)
+            out = self._sheared_eom(q_arr, np.zeros(n), loads, 1.0, np.empty((0, 0, 6)), np.empty((n, n)),
+                                    np.empty(n), np.empty((n, n)))
+            frame: Array = out[2:].reshape(3, 3).copy()
+            return frame
         rot = np.eye(3)
         for k in range(self.n_modules):
             a = self.tip_d1[k] @ q_arr
@@ -490,8 +586,10 @@ class RitzSystem:
             arc = np.linspace(0.0, ends[-1], n)
             module = np.minimum(np.searchsorted(ends, arc, side='left'), self.n_modules - 1)
             starts = ends - self.robot.lengths
-            self._backbone_maps[n] = np.concatenate(
+            maps = np.zeros((n, 3, self.n_q))
+            maps[..., :self.series.n_q] = np.concatenate(
                 [self.series.evaluate(k, arc[module == k] - starts[k]) for k in range(self.n_modules)])
+            self._backbone_maps[n] = maps
         out: Array = self._backbone_maps[n] @ self.validated_state(q, 'q')
         return out
 
@@ -507,6 +605,8 @@ class RitzDynamics:
         axial_law: 'linear' or 'neo_hookean' (see the module docstring).
         gauss_points: Gauss points per module for the nonlinear terms.
         damping: 'lumped' (c = mu l, default) or 'distributed' (c = mu per metre), see the module docstring.
+        shear: add shear and twist coordinates (`_shear_kernels`); False is the paper's positions-only form.
+        shear_nodes, twist_degree: shear nodes and twist polynomial degree per module (sheared model).
         jacobian_every: implicit Euler refreshes dQ/dq after this many steps...
         jacobian_move: ...or when q has moved by more than this since [m].
 
@@ -522,7 +622,8 @@ class RitzDynamics:
 
     def __init__(self, robot: Manipulator, points_per_module: int = 3, method: Method = 'rosenbrock2',
                  axial_law: AxialLaw = 'linear', gauss_points: int = 6, damping: Damping = 'lumped',
-                 jacobian_every: int = 20, jacobian_move: float = 3e-3) -> None:
+                 jacobian_every: int = 20, jacobian_move: float = 3e-3, shear: bool = False, shear_nodes: int = 1,
+                 twist_degree: int = 2) -> None:
         if method not in METHODS:
             msg = f'`method` must be one of {METHODS}, got {method!r}'
             raise ConfigError(msg)
@@ -532,7 +633,8 @@ class RitzDynamics:
         if not (isinstance(jacobian_move, (int, float)) and jacobian_move > 0.0):
             msg = f'`jacobian_move` must be a positive length [m], got {jacobian_move!r}'
             raise ConfigError(msg)
-        self.system = RitzSystem(robot, points_per_module, axial_law, gauss_points, damping)
+        self.system = RitzSystem(robot, points_per_module, axial_law, gauss_points, damping, shear, shear_nodes,
+                                 twist_degree)
         self.method = method
         self.jacobian_every = jacobian_every
         self.jacobian_move = float(jacobian_move)
@@ -570,7 +672,7 @@ class RitzDynamics:
     @property
     def tip_position(self) -> Array:
         """Series tip node of the last module, shape (3,) [m]."""
-        out: Array = self._y[self.system.n_q - 3:self.system.n_q].copy()
+        out: Array = self._y[self.system.tip_slice].copy()
         return out
 
     @property
@@ -680,7 +782,7 @@ class RitzDynamics:
                     break
                 q = eq.q
         return RitzEquilibrium(q=eq.q, converged=eq.converged, residual=eq.residual, iterations=iterations,
-                               message=eq.message)
+                               message=eq.message, tip_slice=sys.tip_slice)
 
     def _newton(self, loads: Array, q: Array, gravity_scale: float, tol: float, max_iter: int) -> RitzEquilibrium:
         sys = self.system
@@ -744,7 +846,7 @@ def _as_function(value: Input, name: str) -> Callable[[float], ArrayLike]:
 def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: Input = _ZERO3,
              tip_torque: Input = _ZERO3, dt: float = 1e-3, q0: ArrayLike | None = None,
              v0: ArrayLike | None = None, method: Method = 'rosenbrock2', points_per_module: int = 3,
-             axial_law: AxialLaw = 'linear', damping: Damping = 'lumped') -> Trajectory:
+             axial_law: AxialLaw = 'linear', damping: Damping = 'lumped', shear: bool = False) -> Trajectory:
     """Simulate the Ritz dynamics for `duration` seconds (DESIGN.md section 3, Manipulator.simulate).
 
     Inputs may be constants or functions of t [s]; each is sampled at the start of every step and
@@ -764,6 +866,7 @@ def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: I
         points_per_module: series points per module including the base (3, 4 or 5).
         axial_law: 'linear' or 'neo_hookean'.
         damping: 'lumped' or 'distributed' (see the module docstring).
+        shear: the sheared model (shear and twist coordinates appended to q, see `_shear_kernels`).
 
     Returns:
         The trajectory at t = 0 and after every step; status 'failed' ends it at the last good state.
@@ -779,7 +882,7 @@ def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: I
     if not (dt > 0.0 and math.isfinite(dt)):
         msg = f'`dt` must be a positive finite number of seconds, got {dt!r}'
         raise ConfigError(msg)
-    dyn = RitzDynamics(robot, points_per_module, method, axial_law, damping=damping)
+    dyn = RitzDynamics(robot, points_per_module, method, axial_law, damping=damping, shear=shear)
     p_of, f_of, m_of = (_as_function(pressures, 'pressures'), _as_function(tip_force, 'tip_force'),
                         _as_function(tip_torque, 'tip_torque'))
     if q0 is None:
@@ -805,4 +908,4 @@ def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: I
     n_q = dyn.system.n_q
     return Trajectory(t=times[:done + 1].copy(), q=ys[:done + 1, :n_q].copy(), v=ys[:done + 1, n_q:].copy(),
                       status='failed' if dyn.status == 'failed' else 'finished',
-                      message=dyn.message or 'finished')
+                      message=dyn.message or 'finished', tip_slice=dyn.system.tip_slice)

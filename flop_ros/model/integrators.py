@@ -33,17 +33,14 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from flop_ros.model._dynamics_kernels import (
-    LINEAR,
     NON_FINITE,
     OK,
     SINGULAR_MATRIX,
     SOFTENING_LIMIT,
     assemble_loads,
-    eom,
     solve_in_place,
-    stiffness,
-    unpack_model,
 )
+from flop_ros.model._packed import coefficients, evaluate, stiffness, stretch_ok
 
 if TYPE_CHECKING:
     from flop_ros.model.dynamics import RitzSystem
@@ -52,35 +49,13 @@ Array = NDArray[np.float64]
 
 
 @njit(cache=True)
-def _stretch_ok(q, basis, softening, law):  # type: ignore[no-untyped-def]
-    """False when a Gauss-point stretch reaches 2 under softening with the linear law (no root)."""
-    if not softening or law != LINEAR:
-        return True
-    n_mod = basis.shape[0]
-    n_g = basis.shape[1] - 1
-    per_mod = q.shape[0] // n_mod
-    for k in range(n_mod):
-        for g in range(n_g):
-            a0 = 0.0
-            a1 = 0.0
-            a2 = 0.0
-            for j in range(0, per_mod * (k + 1), 3):
-                a0 += basis[k, g, 0, j] * q[j]
-                a1 += basis[k, g, 0, j + 1] * q[j + 1]
-                a2 += basis[k, g, 0, j + 2] * q[j + 2]
-            if a0 * a0 + a1 * a1 + a2 * a2 >= 4.0:
-                return False
-    return True
-
-
-@njit(cache=True)
-def _accept(q, v, q_new, v_new, basis, softening, law, jac_info):  # type: ignore[no-untyped-def]
+def _accept(q, v, q_new, v_new, model, n_mod, n_g, softening, law, jac_info):  # type: ignore[no-untyped-def]
     """Copy the new state into (q, v) if it is finite and every stretch has a root; returns a status."""
     n_q = q.shape[0]
     for i in range(n_q):
         if not (math.isfinite(q_new[i]) and math.isfinite(v_new[i])):
             return NON_FINITE
-    if not _stretch_ok(q_new, basis, softening, law):
+    if not stretch_ok(model, n_mod, n_g, q_new, softening, law):
         return SOFTENING_LIMIT
     for i in range(n_q):
         q[i] = q_new[i]
@@ -96,7 +71,7 @@ def implicit_euler_step(y, h, pressures, force, torque, model, n_mod, n_g, softe
 
     Args:
         pressures: (3 n_mod,) [Pa]; force, torque: tip load (3,) [N], [N m].
-        model: the packed model (`unpack_model`) of n_mod modules with n_g Gauss points each.
+        model: the packed model (`flop_ros.model._packed`) of n_mod modules with n_g Gauss points each.
         softening, law: stretch softening on/off and the axial law code.
         jac: dQ/dq [N/m], shape (n_q, n_q), reused between steps.
         jac_info: (1 + n_q,) [steps since the refresh of jac, q at that refresh]; set
@@ -109,9 +84,8 @@ def implicit_euler_step(y, h, pressures, force, torque, model, n_mod, n_g, softe
         FRAME_SINGULAR, SINGULAR_MATRIX); y changes only on OK.
     """
     n_q = y.shape[0] // 2
-    basis, weights, coef, mass, gravity = unpack_model(model, n_mod, n_g, n_q)
     loads = np.empty(6 + 3 * n_mod)
-    status = assemble_loads(pressures, force, torque, coef, loads)
+    status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
         return status
     q = y[:n_q]
@@ -120,10 +94,8 @@ def implicit_euler_step(y, h, pressures, force, torque, model, n_mod, n_g, softe
     m, c, a = mats[0], mats[1], mats[2]
     vecs = np.empty((3, n_q))
     f, rhs, q_new = vecs[0], vecs[1], vecs[2]
-    kin = np.empty((0, 0, 4))  # per-point outputs, not wanted here
-    grad = np.empty((0, 0, 7, 0))
-    status = _eom_and_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, m, f, c, a,
-                                kin, grad, jac, jac_info, every, move_tol, fd_step)
+    status = _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,
+                                move_tol, fd_step)
     if status != OK:
         return status
     # (M + h C - h^2 K) dv = h (Q + h K v)
@@ -139,18 +111,18 @@ def implicit_euler_step(y, h, pressures, force, torque, model, n_mod, n_g, softe
     for i in range(n_q):
         rhs[i] += v[i]  # v_new
         q_new[i] = q[i] + h * rhs[i]
-    return _accept(q, v, q_new, rhs, basis, softening, law, jac_info)
+    return _accept(q, v, q_new, rhs, model, n_mod, n_g, softening, law, jac_info)
 
 
 @njit(cache=True)
-def _eom_and_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, m, f, c, work,  # type: ignore[no-untyped-def]
-                       kin, grad, jac, jac_info, every, move_tol, fd_step):
+def _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,  # type: ignore[no-untyped-def]
+                       move_tol, fd_step):
     """M, Q, C at the start of a step (into m, f, c) and a refreshed K = dQ/dq (into jac).
 
     K is refreshed by forward differences when it is `every` steps old or q has moved by more than
-    move_tol since; `work` is scratch of shape (n_q, n_q).
+    move_tol since.
     """
-    status = eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, True, False, m, f, c, kin, grad)
+    status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, True, m, f, c)
     if status != OK:
         return status
     n_q = q.shape[0]
@@ -162,9 +134,7 @@ def _eom_and_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softeni
                 break
     if not refresh:
         return OK
-    q_work = np.empty(n_q)
-    status = stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, f, fd_step,
-                       jac, q_work, work, work, kin, grad)
+    status = stiffness(model, n_mod, n_g, q, v, loads, softening, law, f, fd_step, jac)
     if status != OK:
         return status
     jac_info[0] = 0.0
@@ -208,9 +178,8 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softenin
     Arguments and return value as for `implicit_euler_step`.
     """
     n_q = y.shape[0] // 2
-    basis, weights, coef, mass, gravity = unpack_model(model, n_mod, n_g, n_q)
     loads = np.empty(6 + 3 * n_mod)
-    status = assemble_loads(pressures, force, torque, coef, loads)
+    status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
         return status
     q = y[:n_q]
@@ -220,10 +189,8 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softenin
     m2 = np.empty((n_q, n_q))
     c2 = np.empty((n_q, n_q))
     f = np.empty(n_q)
-    kin = np.empty((0, 0, 4))  # per-point outputs, not wanted here
-    grad = np.empty((0, 0, 7, 0))
-    status = _eom_and_stiffness(q, v, loads, basis, weights, coef, mass, gravity, softening, law, m, f, c, m2,
-                                kin, grad, jac, jac_info, every, move_tol, fd_step)
+    status = _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,
+                                move_tol, fd_step)
     if status != OK:
         return status
     g = ROS2_GAMMA * h
@@ -236,11 +203,10 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softenin
     for i in range(n_q):
         q_s[i] = q[i] + h * k1q[i]
         v_s[i] = v[i] + h * k1v[i]
-    if not _stretch_ok(q_s, basis, softening, law):
+    if not stretch_ok(model, n_mod, n_g, q_s, softening, law):
         return SOFTENING_LIMIT
     a_s = np.empty(n_q)
-    status = _acceleration(q_s, v_s, loads, basis, weights, coef, mass, gravity, softening, law, m2, c2, kin,
-                           grad, a_s)
+    status = _acceleration(model, n_mod, n_g, q_s, v_s, loads, softening, law, m2, c2, a_s)
     if status != OK:
         return status
     # second right-hand side F(y*) - 2 k1, its v part premultiplied by M(y_n)
@@ -260,14 +226,13 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softenin
     for i in range(n_q):
         q_s[i] = q[i] + 0.5 * h * (3.0 * k1q[i] + k2q[i])
         v_s[i] = v[i] + 0.5 * h * (3.0 * k1v[i] + k2v[i])
-    return _accept(q, v, q_s, v_s, basis, softening, law, jac_info)
+    return _accept(q, v, q_s, v_s, model, n_mod, n_g, softening, law, jac_info)
 
 
 @njit(cache=True)
-def _acceleration(q, v, loads, basis, weights, coef, mass, gravity, softening, law, m, c, kin, grad, out):  # type: ignore[no-untyped-def]
+def _acceleration(model, n_mod, n_g, q, v, loads, softening, law, m, c, out):  # type: ignore[no-untyped-def]
     """Set out = M(q)^-1 Q(q, v); returns a status code."""
-    status = eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, True, False, m, out, c, kin,
-                 grad)
+    status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, True, m, out, c)
     if status != OK:
         return status
     if not solve_in_place(m, out):
@@ -282,15 +247,12 @@ def rk4_step(y, h, pressures, force, torque, model, n_mod, n_g, softening, law):
     Arguments as for `implicit_euler_step`.
     """
     n_q = y.shape[0] // 2
-    basis, weights, coef, mass, gravity = unpack_model(model, n_mod, n_g, n_q)
     loads = np.empty(6 + 3 * n_mod)
-    status = assemble_loads(pressures, force, torque, coef, loads)
+    status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
         return status
     m = np.empty((n_q, n_q))
     c = np.empty((n_q, n_q))
-    kin = np.empty((0, 0, 4))  # per-point outputs, not wanted here
-    grad = np.empty((0, 0, 7, 0))
     dq = np.empty((4, n_q))
     dv = np.empty((4, n_q))
     qs = np.empty(n_q)
@@ -304,8 +266,7 @@ def rk4_step(y, h, pressures, force, torque, model, n_mod, n_g, softening, law):
             for i in range(n_q):
                 qs[i] += frac * dq[stage - 1, i]
                 vs[i] += frac * dv[stage - 1, i]
-        status = _acceleration(qs, vs, loads, basis, weights, coef, mass, gravity, softening, law, m, c, kin,
-                               grad, dv[stage])
+        status = _acceleration(model, n_mod, n_g, qs, vs, loads, softening, law, m, c, dv[stage])
         if status != OK:
             return status
         for i in range(n_q):
@@ -317,7 +278,7 @@ def rk4_step(y, h, pressures, force, torque, model, n_mod, n_g, softening, law):
     for i in range(2 * n_q):
         if not math.isfinite(y_new[i]):
             return NON_FINITE
-    if not _stretch_ok(y_new[:n_q], basis, softening, law):
+    if not stretch_ok(model, n_mod, n_g, y_new[:n_q], softening, law):
         return SOFTENING_LIMIT
     y[:] = y_new
     return OK

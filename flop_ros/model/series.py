@@ -4,7 +4,9 @@ Module k's backbone is rho*(s) = Psi_k(s) q, linear in the generalised coordinat
 positions in `flop_base`). Module 0 follows Eq. 22 with C_psi = diag(s/s_j, s/s_j, 1): the lateral
 components vanish with zero slope at the base, the axial one is a plain Lagrange polynomial. Module
 k >= 1 starts at the previous tip node with the previous module's slope there (C1 continuity), which
-keeps the series linear in q (DESIGN.md, model notes).
+keeps the series linear in q (DESIGN.md, model notes). With `free_base_slope` the lateral base slope
+of module 0 is two more coordinates, appended after the nodes (the sheared dynamics: a clamped
+section with a sheared backbone leaves the base at an angle).
 """
 
 from __future__ import annotations
@@ -45,10 +47,12 @@ class Series:
     Attributes:
         lengths: module lengths, shape (n_modules,) [m].
         nodes_per_module: N, the number of series nodes of a module besides its base.
+        free_base_slope: whether module 0's lateral base slope (x, y) is free, as q[n_nodes:n_nodes + 2].
     """
 
     lengths: tuple[float, ...]
     nodes_per_module: int
+    free_base_slope: bool = False
 
     @property
     def n_modules(self) -> int:
@@ -56,9 +60,14 @@ class Series:
         return len(self.lengths)
 
     @property
-    def n_q(self) -> int:
-        """Number of generalised coordinates, 3 N n_modules."""
+    def n_nodes_q(self) -> int:
+        """Number of node coordinates, 3 N n_modules."""
         return 3 * self.nodes_per_module * self.n_modules
+
+    @property
+    def n_q(self) -> int:
+        """Number of generalised coordinates: the node coordinates, and the base slope if free."""
+        return self.n_nodes_q + 2 * int(self.free_base_slope)
 
     def node_index(self, module: int, node: int) -> slice:
         """Slice of q holding node `node` (1..N) of module `module`."""
@@ -75,6 +84,8 @@ class Series:
         n_nodes = self.nodes_per_module
         base = np.zeros((3, self.n_q))
         slope = np.zeros((3, self.n_q))
+        if self.free_base_slope:
+            slope[0, self.n_nodes_q] = slope[1, self.n_nodes_q + 1] = 1.0
         n_deg = n_nodes + 2
         for k, length in enumerate(self.lengths):
             nodes = length * np.arange(1, n_nodes + 1) / n_nodes

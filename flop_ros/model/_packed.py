@@ -1,0 +1,132 @@
+"""One packed array per dynamic model and the compiled calls that dispatch on its kind.
+
+The steppers take the model as one float array (each array argument costs ~0.2 us of numba
+dispatch): a header [kind, n_s, n_t], the module constants `coef`, then the kind's arrays raveled:
+    KIRCHHOFF (`_dynamics_kernels`): basis, weights, mass, gravity;
+    SHEARED (`_shear_kernels`): d1, d2, d1_base, shear_basis, twist_basis, weights, mass, gravity, tip_map.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from flop_ros.model import _dynamics_kernels as _k
+from flop_ros.model import _shear_kernels as _s
+
+KIRCHHOFF = 0
+SHEARED = 1
+HEADER = 3
+
+
+def pack(kind: int, n_s: int, n_t: int, coef: np.ndarray, *arrays: np.ndarray) -> np.ndarray:
+    """The packed model: header, coef and the arrays in the order of the module docstring."""
+    return np.concatenate([np.array([kind, n_s, n_t], dtype=float), coef.ravel(), *(a.ravel() for a in arrays)])
+
+
+@njit(cache=True)
+def coefficients(model, n_mod):  # type: ignore[no-untyped-def]
+    """The module constants, shape (n_mod, N_COEF) or (n_mod, N_COEF_SHEAR)."""
+    n_coef = _k.N_COEF if model[0] == KIRCHHOFF else _s.N_COEF_SHEAR
+    return model[HEADER:HEADER + n_mod * n_coef].reshape((n_mod, n_coef))
+
+
+@njit(cache=True)
+def kirchhoff_arrays(model, n_mod, n_g, n_q):  # type: ignore[no-untyped-def]
+    """Views (basis, weights, coef, mass, gravity) of a KIRCHHOFF model."""
+    o0 = HEADER + n_mod * _k.N_COEF
+    o1 = o0 + n_mod * (n_g + 1) * 2 * n_q
+    o2 = o1 + n_mod * n_g
+    o3 = o2 + n_q * n_q
+    return (model[o0:o1].reshape((n_mod, n_g + 1, 2, n_q)), model[o1:o2].reshape((n_mod, n_g)),
+            coefficients(model, n_mod), model[o2:o3].reshape((n_q, n_q)), model[o3:o3 + n_q])
+
+
+@njit(cache=True)
+def sheared_arrays(model, n_mod, n_g, n_q):  # type: ignore[no-untyped-def]
+    """Views (d1, d2, d1_base, shear_basis, twist_basis, weights, coef, mass, gravity, tip_map) of a SHEARED model."""
+    n_s = int(model[1])
+    n_t = int(model[2])
+    o0 = HEADER + n_mod * _s.N_COEF_SHEAR
+    o1 = o0 + n_mod * (n_g + 1) * 3 * n_q
+    o2 = o1 + n_mod * (n_g + 1) * 3 * n_q
+    o3 = o2 + n_mod * 3 * n_q
+    o4 = o3 + n_mod * (n_g + 1) * 2 * (n_s + 1)
+    o5 = o4 + n_mod * (n_g + 1) * 2 * n_t
+    o6 = o5 + n_mod * n_g
+    o7 = o6 + n_q * n_q
+    o8 = o7 + n_q
+    return (model[o0:o1].reshape((n_mod, n_g + 1, 3, n_q)), model[o1:o2].reshape((n_mod, n_g + 1, 3, n_q)),
+            model[o2:o3].reshape((n_mod, 3, n_q)), model[o3:o4].reshape((n_mod, n_g + 1, 2, n_s + 1)),
+            model[o4:o5].reshape((n_mod, n_g + 1, 2, n_t)), model[o5:o6].reshape((n_mod, n_g)),
+            coefficients(model, n_mod), model[o6:o7].reshape((n_q, n_q)), model[o7:o8],
+            model[o8:o8 + 3 * n_q].reshape((3, n_q)))
+
+
+@njit(cache=True)
+def evaluate(model, n_mod, n_g, q, v, loads, softening, law, want_matrices, m, f, c):  # type: ignore[no-untyped-def]
+    """M (into m), Q (into f) and C (into c) of either kind; m and c are written only with want_matrices."""
+    n_q = q.shape[0]
+    if model[0] == KIRCHHOFF:
+        basis, weights, coef, mass, gravity = kirchhoff_arrays(model, n_mod, n_g, n_q)
+        return _k.eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_matrices, False,
+                      m, f, c, np.empty((0, 0, 4)), np.empty((0, 0, 7, 0)))
+    d1, d2, d1_base, sb, tb, weights, coef, mass, gravity, tip_map = sheared_arrays(model, n_mod, n_g, n_q)
+    return _s.eom(q, v, loads, d1, d2, d1_base, sb, tb, weights, coef, mass, gravity, tip_map, softening, law,
+                  want_matrices, m, f, c, np.empty((0, 0, 6)), np.empty(11))
+
+
+@njit(cache=True)
+def stretch_ok(model, n_mod, n_g, q, softening, law):  # type: ignore[no-untyped-def]
+    """False when a Gauss-point stretch reaches 2 under softening with the linear law (no root).
+
+    The sheared model checks |rho'|, which bounds its stretch v_z = rho' . d^ from above.
+    """
+    if not softening or law != _k.LINEAR:
+        return True
+    n_q = q.shape[0]
+    if model[0] == KIRCHHOFF:
+        basis = kirchhoff_arrays(model, n_mod, n_g, n_q)[0]
+        per_mod = n_q // n_mod
+        for k in range(n_mod):
+            for g in range(n_g):
+                a0 = 0.0
+                a1 = 0.0
+                a2 = 0.0
+                for j in range(0, per_mod * (k + 1), 3):
+                    a0 += basis[k, g, 0, j] * q[j]
+                    a1 += basis[k, g, 0, j + 1] * q[j + 1]
+                    a2 += basis[k, g, 0, j + 2] * q[j + 2]
+                if a0 * a0 + a1 * a1 + a2 * a2 >= 4.0:
+                    return False
+        return True
+    d1 = sheared_arrays(model, n_mod, n_g, n_q)[0]
+    for k in range(n_mod):
+        for g in range(n_g):
+            r2 = 0.0
+            for c in range(3):
+                acc = 0.0
+                for j in range(n_q):
+                    acc += d1[k, g, c, j] * q[j]
+                r2 += acc * acc
+            if r2 >= 4.0:
+                return False
+    return True
+
+
+@njit(cache=True)
+def stiffness(model, n_mod, n_g, q, v, loads, softening, law, q_base, step, jac):  # type: ignore[no-untyped-def]
+    """Forward-difference dQ/dq at (q, v) into `jac` (n_q, n_q) [N/m]; q_base = Q(q, v), step [m]."""
+    n_q = q.shape[0]
+    q_work = q.copy()
+    f = np.empty(n_q)
+    scratch = np.empty((0, 0))
+    for j in range(n_q):
+        q_work[j] = q[j] + step
+        status = evaluate(model, n_mod, n_g, q_work, v, loads, softening, law, False, scratch, f, scratch)
+        q_work[j] = q[j]
+        if status != _k.OK:
+            return status
+        for i in range(n_q):
+            jac[i, j] = (f[i] - q_base[i]) / step
+    return _k.OK

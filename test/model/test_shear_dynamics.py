@@ -1,0 +1,195 @@
+"""Tests of the sheared virtual-work dynamics (RitzSystem(shear=True), flop_ros.model._shear_kernels)."""
+
+import numpy as np
+import pytest
+
+from flop_ros.model import ConfigError, Manipulator, ModuleParams
+from flop_ros.model.dynamics import RitzDynamics, RitzSystem, simulate
+
+KPA = 1e3
+MM = 1e-3
+
+
+def undamped():
+    return ModuleParams.stiff_flop(damping_linear=0.0, damping_angular=0.0)
+
+
+def near_state(system, rng, scale=3e-4, extra_scale=0.05):
+    q = system.straight_q() + scale * rng.standard_normal(system.n_q)
+    q[system.series.n_q:] = extra_scale * rng.standard_normal(system.n_q - system.series.n_q)
+    return q
+
+
+def axial_vector(skew):
+    return 0.5 * np.array([skew[2, 1] - skew[1, 2], skew[0, 2] - skew[2, 0], skew[1, 0] - skew[0, 1]])
+
+
+def test_layout_appends_shear_and_twist_states():
+    robot = Manipulator([ModuleParams.stiff_flop()] * 2)
+    kirchhoff, sheared = RitzSystem(robot, 3), RitzSystem(robot, 3, shear=True)
+    assert kirchhoff.n_q == 12 and kirchhoff.tip_slice == slice(9, 12)
+    # nodes (12), module 0's base slope (2), per module one shear node (2) and a quadratic twist (2)
+    assert sheared.n_q == 12 + 2 + 2 * 4 and sheared.tip_slice == slice(9, 12)
+    np.testing.assert_array_equal(sheared.straight_q()[:12], kirchhoff.straight_q())
+    np.testing.assert_array_equal(sheared.straight_q()[12:], 0.0)
+    eq = RitzDynamics(robot, 3, shear=True).equilibrium(np.zeros(6))
+    hanging = robot.solve_static(np.zeros(6), method='cosserat').tip_position  # straight, stretched by its weight
+    np.testing.assert_allclose(eq.tip_position, hanging, atol=1e-7)
+    np.testing.assert_array_equal(eq.q[12:], 0.0)
+
+
+@pytest.mark.parametrize(('kwargs', 'name'), [({'shear': 1}, 'shear'),
+                                              ({'shear': True, 'shear_nodes': 0}, 'shear_nodes'),
+                                              ({'shear': True, 'twist_degree': 2.0}, 'twist_degree')])
+def test_bad_shear_options_raise(kwargs, name):
+    with pytest.raises(ConfigError, match=name):
+        RitzSystem(Manipulator([ModuleParams.stiff_flop()]), **kwargs)
+
+
+@pytest.mark.parametrize('axial_law', ['linear', 'neo_hookean'])
+@pytest.mark.parametrize(('n_modules', 'points'), [(1, 3), (2, 3), (2, 4)])
+def test_forces_are_minus_energy_gradient(n_modules, points, axial_law):
+    """Softening off, any 3D state: Q(q, 0) = -dU/dq, U = elastic + pressure + gravity + tip-load potential.
+
+    With twist coordinates the pressure work has an exact potential in 3D as well (tau_p is fixed in the
+    section), so this checks every analytic derivative of the kernel (shear, twist, frames carried over
+    the modules) against finite differences of its energy.
+    """
+    robot = Manipulator([undamped()] * n_modules, gravity=(0.0, 9.81, 0.0), stretch_softening=False)
+    dyn = RitzDynamics(robot, points, axial_law=axial_law, shear=True)
+    system = dyn.system
+    q = near_state(system, np.random.default_rng(n_modules + points))
+    zero = np.zeros(system.n_q)
+    pressures = np.array([90, 20, 0, 10, 0, 60])[:3 * n_modules] * KPA
+    force = (0.1, -0.2, 0.3)
+
+    def potential(x):
+        e = dyn.energy(pressures, force, q=x, v=zero)
+        return e.elastic + e.pressure + e.gravity + e.load
+
+    h = 1e-7
+    grad = np.array([(potential(q + h * e) - potential(q - h * e)) / (2 * h) for e in np.eye(system.n_q)])
+    force_q = system.evaluate(q, zero, system.loads(pressures, force)).force
+    np.testing.assert_allclose(force_q, -grad, atol=1e-6 * np.max(np.abs(force_q)))
+
+
+def test_tip_torque_does_virtual_work_on_the_tip_section_rotation():
+    """Q_M . dq = M . dtheta_tip, the virtual rotation of the tip section frame (twist included)."""
+    robot = Manipulator([ModuleParams.stiff_flop()] * 2)
+    system = RitzSystem(robot, 3, shear=True)
+    rng = np.random.default_rng(6)
+    q, zero = near_state(system, rng), np.zeros(system.n_q)
+    pressures = np.array([50, 0, 10, 0, 30, 0]) * KPA
+    torque = np.array([3e-3, -2e-3, 1e-3])
+    q_torque = (system.evaluate(q, zero, system.loads(pressures, tip_torque=torque)).force
+                - system.evaluate(q, zero, system.loads(pressures)).force)
+    h = 1e-7
+    frame = system.tip_frame(q)
+    np.testing.assert_allclose(frame @ frame.T, np.eye(3), atol=1e-12)
+    for _ in range(5):
+        dq = rng.standard_normal(system.n_q)
+        d_frame = (system.tip_frame(q + h * dq) - system.tip_frame(q - h * dq)) / (2 * h)
+        rotation = axial_vector(d_frame @ frame.T)
+        assert q_torque @ dq == pytest.approx(torque @ rotation, rel=1e-6)
+
+
+@pytest.mark.parametrize('n_modules', [1, 2])
+def test_damping_matrix_is_minus_velocity_jacobian(n_modules):
+    robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)
+    system = RitzSystem(robot, 3, shear=True)
+    q = near_state(system, np.random.default_rng(3))
+    loads = system.loads(np.full(3 * n_modules, 2e4))
+    zero = np.zeros(system.n_q)
+    h = 1e-6
+    jac = np.array([(system.evaluate(q, h * e, loads).force - system.evaluate(q, -h * e, loads).force) / (2 * h)
+                    for e in np.eye(system.n_q)]).T
+    damping_matrix = system.evaluate(q, zero, loads).damping
+    np.testing.assert_allclose(jac, -damping_matrix, atol=1e-8 * np.max(np.abs(damping_matrix)))
+    np.testing.assert_allclose(damping_matrix, damping_matrix.T)
+    assert np.all(np.linalg.eigvalsh(damping_matrix) > -1e-12 * np.max(np.abs(damping_matrix)))
+    assert np.all(np.linalg.eigvalsh(system.evaluate(q, zero, loads).mass) > 0.0)
+
+
+@pytest.mark.parametrize('n_modules', [1, 2])
+def test_energy_conserved_without_damping(n_modules):
+    """RK4 at 10 us, 3D pressures and tip force, gravity across the arm: the total energy stays put."""
+    robot = Manipulator([undamped()] * n_modules, gravity=(0, 4.0, 9.0), stretch_softening=False)
+    dyn = RitzDynamics(robot, 3, method='rk4', shear=True)
+    pressures = np.array([80, 0, 30, 0, 50, 0])[:3 * n_modules] * KPA
+    force = np.array([0.05, -0.1, 0.1])
+    energies, kinetic = [dyn.energy(pressures, force).total], []
+    for i in range(10000):  # 0.1 s from straight rest into the loaded 3D motion
+        dyn.step(1e-5, pressures, force)
+        if i % 200 == 199:
+            e = dyn.energy(pressures, force)
+            energies.append(e.total)
+            kinetic.append(e.kinetic)
+    assert max(kinetic) > 1e-4  # the motion is real
+    assert np.max(np.abs(np.array(energies) - energies[0])) < 1e-6 * max(kinetic)
+    assert np.max(np.abs(dyn.q[dyn.system.series.n_q:])) > 1e-3  # shear and twist took part
+
+
+def test_energy_decays_with_damping():
+    robot = Manipulator([ModuleParams.stiff_flop()] * 2, gravity=(0, 0, 9.81), stretch_softening=False)
+    dyn = RitzDynamics(robot, 3, shear=True)
+    pressures, force = np.array([80, 0, 0, 0, 0, 40]) * KPA, np.array([0.1, 0.2, 0.0])
+    energies = [dyn.energy(pressures, force).total]
+    for _ in range(200):
+        dyn.step(1e-3, pressures, force)
+        energies.append(dyn.energy(pressures, force).total)
+    assert np.all(np.diff(energies) < 0.0)
+
+
+CASES = [((150, 0, 0), (0.0, 1.0, 0.0)), ((150, 0, 0), (0.0, 0.7, -0.7)), ((0, 150, 0), (1.0, 0.0, 0.0)),
+         ((0, 0, 0), (-1.0, 0.0, 0.0)), ((100, 50, 0), (0.0, -0.5, 0.5)), ((150, 0, 0), (0.0, 0.0, 0.0))]
+
+
+@pytest.mark.parametrize(('n_modules', 'points'), [(1, 4), (1, 5), (2, 5)])
+@pytest.mark.parametrize(('pressures', 'force'), CASES)
+def test_equilibrium_matches_cosserat_statics(n_modules, points, pressures, force):
+    """With shear and twist the rest state lies within 0.1 mm of the full Cosserat rod (1 N, 150 kPa)."""
+    robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)  # gravity on, softening on
+    p = np.zeros(3 * n_modules)
+    p[:3] = np.array(pressures) * KPA
+    p[-3:] = np.roll(np.array(pressures) * KPA, 1) if n_modules == 2 else p[-3:]
+    eq = RitzDynamics(robot, points, shear=True).equilibrium(p, force)
+    assert eq.converged
+    reference = robot.solve_static(p, tip_force=force, method='cosserat').require_converged()
+    assert np.linalg.norm(eq.tip_position - reference.tip_position) < 0.1 * MM
+
+
+def test_positions_only_form_misses_the_shear_the_sheared_form_recovers():
+    robot = Manipulator([ModuleParams.stiff_flop()])
+    force = (0.0, 1.0, 0.0)
+    p = np.array([150, 0, 0]) * KPA
+    reference = robot.solve_static(p, tip_force=force, method='cosserat').tip_position
+    kirchhoff = RitzDynamics(robot, 5).equilibrium(p, force).tip_position
+    sheared = RitzDynamics(robot, 5, shear=True).equilibrium(p, force).tip_position
+    assert np.linalg.norm(kirchhoff - reference) > 1.5 * MM  # ~2 mm/N of shear compliance
+    assert np.linalg.norm(sheared - reference) < 0.01 * MM
+
+
+@pytest.mark.parametrize('method', ['rosenbrock2', 'implicit_euler'])
+@pytest.mark.parametrize('n_modules', [1, 2])
+def test_implicit_methods_stable_at_1ms(n_modules, method):
+    robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)
+    pressures = np.zeros(3 * n_modules)
+    pressures[0], pressures[-2] = 100 * KPA, 60 * KPA
+    traj = simulate(robot, 1.0, lambda t: pressures * (t >= 0.05), tip_force=(0.0, 0.3, 0.0), dt=1e-3, shear=True,
+                    method=method)
+    assert traj.status == 'finished' and np.all(np.isfinite(traj.q)) and np.all(np.isfinite(traj.v))
+    nodes = traj.q.shape[1] - 4 * n_modules - 2
+    assert np.max(np.abs(traj.v[:, :nodes])) < 1.0
+    # the fast shear and twist modes ring after the pressure step and are damped out
+    extra_rates = np.abs(traj.v[:, nodes:])
+    assert np.max(extra_rates[-100:]) < 0.2 * np.max(extra_rates[:150])
+
+
+def test_simulation_settles_at_the_equilibrium():
+    robot = Manipulator([ModuleParams.stiff_flop()])
+    pressures, force = np.array([100, 0, 60]) * KPA, np.array([0.0, 0.3, 0.0])
+    traj = simulate(robot, 3.0, lambda t: pressures * (t >= 0.05), tip_force=force, dt=1e-3, shear=True,
+                    method='implicit_euler')
+    eq = RitzDynamics(robot, 3, shear=True).equilibrium(pressures, force)
+    assert eq.converged
+    assert np.linalg.norm(traj.tip_position[-1] - eq.tip_position) < 0.02 * MM
