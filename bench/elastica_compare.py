@@ -380,23 +380,25 @@ def _static(module: ModuleParams, p: Array, n_elements: int, dt: float, omega1: 
     return settled(res.tip)
 
 
-def ritz_step_response(pressures: Array, duration: float, dt: float) -> tuple[Array, Array]:
+def ritz_step_response(pressures: Array, duration: float, dt: float, shear: bool = False) -> tuple[Array, Array]:
     """Our side of the comparison: the production Ritz dynamics (`Ours` contract, see `run`)."""
     robot = Manipulator([ModuleParams.stiff_flop()], gravity=GRAVITY, stretch_softening=False)
-    traj = simulate(robot, duration, pressures, dt=dt, q0=RitzSystem(robot, 3).straight_q())
+    traj = simulate(robot, duration, pressures, dt=dt, q0=RitzSystem(robot, 3, shear=shear).straight_q(),
+                    shear=shear)
     return traj.t, traj.tip_position
 
 
 def run_side_by_side() -> None:
-    """The benchmark section: PyElastica beside our Ritz dynamics."""
-    run(ours=ritz_step_response)
+    """The benchmark section: PyElastica beside our Ritz dynamics, positions-only and sheared."""
+    run(ours={'ours': ritz_step_response,
+              'ours, sheared': lambda p, duration, dt: ritz_step_response(p, duration, dt, shear=True)})
 
 
-def run(ours: Ours | None = None, n_elements: int = N_ELEMENTS, dt: float = DT) -> None:
+def run(ours: dict[str, Ours] | None = None, n_elements: int = N_ELEMENTS, dt: float = DT) -> None:
     """Print the PyElastica pressure-step table and, if `ours` is given, ours beside it.
 
     Args:
-        ours: `ours(pressures, duration, dt) -> (t, tip_xyz)`: our Ritz dynamics for one Table I
+        ours: name -> `ours(pressures, duration, dt) -> (t, tip_xyz)`: our Ritz dynamics for one Table I
             module, gravity (0, 0, 9.81), stretch_softening=False, started at t = 0 from the straight
             undeformed rest state (q = straight, v = 0) with the pressures (shape (3,) [Pa]) applied
             from t = 0; t shape (T,) [s], tip_xyz shape (T, 3) [m] in flop_base. It is called once
@@ -419,8 +421,8 @@ def run(ours: Ours | None = None, n_elements: int = N_ELEMENTS, dt: float = DT) 
     # warm-up: numba compilation of PyElastica's kernels (cached in NUMBA_CACHE_DIR), both laws
     for law in ('exact', 'frozen'):
         elastica_pressure_step(module, CASES[0][1], n_elements, dt, 100 * dt, damping=1.0, law=law)
-    if ours is not None:
-        ours(CASES[0][1], 0.01, OURS_DT)
+    for variant in (ours or {}).values():
+        variant(CASES[0][1], 0.01, OURS_DT)
 
     robot = Manipulator([module], gravity=GRAVITY, stretch_softening=False)
     robot_g0 = Manipulator([module], gravity=(0.0, 0.0, 0.0), stretch_softening=False)
@@ -457,21 +459,25 @@ def run(ours: Ours | None = None, n_elements: int = N_ELEMENTS, dt: float = DT) 
             for label, value in rows:
                 print(f'  {label:<44s} {value}')
         else:
-            t_o0 = time.perf_counter()
-            t_o, tip_o = ours(p, DURATION_DAMPED, OURS_DT)
-            wall_o = (time.perf_counter() - t_o0) / DURATION_DAMPED
-            t_o, tip_o = np.asarray(t_o, dtype=float), np.asarray(tip_o, dtype=float)
-            fo, fo_zc = first_frequency(t_o, lateral(tip_o, bend_dir))
-            so = settled(tip_o)
-            zo = damping_ratio(t_o, lateral(tip_o, bend_dir), float(lateral(so, bend_dir)))
-            ours_rows = [_mm(so), 'n/a (runs with its own damping)', '', f'{fo:.3f} (zero-cross {fo_zc:.3f})',
-                         f'{zo:.4f}', f'{wall_o:.4f}', f'{1.0 / wall_o:.2f}', f'{OURS_DT:g} / Ritz',
-                         'Eq. 18 (its own)']
-            print(f'  {"":<44s} {"PyElastica":<40s} ours')
-            for (label, value), ov in zip(rows, ours_rows, strict=True):
-                print(f'  {label:<44s} {value:<40s} {ov}')
-            print(f'  {"wall-time ratio PyElastica / ours":<44s} {wall / wall_o:.1f}')
-            print(f'  {"|settled tip difference| [um]":<44s} {_um(tip_settled, so)}')
+            columns, walls = [], []
+            for variant in ours.values():
+                t_o0 = time.perf_counter()
+                t_o, tip_o = variant(p, DURATION_DAMPED, OURS_DT)
+                wall_o = (time.perf_counter() - t_o0) / DURATION_DAMPED
+                t_o, tip_o = np.asarray(t_o, dtype=float), np.asarray(tip_o, dtype=float)
+                fo, fo_zc = first_frequency(t_o, lateral(tip_o, bend_dir))
+                so = settled(tip_o)
+                zo = damping_ratio(t_o, lateral(tip_o, bend_dir), float(lateral(so, bend_dir)))
+                columns.append([_mm(so), 'n/a (own damping)', '', f'{fo:.3f} (zero-cross {fo_zc:.3f})',
+                                f'{zo:.4f}', f'{wall_o:.4f}', f'{1.0 / wall_o:.2f}', f'{OURS_DT:g} / Ritz',
+                                'Eq. 18 (its own)'])
+                walls.append((wall_o, so))
+            print(f'  {"":<44s} {"PyElastica":<40s} ' + ''.join(f'{name:<36s}' for name in ours))
+            for i, (label, value) in enumerate(rows):
+                print(f'  {label:<44s} {value:<40s} ' + ''.join(f'{col[i]:<36s}' for col in columns))
+            for name, (wall_o, so) in zip(ours, walls, strict=True):
+                print(f'  {"wall-time ratio PyElastica / " + name:<44s} {wall / wall_o:.1f}')
+                print(f'  {"|settled tip difference| [um], " + name:<44s} {_um(tip_settled, so)}')
 
         # correctness check: static equilibria (PyElastica: n and 2n elements, Richardson in 1/n)
         tip_n = _static(module, p, n_elements, dt, omega1)
