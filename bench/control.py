@@ -13,7 +13,9 @@
   with a lateral tip force, constant (0.2, -0.1) N or 0.5 Hz (0.2 sin, 0.1 cos) N, tip measured with
   0.02 mm (1 sigma, per axis, white) noise; error = RMS over t >= 0.5 s of the lateral error vector,
   in % of the force amplitude (|(0.2, -0.1)| resp. 0.2 N). Matched model, E -10 % and E +10 %
-  plants, and the paper's 'coupled' form (all three tip rows) for comparison.
+  plants (the default 'stiffness' mode identifies E from the pressure-driven stretch), and for
+  comparison the 'internal' mode (E fixed at nominal: ~f/s, the stiffness-based estimate's own error)
+  and the paper's 'coupled' form (all three tip rows, the tip force the only unknown).
 """
 
 from __future__ import annotations
@@ -129,13 +131,14 @@ def run() -> None:
         ('matched', 1.0, None, OBS_MATCHED),
         ('E -10 % plant', 0.9, None, OBS_STIFFNESS),
         ('E +10 % plant', 1.1, None, OBS_STIFFNESS),
+        ("E -10 % plant, 'internal' mode", 0.9, ObserverParams(axial='internal'), None),
         ("E -10 % plant, 'coupled' form", 0.9, ObserverParams(axial='coupled'), None),
     ]
     for name, scale, params, target in cases:
         for sinusoid in (False, True):
             rms, peak, tick = observer(robot, sinusoid, scale, params)
             kind = '0.5 Hz sinusoid' if sinusoid else 'constant'
-            verdict = ('(comparison: the paper\'s form, no target)' if target is None
+            verdict = ('(comparison, no target)' if target is None
                        else f'{_verdict(rms <= target)} (<= {target:g} %)')
             print(f'  {name:31s} {kind:15s} {rms:6.2f} % / {peak:6.2f} %   tick {tick:4.0f} us  {verdict}')
 

@@ -20,7 +20,8 @@ differentiations:
 - tip-force control for a known position profile: position rows plus the force fixed to the
   desired force + PID on the force error (`ControllerParams.mode = 'force'`);
 - shape-based tip-force estimation: p and tau known, f unknown, A1 = tip rows with B = the measured
-  tip acceleration + PD stabilisation (`ForceObserver`).
+  tip acceleration + PD stabilisation (`ForceObserver`; the axial row identifies the Young's modulus
+  scale from the stretch under the known pressures).
 
 Pneumatic chambers only push, so control solves the task rows as a bounded least-squares problem
 (`bounded_task_solve`): pressures stay in [p_min, p_max], the common-mode pressure of every module
@@ -66,8 +67,10 @@ from flop_ros.model.params import ModuleParams
 Array = NDArray[np.float64]
 AntiWindup = Literal['freeze', 'back_calculation', 'none']
 ControlMode = Literal['position', 'force']
-AxialMode = Literal['internal', 'decoupled', 'coupled']
+AxialMode = Literal['stiffness', 'internal', 'decoupled', 'coupled']
 _AXES = 'xyz'
+#: bounds of the identified Young's modulus scale E_plant / E_model (`ForceObserver`, 'stiffness' mode)
+SCALE_RANGE = (0.5, 2.0)
 
 
 # --- Eq. 23: the augmented core ------------------------------------------------------------------
@@ -844,17 +847,25 @@ class ObserverParams:
         force_filter: first-order low-pass on the quasi-static part of the estimate [s].
         inertial_filter: first-order low-pass on the inertial part Lambda b_tip [s] (noisy, small at
             low frequency).
-        axial: 'internal' (default: the lateral tip force and a uniform internal axial force are the
-            unknowns of the three tip rows), 'decoupled' (lateral tip rows only, the model's tip runs
-            free axially, the axial component estimated quasi-statically) or 'coupled' (the tip
-            force alone, all three tip rows, as in the paper); see `ForceObserver`.
-        axial_prior: axial tip force [N] applied to the model in 'decoupled' mode and added to the axial estimate.
+        axial: 'stiffness' (default: as 'internal', with the internal axial force read as the
+            Young's modulus scale of the plant, the axial tip force being `axial_prior`), 'internal'
+            (the lateral tip force and a uniform internal axial force are the unknowns of the three
+            tip rows), 'decoupled' (lateral tip rows only, the model's tip runs free axially, the axial
+            component estimated quasi-statically) or 'coupled' (the tip force alone, all three tip
+            rows, as in the paper); see `ForceObserver`.
+        axial_prior: known axial tip force [N] applied to the model in 'stiffness' and 'decoupled' mode
+            and added to the axial estimate.
         axial_damping: damping [N s/m] of the model's free axial tip motion toward the filtered tip
             velocity ('decoupled' mode; the model's first axial mode is almost undamped).
         axial_filter: first-order low-pass on the reported axial component [s].
         axial_limit: clamp of the reported axial component [N].
         stiffness_every: ticks between refreshes of the model's axial tip stiffness ('decoupled').
         stiffness_uncertainty: relative stiffness error for `ObserverOutput.stiffness_sensitivity`.
+        scale_filter: time constant of the identification of the Young's modulus scale ('stiffness' mode) [s].
+        scale_prior_force: weight of the nominal scale s = 1 in that identification, as an axial
+            force [N]: the model's axial elastic force at which the stretch reading and the nominal
+            E count equally (the axial force uncertainty over the prior uncertainty of s, e.g.
+            0.05 N / 0.1); see `ForceObserver`.
     """
 
     cutoff: float = 30.0
@@ -863,24 +874,27 @@ class ObserverParams:
     kd: float = 400.0
     force_filter: float = 0.002
     inertial_filter: float = 0.05
-    axial: AxialMode = 'internal'
+    axial: AxialMode = 'stiffness'
     axial_prior: float = 0.0
     axial_damping: float = 4.0
     axial_filter: float = 0.05
     axial_limit: float = 2.0
     stiffness_every: int = 200
     stiffness_uncertainty: float = 0.1
+    scale_filter: float = 0.1
+    scale_prior_force: float = 0.5
 
     def __post_init__(self) -> None:
         _check_positive('cutoff', self.cutoff, allow_zero=False)
         for name in ('acceleration_filter', 'kp', 'kd', 'force_filter', 'inertial_filter', 'axial_damping',
-                     'axial_filter', 'axial_limit', 'stiffness_uncertainty'):
+                     'axial_filter', 'axial_limit', 'stiffness_uncertainty', 'scale_filter',
+                     'scale_prior_force'):
             _check_positive(name, getattr(self, name))
         if not (isinstance(self.axial_prior, (int, float)) and math.isfinite(self.axial_prior)):
             msg = f'`axial_prior` must be a finite force [N], got {self.axial_prior!r}'
             raise ConfigError(msg)
-        if self.axial not in ('internal', 'decoupled', 'coupled'):
-            msg = f"`axial` must be 'internal', 'decoupled' or 'coupled', got {self.axial!r}"
+        if self.axial not in ('stiffness', 'internal', 'decoupled', 'coupled'):
+            msg = f"`axial` must be 'stiffness', 'internal', 'decoupled' or 'coupled', got {self.axial!r}"
             raise ConfigError(msg)
         if not (isinstance(self.stiffness_every, int) and self.stiffness_every >= 1):
             msg = f'`stiffness_every` must be a positive integer, got {self.stiffness_every!r}'
@@ -897,8 +911,10 @@ class ObserverOutput:
         raw_force: this tick's unfiltered estimate [N], shape (3,) (the Eq. 23 solution laterally).
         tip_filtered: filtered measured tip position [m], shape (3,).
         tip_model: the model's tip x_hat [m], shape (3,).
-        stiffness_sensitivity: first-order change of the estimate for a relative stiffness error of
-            `stiffness_uncertainty` at the current configuration [N], shape (3,): the conditioning per axis.
+        stiffness_sensitivity: first-order change of the model's estimate for a relative stiffness
+            error of `stiffness_uncertainty` at the current configuration [N], shape (3,): the
+            conditioning per axis (before the 'stiffness' mode's correction).
+        youngs_scale: identified E_plant / E_model ('stiffness' mode; 1 in the other modes).
     """
 
     force: Array
@@ -906,6 +922,7 @@ class ObserverOutput:
     tip_filtered: Array
     tip_model: Array
     stiffness_sensitivity: Array
+    youngs_scale: float = 1.0
 
 
 class ForceObserver:
@@ -927,22 +944,43 @@ class ForceObserver:
 
     Axial conditioning (DESIGN.md model notes): the axial tip stiffness (~1440 N/m unpressurised)
     is ~14 times the lateral one, so the same relative stiffness error (or position noise) reads
-    ~14 times larger axially: a 10 % error on the axial elastic force that balances 150 kPa of
+    ~14 times larger axially: a 10 % error on the axial elastic force that balances 50 kPa of
     common-mode pressure (~3 N) reads as ~0.3 N. With all three tip rows and the tip force as the
     only unknown (axial 'coupled', the paper's form) that spurious axial force also leaks into the
     lateral estimate through the tilt of the tip tangent (a 0.2 N lateral force tilts the tip by
     ~0.1 rad): measured (bench/control.py), a 10 % softer plant gave 18-23 % lateral error coupled.
-    Three modes:
+    Four modes:
 
-    - 'internal' (default): all three tip rows, and the unknowns are the lateral tip force and a
-      uniform internal axial force N added to every module's axial pressure force (a common-mode
-      pressure / axial stiffness correction). The model then takes the measured stretch, so
-      stretch softening and the lever arms match the plant, and the axial mismatch is absorbed
-      along the tangent instead of leaking laterally: a 10 % stiffness error only scales the
-      lateral estimate by ~10 % (9-10.5 % measured). An external axial tip force and N cannot be told
-      apart from the tip alone (one module, both stretch it), so the reported axial component is N
-      read as the equivalent tip force: right for the matched model, off by ~eps times the axial
-      elastic force under a stiffness error eps.
+    - 'internal': all three tip rows, and the unknowns are the lateral tip force and a uniform
+      internal axial force N added to every module's axial pressure force (a common-mode pressure /
+      axial stiffness correction). The model then takes the measured stretch, so stretch softening
+      and the lever arms match the plant, and the axial mismatch is absorbed along the tangent
+      instead of leaking laterally. What is left is the stiffness-based estimate's own error: the
+      lateral force balances the elastic force (proportional to E, Eq. 11, 13) plus a small
+      E-independent part (weight and the pressure forces on the bent backbone, ~5 % of the elastic
+      one at 50 kPa), so a plant with E scaled by s reads f (1 + g)/(s + g), g ~ 0.05: +10.5 % at
+      s = 0.9, -8.7 % at s = 1.1 (noise-free, straight arm). An external axial tip force and N cannot
+      be told apart from the tip alone (one module, both stretch it), so the reported axial
+      component is N read as the equivalent tip force: right for the matched model, off by ~eps
+      times the axial elastic force under a stiffness error eps (0.35 N at 50 kPa, eps = -10 %).
+    - 'stiffness' (default): as 'internal', but the axial channel identifies E instead of an axial
+      force. The pressures are known, so the stretch they cause measures the axial stiffness E a:
+      with the axial tip force known (`axial_prior`), the N that the model needs to take the
+      measured stretch is the model's stiffness error, N = (1/s - 1) times the pressure force. The
+      model's elastic forces are scaled by an identified s (Eq. 11, 13 with E -> s E: h gains
+      (s - 1) (Q(q_hat, 0, 0) - gravity)), and s is driven to zero the quasi-static N (the estimate
+      minus Lambda b; N is linear in s with slope d, the model's axial elastic force read at the tip)
+      through a low-pass `scale_filter`, blended with the nominal s = 1 by d^2 / (d^2 + d0^2),
+      d0 = `scale_prior_force`: at 50 kPa (d ~ 3.1 N) s moves 97.5 % of the way, at 0 kPa (the
+      weight alone, d ~ 0.1 N) it stays near 1 and the estimate is the 'internal' one. As the scale
+      is in the model (not a correction of the output), the interior nodes settle where the plant's
+      are, which a pressure bending moment needs (80/20/50 kPa: an output-only correction read 25 %
+      off). Measured against +-10 % E at 50 kPa: lateral error 0.6-0.8 %, s within 0.3 % of the truth.
+      The price: an unknown axial tip force F_z is read as stiffness, s off by -F_z / d (0.1 N at
+      50 kPa: 3 %, lateral error ~6 % where 'internal' gives 3-14.5 % with +-10 % E), and the
+      axial component reported is axial_prior plus the residual N (an axial force faster than
+      `scale_filter` shows in it transiently). A uniform E error only: a wrong cross-section would
+      scale E a and E J differently.
     - 'decoupled': lateral tip rows only; the model's tip runs free axially under the known axial
       load `axial_prior` (plus a damping `axial_damping` toward the filtered measured axial velocity,
       which adds no stiffness), and the axial component is f_z = axial_prior + k_ax (z_f - z_hat)
@@ -955,7 +993,8 @@ class ForceObserver:
     clamped to +-`axial_limit`. Each output also carries `stiffness_sensitivity`, the estimate's
     first-order change for a relative stiffness error `stiffness_uncertainty` at the current
     configuration: the quasi-static part scales with the elastic force, so it is
-    eps Lambda A1 M^-1 (gravity - Q(q_hat, 0, 0)) (one more evaluation; axially 0 in 'decoupled').
+    eps Lambda A1 M^-1 (gravity - Q(q_hat, 0, 0)) (one more evaluation; axially 0 in 'decoupled'),
+    the conditioning of the model's estimate whether or not 'stiffness' mode identifies E.
 
     Args:
         robot: the nominal arm (the observer's model).
@@ -967,6 +1006,7 @@ class ForceObserver:
         system: the model.
         q_hat, v_hat: the model state, shape (n_q,).
         axial_stiffness: k_ax [N/m] ('decoupled' mode).
+        youngs_scale: identified s = E_plant / E_model ('stiffness' mode; 1 otherwise).
     """
 
     def __init__(self, robot: Manipulator, params: ObserverParams | None = None, points_per_module: int = 3,
@@ -996,7 +1036,7 @@ class ForceObserver:
         system, par = self.system, self.params
         p = np.zeros(3 * system.n_modules) if pressures is None else system.pressures_vector(pressures)
         tau = np.zeros(3) if tip_torque is None else _vec3(tip_torque, 'tip_torque')
-        prior = np.array([0.0, 0.0, par.axial_prior if par.axial == 'decoupled' else 0.0])
+        prior = np.array([0.0, 0.0, par.axial_prior if par.axial in ('stiffness', 'decoupled') else 0.0])
         if q0 is None:
             eq = self._dyn.equilibrium(p, prior, tau)
             self.q_hat = eq.q.copy() if eq.converged else system.straight_q()
@@ -1008,6 +1048,8 @@ class ForceObserver:
         self._f_static: Array | None = None
         self._f_inertial = np.zeros(3)
         self._f_axial: float | None = None
+        self._d_bar: float | None = None  # low-passed d = dN_s/ds, 'stiffness' mode
+        self.youngs_scale = 1.0
         self._t: float | None = None
         self._ticks = 0
         self._p_last, self._tau_last = p, tau
@@ -1059,33 +1101,41 @@ class ForceObserver:
             self._a_filt = self._a_filt + (1.0 - math.exp(-dt / par.acceleration_filter)) * (a_f - self._a_filt)
         tip = self.tip
         ax, n_ax = self._axes, len(self._axes)
-        decoupled = par.axial == 'decoupled'
+        decoupled, identify = par.axial == 'decoupled', par.axial == 'stiffness'
         f_known = np.zeros(3)
         if decoupled:
             f_known[2] = par.axial_prior + par.axial_damping * (v_f[2] - self.v_hat[tip.start + 2])
+        elif identify:
+            f_known[2] = par.axial_prior
         terms = self.terms.at(self.q_hat, self.v_hat, p, f_known, tau, want_force=True)
         assert terms.force is not None
-        h = terms.h + (terms.force @ f_known if decoupled else 0.0)  # the known axial load, not estimated
-        internal_mode = par.axial == 'internal'
-        if internal_mode:  # lateral tip force and a uniform internal axial force as the unknowns
+        h = terms.h + terms.force @ f_known  # the known axial load, not estimated
+        if par.axial in ('internal', 'stiffness'):  # lateral tip force and a uniform internal axial force
             assert terms.inputs is not None
             c_u = np.column_stack([terms.force[:, :2], terms.inputs[:, self.terms.axial_load_rows].sum(axis=1)])
         else:
             c_u = terms.force[:, ax]
-        b_tip = (self._a_filt + par.kd * (v_f - self.v_hat[tip]) + par.kp * (x_f - self.q_hat[tip]))[ax]
-        qdd, u = augmented_solve(terms.mass, h, c_u, self._rows, np.zeros((n_ax, n_ax)), b_tip)
-        # the split u = Lambda b + u_s (u is linear in b) and the stiffness sensitivity
+        # -(elastic force): Q(q, 0, 0) = gravity + elastic, the elastic part proportional to E (Eq. 11, 13)
         zero = np.zeros(system.n_q)
         internal = system.gravity_force - system.evaluate(self.q_hat, zero, self.terms.loads(
             np.zeros_like(p), np.zeros(3), np.zeros(3))).force
+        if identify:
+            h = h - (self.youngs_scale - 1.0) * internal  # the model's elastic forces scaled by s
+        b_tip = (self._a_filt + par.kd * (v_f - self.v_hat[tip]) + par.kp * (x_f - self.q_hat[tip]))[ax]
+        qdd, u = augmented_solve(terms.mass, h, c_u, self._rows, np.zeros((n_ax, n_ax)), b_tip)
+        # the split u = Lambda b + u_s (u is linear in b) and d = du/ds (u is linear in h)
         sol = np.linalg.solve(terms.mass, np.column_stack([c_u, internal]))
         lam = np.linalg.inv(self._rows @ sol[:, :n_ax])
         lam_b = np.zeros(3)
         lam_b[ax] = lam @ b_tip
         f_raw = np.zeros(3)
         f_raw[ax] = u
+        d_scale = lam @ (self._rows @ sol[:, n_ax])
+        if identify:
+            self._identify_scale(dt, float(u[2] - (lam @ b_tip)[2]), float(d_scale[2]))
+            f_raw[2] += par.axial_prior
         sens = np.zeros(3)
-        sens[ax] = lam @ (self._rows @ sol[:, n_ax])
+        sens[ax] = d_scale
         if not decoupled:
             lam_b[2] = 0.0  # the axial reading is slow-filtered as a whole below
         sens = par.stiffness_uncertainty * np.abs(sens)
@@ -1116,7 +1166,28 @@ class ForceObserver:
         est[2] = float(np.clip(self._f_axial, -par.axial_limit, par.axial_limit))
         self.force = est
         return ObserverOutput(force=est.copy(), raw_force=f_raw, tip_filtered=x_f.copy(),
-                              tip_model=self.q_hat[tip].copy(), stiffness_sensitivity=sens)
+                              tip_model=self.q_hat[tip].copy(), stiffness_sensitivity=sens,
+                              youngs_scale=self.youngs_scale)
+
+    def _identify_scale(self, dt: float, n_static: float, d_n: float) -> None:
+        """Move s = E_plant / E_model toward the scale that zeroes the quasi-static internal axial force.
+
+        N_s is linear in s at the current state with slope d (the model's axial elastic force read at
+        the tip), so s - N_s / d zeroes it (a Newton step). The step is blended with the nominal s = 1
+        by w = d_bar^2 / (d_bar^2 + scale_prior_force^2) (d_bar: d low-passed), which weighs the
+        stretch reading against the prior by its conditioning, and s follows the blend through a
+        first-order low-pass (`scale_filter`); clamped to `SCALE_RANGE`.
+        """
+        par = self.params
+        a = 1.0 - math.exp(-dt / par.scale_filter) if (par.scale_filter > 0.0 and dt > 0.0) else 1.0
+        self._d_bar = d_n if self._d_bar is None else self._d_bar + a * (d_n - self._d_bar)
+        if dt <= 0.0:
+            return
+        d_bar = self._d_bar
+        w = d_bar * d_bar / (d_bar * d_bar + par.scale_prior_force**2) if d_bar != 0.0 else 0.0
+        target = w * (self.youngs_scale - n_static / d_bar) + (1.0 - w) if w > 0.0 else 1.0
+        lo, hi = SCALE_RANGE
+        self.youngs_scale = float(np.clip(self.youngs_scale + a * (target - self.youngs_scale), lo, hi))
 
 
 # --- plants and scenarios for tests and benchmarks ------------------------------------------------
@@ -1320,5 +1391,5 @@ def run_tip_tracking(plant: LaggedPlant, controller: TipController,
 
 __all__ = ['BoundedSolution', 'CircleReference', 'ClosedLoopRun', 'ControlOutput', 'ControllerParams',
            'ForceObserver', 'InputTerms', 'LaggedPlant', 'ModelTerms', 'ObserverOutput', 'ObserverParams',
-           'StateVariableFilter', 'TipController', 'augmented_solve', 'bounded_lsq', 'bounded_task_solve',
-           'make_plant', 'off_nominal_robot', 'run_tip_tracking']
+           'SCALE_RANGE', 'StateVariableFilter', 'TipController', 'augmented_solve', 'bounded_lsq',
+           'bounded_task_solve', 'make_plant', 'off_nominal_robot', 'run_tip_tracking']

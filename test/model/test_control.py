@@ -246,9 +246,10 @@ def test_controller_rejects_bad_state(robot):
 
 # --- the force observer ------------------------------------------------------------------------------
 
-def observe(robot, force, duration=2.5, noise=0.02 * MM, youngs_scale=1.0, params=None, seed=1):
+def observe(robot, force, duration=2.5, noise=0.02 * MM, youngs_scale=1.0, params=None, seed=1,
+            pressures=(50 * KPA,) * 3):
     plant = make_plant(youngs_scale=youngs_scale)
-    p = np.full(3, 50 * KPA)
+    p = np.array(pressures, dtype=float)
     plant.settle(p, force(0.0))
     obs = ForceObserver(robot, params)
     obs.reset(pressures=p)
@@ -281,11 +282,49 @@ def test_observer_recovers_sinusoidal_lateral_force(robot):
     assert np.sqrt(np.mean(err**2)) < 0.04 * 0.2
 
 
-def test_observer_stiffness_error_scales_lateral_estimate(robot):
-    """A 10 % stiffer plant reads ~10 % low laterally (internal axial mode keeps the axial mismatch out)."""
-    est, true, _ = observe(robot, lambda t: np.array([0.2, 0.0, 0.0]), duration=1.5, noise=0.0, youngs_scale=1.1)
+@pytest.mark.parametrize('scale', [0.9, 1.1])
+def test_observer_internal_mode_reads_force_over_stiffness_scale(robot, scale):
+    """'internal': a plant with E * s reads ~f / s laterally (the axial mismatch is kept out, the lateral
+    stiffness mismatch is not; the E-independent part of the balance, ~5 %, pulls it slightly toward f)."""
+    params = ObserverParams(axial='internal')
+    est, _, out = observe(robot, lambda t: np.array([0.2, 0.0, 0.0]), duration=1.5, noise=0.0,
+                          youngs_scale=scale, params=params)
     ratio = np.mean(est[:, 0]) / 0.2
-    assert 0.85 < ratio < 0.95
+    assert abs(ratio - 1.0 / scale) < 0.015
+    assert abs(ratio - 1.0) > 0.08  # a 10 % stiffness error is a ~10 % force error here
+    assert out.youngs_scale == 1.0
+
+
+@pytest.mark.parametrize(('scale', 'pressures'), [(0.9, (50 * KPA,) * 3), (1.1, (50 * KPA,) * 3),
+                                                  (0.9, (80 * KPA, 20 * KPA, 50 * KPA))])
+def test_observer_identifies_stiffness_scale(robot, scale, pressures):
+    """'stiffness' (default): the pressure-driven stretch identifies E, so +-10 % E costs ~1 % laterally,
+    also with a pressure bending moment (the scale is in the model, so its interior node follows the plant's)."""
+    force = np.array([0.2, -0.1, 0.0])
+    est, _, out = observe(robot, lambda t: force, duration=1.5, youngs_scale=scale, pressures=pressures)
+    err = np.linalg.norm(est[:, :2] - force[:2], axis=1)
+    assert np.sqrt(np.mean(err**2)) < 0.03 * np.linalg.norm(force[:2])
+    assert abs(out.youngs_scale - scale) < 0.006
+    assert abs(np.mean(est[:, 2])) < 0.02  # the axial residual after the identification
+
+
+def test_observer_stiffness_scale_uses_axial_prior(robot):
+    """An axial tip force is read as stiffness unless known: with axial_prior it is, and it is reported."""
+    force = np.array([0.2, -0.1, 0.1])
+    _, _, blind = observe(robot, lambda t: force, duration=1.5, noise=0.0, youngs_scale=0.9)
+    est, _, out = observe(robot, lambda t: force, duration=1.5, noise=0.0, youngs_scale=0.9,
+                          params=ObserverParams(axial_prior=0.1))
+    assert blind.youngs_scale < 0.88  # s off by about -F_z / (axial elastic force ~3 N)
+    assert abs(out.youngs_scale - 0.9) < 0.005
+    assert np.max(np.abs(est[:, :2] - force[:2])) < 0.01 * 0.2 + 0.005
+    assert abs(np.mean(est[:, 2]) - 0.1) < 0.01
+
+
+def test_observer_stiffness_scale_stays_nominal_without_pressure(robot):
+    """At 0 kPa only the weight stretches the arm: the nominal scale outweighs the reading."""
+    _, _, out = observe(robot, lambda t: np.array([0.2, 0.0, 0.0]), duration=1.0, youngs_scale=0.9,
+                        pressures=(0.0, 0.0, 0.0))
+    assert abs(out.youngs_scale - 1.0) < 0.02
 
 
 def test_observer_params_validated():
@@ -293,3 +332,5 @@ def test_observer_params_validated():
         ObserverParams(axial='ignore')
     with pytest.raises(ConfigError, match='cutoff'):
         ObserverParams(cutoff=0.0)
+    with pytest.raises(ConfigError, match='scale_prior_force'):
+        ObserverParams(scale_prior_force=-1.0)
