@@ -253,7 +253,8 @@ class RitzSystem:
         robot: the arm (modules, gravity, stretch softening).
         points_per_module: series points per module including the base (3, 4 or 5).
         axial_law: 'linear' (Eq. 11, softened when the robot softens) or 'neo_hookean' (Eq. 12).
-        gauss_points: Gauss-Legendre points per module for the nonlinear terms.
+        gauss_points: Gauss-Legendre points per module for the nonlinear terms; None: points_per_module + 1
+            (against 12 points the rest tip moves by <= 0.23 um at 3 points, 0.02 um at 5; bench/dynamics.py).
         damping: 'lumped' (c = mu l, default) or 'distributed' (c = mu per metre, Eq. 18 literally).
 
     Attributes:
@@ -275,14 +276,16 @@ class RitzSystem:
     """
 
     def __init__(self, robot: Manipulator, points_per_module: int = 3, axial_law: AxialLaw = 'linear',
-                 gauss_points: int = 6, damping: Damping = 'lumped', shear: bool = False, shear_nodes: int = 1,
-                 twist_degree: int = 2) -> None:
+                 gauss_points: int | None = None, damping: Damping = 'lumped', shear: bool = False,
+                 shear_nodes: int = 1, twist_degree: int = 2) -> None:
         if points_per_module not in POINTS_PER_MODULE:
             msg = f'`points_per_module` must be one of {POINTS_PER_MODULE}, got {points_per_module!r}'
             raise ConfigError(msg)
         if axial_law not in AXIAL_LAWS:
             msg = f'`axial_law` must be one of {tuple(AXIAL_LAWS)}, got {axial_law!r}'
             raise ConfigError(msg)
+        if gauss_points is None:
+            gauss_points = points_per_module + 1
         if not (isinstance(gauss_points, int) and 2 <= gauss_points <= 20):
             msg = f'`gauss_points` must be an integer in [2, 20], got {gauss_points!r}'
             raise ConfigError(msg)
@@ -603,7 +606,7 @@ class RitzDynamics:
         method: 'rosenbrock2' (production: second-order Rosenbrock-W, stable at 1 ms), 'implicit_euler'
             (first order, fastest, damps the lightly damped modes numerically) or 'rk4' (reference).
         axial_law: 'linear' or 'neo_hookean' (see the module docstring).
-        gauss_points: Gauss points per module for the nonlinear terms.
+        gauss_points: Gauss points per module for the nonlinear terms (None: points_per_module + 1).
         damping: 'lumped' (c = mu l, default) or 'distributed' (c = mu per metre), see the module docstring.
         shear: add shear and twist coordinates (`_shear_kernels`); False is the paper's positions-only form.
         shear_nodes, twist_degree: shear nodes and twist polynomial degree per module (sheared model).
@@ -621,7 +624,7 @@ class RitzDynamics:
     """
 
     def __init__(self, robot: Manipulator, points_per_module: int = 3, method: Method = 'rosenbrock2',
-                 axial_law: AxialLaw = 'linear', gauss_points: int = 6, damping: Damping = 'lumped',
+                 axial_law: AxialLaw = 'linear', gauss_points: int | None = None, damping: Damping = 'lumped',
                  jacobian_every: int = 20, jacobian_move: float = 3e-3, shear: bool = False, shear_nodes: int = 1,
                  twist_degree: int = 2) -> None:
         if method not in METHODS:

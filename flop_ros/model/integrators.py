@@ -9,10 +9,14 @@
   exact K. Explicit schemes are out of reach at 1 ms: Eq. 18 read literally (damping='distributed')
   puts a bending mode near -9300 1/s, and with 5 points per module even the lumped reading has one
   near -7500 1/s (one module, see bench/dynamics.py).
-- `rosenbrock2_step` (production): the two-stage Rosenbrock-W method ROS2 (Verwer et al. 1999,
-  gamma = 1 + 1/sqrt 2) with the same iteration matrix: second order for any K (a W-method), L-stable
-  with the exact K, so it keeps the lightly damped 46 Hz axial mode that implicit Euler damps out at
-  1 ms (time constant ~25 ms instead of ~34 s) while the stiff modes stay stable.
+- `rosenbrock2_step` (production): the two-stage Rosenbrock-W method ROS2 (Verwer et al. 1999) with
+  the same iteration matrix: second order for any K (a W-method), so it keeps the lightly damped
+  46 Hz axial mode that implicit Euler damps out at 1 ms (time constant ~25 ms instead of ~34 s)
+  while the stiff modes stay stable. Its stability function has R(inf) = (2 g^2 - 4 g + 1)/(2 g^2),
+  zero (L-stable) for both roots g = 1 +- 1/sqrt 2, and it is A-stable for g >= 1/4. Verwer et al.
+  take 1 + 1/sqrt 2 for positivity; we take g = 1 - 1/sqrt 2, whose error constant is smaller: the
+  peak tip deviation from fine RK4 after a 100 kPa step drops from 1.72 to 0.56 mm (one module, 1 ms,
+  bench/dynamics.py).
 - `rk4_step`: classical fixed-step RK4, for reference (stable for dt <~ 2.7 ms at 3 points and
   lumped damping, 0.3 ms with distributed damping, one module; less with more points or modules).
 - `integrate_solve_ivp`: scipy.integrate.solve_ivp with any of its methods, for reference.
@@ -165,7 +169,7 @@ def _w_solve(m, c, jac, g, rq, rv, out_q, out_v):  # type: ignore[no-untyped-def
     return True
 
 
-ROS2_GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
 
 @njit(cache=True)

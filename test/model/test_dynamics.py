@@ -60,7 +60,7 @@ def test_kinematic_gradients_match_finite_differences(n_modules, points):
 
     def tangents(x):
         series = Series(tuple(robot.lengths), points - 1)
-        s = 0.5 * 0.044 * (np.polynomial.legendre.leggauss(6)[0] + 1.0)
+        s = 0.5 * 0.044 * (np.polynomial.legendre.leggauss(system.weights.shape[1])[0] + 1.0)
         a = np.array([series.evaluate(k, s, 1) @ x for k in range(n_modules)])
         return a / np.linalg.norm(a, axis=-1, keepdims=True)
 

@@ -169,20 +169,26 @@ def test_positions_only_form_misses_the_shear_the_sheared_form_recovers():
     assert np.linalg.norm(sheared - reference) < 0.01 * MM
 
 
-@pytest.mark.parametrize('method', ['rosenbrock2', 'implicit_euler'])
 @pytest.mark.parametrize('n_modules', [1, 2])
-def test_implicit_methods_stable_at_1ms(n_modules, method):
+def test_implicit_methods_stable_and_rosenbrock2_accurate_at_1ms(n_modules):
+    """A pressure step with a side load: both implicit methods stay stable at 1 ms; ROS2 follows RK4 at 0.1 ms."""
     robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)
     pressures = np.zeros(3 * n_modules)
     pressures[0], pressures[-2] = 100 * KPA, 60 * KPA
-    traj = simulate(robot, 1.0, lambda t: pressures * (t >= 0.05), tip_force=(0.0, 0.3, 0.0), dt=1e-3, shear=True,
-                    method=method)
-    assert traj.status == 'finished' and np.all(np.isfinite(traj.q)) and np.all(np.isfinite(traj.v))
-    nodes = traj.q.shape[1] - 4 * n_modules - 2
-    assert np.max(np.abs(traj.v[:, :nodes])) < 1.0
-    # the fast shear and twist modes ring after the pressure step and are damped out
-    extra_rates = np.abs(traj.v[:, nodes:])
-    assert np.max(extra_rates[-100:]) < 0.2 * np.max(extra_rates[:150])
+
+    def run(method, dt):
+        return simulate(robot, 0.5, lambda t: pressures * (t >= 0.05), tip_force=(0.0, 0.3, 0.0), dt=dt, shear=True,
+                        method=method)
+
+    reference = run('rk4', 1e-4)
+    assert np.max(np.linalg.norm(reference.tip_position - reference.tip_position[0], axis=1)) > 10 * MM
+    for method in ('rosenbrock2', 'implicit_euler'):
+        traj = run(method, 1e-3)
+        assert traj.status == 'finished' and np.all(np.isfinite(traj.q)) and np.all(np.isfinite(traj.v))
+        nodes = traj.q.shape[1] - 4 * n_modules - 2
+        assert np.max(np.abs(traj.v[:, :nodes])) < 1.0
+    deviation = np.linalg.norm(run('rosenbrock2', 1e-3).tip_position - reference.tip_position[::10], axis=1)
+    assert np.max(deviation) < 1.0 * MM
 
 
 def test_simulation_settles_at_the_equilibrium():
