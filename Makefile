@@ -8,7 +8,10 @@ STAMP := $(VENV)/.installed
 # Keep every ROS participant on loopback, on a domain of its own.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
-export NUMBA_CACHE_DIR ?= $(CURDIR)/.venv/numba_cache
+# numba's cache tracks each file's own source, not the compiled functions it calls from other files:
+# key the cache by the model sources so that an edit anywhere in flop_ros/model recompiles everything
+MODEL_HASH := $(shell cat $(CURDIR)/flop_ros/model/*.py | sha1sum | cut -c1-12)
+export NUMBA_CACHE_DIR ?= $(CURDIR)/.venv/numba_cache/$(MODEL_HASH)
 
 .PHONY: venv test lint typecheck unit demo bench clean
 

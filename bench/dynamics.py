@@ -28,6 +28,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from flop_ros.model import Manipulator, ModuleParams, _packed
+from flop_ros.model._dynamics_kernels import MASS_AND_DAMPING
 from flop_ros.model.cosserat import solve_cosserat
 from flop_ros.model.dynamics import RitzDynamics, RitzSystem
 
@@ -62,7 +63,7 @@ def eom_time(n_modules: int, points: int, shear: bool = False) -> tuple[float, f
     v = 1e-2 * rng.standard_normal(system.n_q)
     loads = system.loads(np.full(3 * n_modules, 30e3), (0.01, 0.0, 0.0))
     n_q, n_g = system.n_q, system.weights.shape[1]
-    args = (system.model, n_modules, n_g, q, v, loads, system.softening, system.law, True,
+    args = (system.model, n_modules, n_g, q, v, loads, system.softening, system.law, MASS_AND_DAMPING,
             np.empty((n_q, n_q)), np.empty(n_q), np.empty((n_q, n_q)))
     evaluate = _packed.evaluate
     evaluate(*args)

@@ -34,6 +34,11 @@ FRAME_SINGULAR = 3
 SINGULAR_MATRIX = 4
 BAD_INPUT = 5
 
+# what `eom` computes besides Q (its want_matrices argument)
+FORCE_ONLY = 0
+MASS = 1
+MASS_AND_DAMPING = 2
+
 # axial laws
 LINEAR = 0
 NEO_HOOKEAN = 1
@@ -85,7 +90,8 @@ def eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_m
     """M(q), Q(q, q_dot) and C(q) of M q_ddot = Q in one pass (Eq. 8-19 with rho* = Psi q).
 
     Q = -(internal) + pressure + gravity + tip load - velocity terms - C q_dot. With
-    `want_matrices` False only Q is computed and m_out, c_out are left untouched; kin and grad are
+    `want_matrices` FORCE_ONLY only Q is computed and m_out, c_out are left untouched (MASS: m_out
+    written, c_out untouched; MASS_AND_DAMPING: both); kin and grad are
     written only with `want_gradients`.
 
     Column j = 3 node + c of D1, D2 at a point is p1 e_c, p2 e_c (component-wise series), so with
@@ -107,11 +113,13 @@ def eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_m
         q_out[i] = gravity[i]  # Eq. 14, with the end caps
     for c in range(3):
         q_out[n_q - 3 + c] += loads[c]  # Eq. 15: Psi_tip^T F, the series tip is the last node
+    damp = want_matrices == MASS_AND_DAMPING
     if want_matrices:
         for i in range(n_q):
             for j in range(n_q):
                 m_out[i, j] = mass[i, j]
-                c_out[i, j] = 0.0
+                if damp:
+                    c_out[i, j] = 0.0
     vec = np.empty((3, 3))
     t, alpha, beta = vec[0], vec[1], vec[2]  # tangent; Q_j += p1 alpha_c + p2 beta_c
     uz = np.empty((2, 3, 3))
@@ -279,6 +287,8 @@ def eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_m
                 for c in range(3):
                     for e in range(3):
                         tab[g, 0, c, e] = wt * sj * il2 * ((1.0 if c == e else 0.0) - t[c] * t[e])
+                        if not damp:
+                            continue
                         tab[g, 1, c, e] = wt * (cv * t[c] * t[e] + cu * (zz[c, 0] * zz[e, 0] + zz[c, 1] * zz[e, 1]
                                                                          + zz[c, 2] * zz[e, 2]))
                         tab[g, 2, c, e] = wt * cu * (uu[c, 0] * uu[e, 0] + uu[c, 1] * uu[e, 1] + uu[c, 2] * uu[e, 2])
@@ -297,16 +307,19 @@ def eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_m
                         p1j = basis[k, g, 0, j]
                         p2j = basis[k, g, 1, j]
                         mm += p1i * p1j * tab[g, 0, ci, cj]
-                        cc += (p1j * (p1i * tab[g, 1, ci, cj] - p2i * tab[g, 3, ci, cj])
-                               + p2j * (p2i * tab[g, 2, ci, cj] - p1i * tab[g, 3, cj, ci]))
+                        if damp:
+                            cc += (p1j * (p1i * tab[g, 1, ci, cj] - p2i * tab[g, 3, ci, cj])
+                                   + p2j * (p2i * tab[g, 2, ci, cj] - p1i * tab[g, 3, cj, ci]))
                     m_out[i, j] += mm
-                    c_out[i, j] += cc
+                    if damp:
+                        c_out[i, j] += cc
                     cj = cj + 1 if cj < 2 else 0
     if want_matrices:
         for i in range(n_q):
             for j in range(i + 1, n_q):
                 m_out[j, i] = m_out[i, j]
-                c_out[j, i] = c_out[i, j]
+                if damp:
+                    c_out[j, i] = c_out[i, j]
     for i in range(n_q):
         if not math.isfinite(q_out[i]):
             return NON_FINITE
@@ -314,42 +327,69 @@ def eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_m
 
 
 @njit(cache=True)
-def solve_in_place(a, b):  # type: ignore[no-untyped-def]
-    """Solve a x = b by Gaussian elimination with partial pivoting; a is destroyed, b becomes x.
+def lu_factor(a, piv):  # type: ignore[no-untyped-def]
+    """LU factorisation with partial pivoting in place: a holds L (unit diagonal, below) and U; piv the row swaps.
 
     Returns:
         False if a pivot is zero or non-finite (singular matrix).
     """
-    n = b.shape[0]
+    n = a.shape[0]
     for col in range(n):
-        piv = col
+        p = col
         big = abs(a[col, col])
         for r in range(col + 1, n):
             if abs(a[r, col]) > big:
                 big = abs(a[r, col])
-                piv = r
+                p = r
         if not (big > 0.0 and math.isfinite(big)):
             return False
-        if piv != col:
-            for c in range(col, n):
+        piv[col] = p
+        if p != col:
+            for c in range(n):
                 tmp = a[col, c]
-                a[col, c] = a[piv, c]
-                a[piv, c] = tmp
-            tmp = b[col]
-            b[col] = b[piv]
-            b[piv] = tmp
+                a[col, c] = a[p, c]
+                a[p, c] = tmp
         inv = 1.0 / a[col, col]
         for r in range(col + 1, n):
             f = a[r, col] * inv
+            a[r, col] = f
             if f != 0.0:
                 for c in range(col + 1, n):
                     a[r, c] -= f * a[col, c]
-                b[r] -= f * b[col]
+    return True
+
+
+@njit(cache=True)
+def lu_solve(a, piv, b):  # type: ignore[no-untyped-def]
+    """Solve with the factors of `lu_factor`: b becomes x."""
+    n = b.shape[0]
+    for col in range(n):  # the row swaps (whole rows, L included, were swapped), then L y = P b
+        p = piv[col]
+        if p != col:
+            tmp = b[col]
+            b[col] = b[p]
+            b[p] = tmp
+    for col in range(n):
+        for r in range(col + 1, n):
+            b[r] -= a[r, col] * b[col]
     for r in range(n - 1, -1, -1):
         acc = b[r]
         for c in range(r + 1, n):
             acc -= a[r, c] * b[c]
         b[r] = acc / a[r, r]
+
+
+@njit(cache=True)
+def solve_in_place(a, b):  # type: ignore[no-untyped-def]
+    """Solve a x = b (Gaussian elimination with partial pivoting); a is destroyed, b becomes x.
+
+    Returns:
+        False if a pivot is zero or non-finite (singular matrix).
+    """
+    piv = np.empty(a.shape[0], dtype=np.int64)
+    if not lu_factor(a, piv):
+        return False
+    lu_solve(a, piv, b)
     return True
 
 

@@ -65,7 +65,10 @@ def sheared_arrays(model, n_mod, n_g, n_q):  # type: ignore[no-untyped-def]
 
 @njit(cache=True)
 def evaluate(model, n_mod, n_g, q, v, loads, softening, law, want_matrices, m, f, c):  # type: ignore[no-untyped-def]
-    """M (into m), Q (into f) and C (into c) of either kind; m and c are written only with want_matrices."""
+    """M (into m), Q (into f) and C (into c) of either kind; want_matrices as `_dynamics_kernels.eom`.
+
+    The sheared kernel writes both m and c for MASS and MASS_AND_DAMPING.
+    """
     n_q = q.shape[0]
     if model[0] == KIRCHHOFF:
         basis, weights, coef, mass, gravity = kirchhoff_arrays(model, n_mod, n_g, n_q)
@@ -73,7 +76,7 @@ def evaluate(model, n_mod, n_g, q, v, loads, softening, law, want_matrices, m, f
                       m, f, c, np.empty((0, 0, 4)), np.empty((0, 0, 7, 0)))
     d1, d2, d1_base, sb, tb, weights, coef, mass, gravity, tip_map = sheared_arrays(model, n_mod, n_g, n_q)
     return _s.eom(q, v, loads, d1, d2, d1_base, sb, tb, weights, coef, mass, gravity, tip_map, softening, law,
-                  want_matrices, m, f, c, np.empty((0, 0, 6)), np.empty(11))
+                  want_matrices != _k.FORCE_ONLY, m, f, c, np.empty((0, 0, 6)), np.empty(11))
 
 
 @njit(cache=True)
@@ -123,7 +126,7 @@ def stiffness(model, n_mod, n_g, q, v, loads, softening, law, q_base, step, jac)
     scratch = np.empty((0, 0))
     for j in range(n_q):
         q_work[j] = q[j] + step
-        status = evaluate(model, n_mod, n_g, q_work, v, loads, softening, law, False, scratch, f, scratch)
+        status = evaluate(model, n_mod, n_g, q_work, v, loads, softening, law, _k.FORCE_ONLY, scratch, f, scratch)
         q_work[j] = q[j]
         if status != _k.OK:
             return status

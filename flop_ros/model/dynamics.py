@@ -96,7 +96,7 @@ def _force_and_inputs_kernel(model, n_mod, n_g, q, v, softening, law, m_out, q0_
     n_loads = b_out.shape[1]
     loads = np.zeros(n_loads)
     c_scratch = np.empty((n_q, n_q))
-    status = _packed.evaluate(model, n_mod, n_g, q, v, loads, softening, law, True, m_out, q0_out, c_scratch)
+    status = _packed.evaluate(model, n_mod, n_g, q, v, loads, softening, law, _k.MASS, m_out, q0_out, c_scratch)
     if status != _k.OK:
         return status
     f_j = np.empty(n_q)
@@ -107,7 +107,8 @@ def _force_and_inputs_kernel(model, n_mod, n_g, q, v, softening, law, m_out, q0_
             b_out[n_q - 3 + j, j] = 1.0
             continue
         loads[j] = 1.0
-        status = _packed.evaluate(model, n_mod, n_g, q, v, loads, softening, law, False, m_out, f_j, c_scratch)
+        status = _packed.evaluate(model, n_mod, n_g, q, v, loads, softening, law, _k.FORCE_ONLY, m_out, f_j,
+                                  c_scratch)
         loads[j] = 0.0
         if status != _k.OK:
             return status
@@ -482,7 +483,8 @@ class RitzSystem:
                             shear_strain=kin6[..., 4], torsion=kin6[..., 5])
         kin, grad = np.empty((n_mod, n_g, 4)), np.zeros((n_mod, n_g, 7, n_q))  # eom skips the zero columns
         status = _k.eom(q_arr, v_arr, loads, self.basis, self.weights, self.coef, self.mass_t,
-                        gravity_scale * self.gravity_force, self.softening, self.law, True, True, m, f, c, kin, grad)
+                        gravity_scale * self.gravity_force, self.softening, self.law, _k.MASS_AND_DAMPING, True,
+                        m, f, c, kin, grad)
         if status != _k.OK:
             raise DynamicsError(STATUS_MESSAGES[status])
         return EomTerms(mass=m, force=f, damping=c, stretch=kin[..., 0], curvature=kin[..., 1:],

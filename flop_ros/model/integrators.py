@@ -37,11 +37,15 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from flop_ros.model._dynamics_kernels import (
+    MASS,
+    MASS_AND_DAMPING,
     NON_FINITE,
     OK,
     SINGULAR_MATRIX,
     SOFTENING_LIMIT,
     assemble_loads,
+    lu_factor,
+    lu_solve,
     solve_in_place,
 )
 from flop_ros.model._packed import coefficients, evaluate, stiffness, stretch_ok
@@ -126,7 +130,7 @@ def _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, 
     K is refreshed by forward differences when it is `every` steps old or q has moved by more than
     move_tol since.
     """
-    status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, True, m, f, c)
+    status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, MASS_AND_DAMPING, m, f, c)
     if status != OK:
         return status
     n_q = q.shape[0]
@@ -148,25 +152,31 @@ def _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, 
 
 
 @njit(cache=True)
-def _w_solve(m, c, jac, g, rq, rv, out_q, out_v):  # type: ignore[no-untyped-def]
-    """Solve (I - g W) (kq, kv) = (rq, M^-1 Mrv) with W = [[0, I], [M^-1 K, -M^-1 C]].
+def _w_factor(m, c, jac, g, a, piv):  # type: ignore[no-untyped-def]
+    """Factor the iteration matrix M + g C - g^2 K of (I - g W) into (a, piv); False if singular."""
+    n_q = m.shape[0]
+    for i in range(n_q):
+        for j in range(n_q):
+            a[i, j] = m[i, j] + g * c[i, j] - g * g * jac[i, j]
+    return lu_factor(a, piv)
+
+
+@njit(cache=True)
+def _w_solve(a, piv, jac, g, rq, rv, out_q, out_v):  # type: ignore[no-untyped-def]
+    """Solve (I - g W) (kq, kv) = (rq, M^-1 Mrv) with W = [[0, I], [M^-1 K, -M^-1 C]], (a, piv) from `_w_factor`.
 
     `rv` is passed premultiplied by M; eliminating kq = rq + g kv leaves
-    (M + g C - g^2 K) kv = M rv + g K rq. Returns False for a singular matrix.
+    (M + g C - g^2 K) kv = M rv + g K rq.
     """
     n_q = rq.shape[0]
-    a = np.empty((n_q, n_q))
     for i in range(n_q):
         acc = rv[i]
         for j in range(n_q):
-            a[i, j] = m[i, j] + g * c[i, j] - g * g * jac[i, j]
             acc += g * jac[i, j] * rq[j]
         out_v[i] = acc
-    if not solve_in_place(a, out_v):
-        return False
+    lu_solve(a, piv, out_v)
     for i in range(n_q):
         out_q[i] = rq[i] + g * out_v[i]
-    return True
 
 
 ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
@@ -198,10 +208,13 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softenin
     if status != OK:
         return status
     g = ROS2_GAMMA * h
+    lu = np.empty((n_q, n_q))
+    piv = np.empty(n_q, dtype=np.int64)
+    if not _w_factor(m, c, jac, g, lu, piv):
+        return SINGULAR_MATRIX
     k1q = np.empty(n_q)
     k1v = np.empty(n_q)
-    if not _w_solve(m, c, jac, g, v, f, k1q, k1v):
-        return SINGULAR_MATRIX
+    _w_solve(lu, piv, jac, g, v, f, k1q, k1v)
     q_s = np.empty(n_q)
     v_s = np.empty(n_q)
     for i in range(n_q):
@@ -225,8 +238,7 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softenin
         rv[i] = acc
     k2q = np.empty(n_q)
     k2v = np.empty(n_q)
-    if not _w_solve(m, c, jac, g, rq, rv, k2q, k2v):
-        return SINGULAR_MATRIX
+    _w_solve(lu, piv, jac, g, rq, rv, k2q, k2v)
     for i in range(n_q):
         q_s[i] = q[i] + 0.5 * h * (3.0 * k1q[i] + k2q[i])
         v_s[i] = v[i] + 0.5 * h * (3.0 * k1v[i] + k2v[i])
@@ -235,8 +247,8 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softenin
 
 @njit(cache=True)
 def _acceleration(model, n_mod, n_g, q, v, loads, softening, law, m, c, out):  # type: ignore[no-untyped-def]
-    """Set out = M(q)^-1 Q(q, v); returns a status code."""
-    status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, True, m, out, c)
+    """Set out = M(q)^-1 Q(q, v) (c is scratch); returns a status code."""
+    status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, MASS, m, out, c)
     if status != OK:
         return status
     if not solve_in_place(m, out):
