@@ -32,13 +32,20 @@ def coefficients(model, n_mod):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
+def first_array(model, n_mod, n_g, n_q):  # type: ignore[no-untyped-def]
+    """The first array after coef: KIRCHHOFF basis (n_mod, n_g + 1, 2, n_q) or SHEARED d1 (n_mod, n_g + 1, 3, n_q)."""
+    n_coef, n_rows = (_k.N_COEF, 2) if model[0] == KIRCHHOFF else (_s.N_COEF_SHEAR, 3)
+    o0 = HEADER + n_mod * n_coef
+    return model[o0:o0 + n_mod * (n_g + 1) * n_rows * n_q].reshape((n_mod, n_g + 1, n_rows, n_q))
+
+
+@njit(cache=True)
 def kirchhoff_arrays(model, n_mod, n_g, n_q):  # type: ignore[no-untyped-def]
     """Views (basis, weights, coef, mass, gravity) of a KIRCHHOFF model."""
-    o0 = HEADER + n_mod * _k.N_COEF
-    o1 = o0 + n_mod * (n_g + 1) * 2 * n_q
+    o1 = HEADER + n_mod * _k.N_COEF + n_mod * (n_g + 1) * 2 * n_q
     o2 = o1 + n_mod * n_g
     o3 = o2 + n_q * n_q
-    return (model[o0:o1].reshape((n_mod, n_g + 1, 2, n_q)), model[o1:o2].reshape((n_mod, n_g)),
+    return (first_array(model, n_mod, n_g, n_q), model[o1:o2].reshape((n_mod, n_g)),
             coefficients(model, n_mod), model[o2:o3].reshape((n_q, n_q)), model[o3:o3 + n_q])
 
 
@@ -47,8 +54,7 @@ def sheared_arrays(model, n_mod, n_g, n_q):  # type: ignore[no-untyped-def]
     """Views (d1, d2, d1_base, shear_basis, twist_basis, weights, coef, mass, gravity, tip_map) of a SHEARED model."""
     n_s = int(model[1])
     n_t = int(model[2])
-    o0 = HEADER + n_mod * _s.N_COEF_SHEAR
-    o1 = o0 + n_mod * (n_g + 1) * 3 * n_q
+    o1 = HEADER + n_mod * _s.N_COEF_SHEAR + n_mod * (n_g + 1) * 3 * n_q
     o2 = o1 + n_mod * (n_g + 1) * 3 * n_q
     o3 = o2 + n_mod * 3 * n_q
     o4 = o3 + n_mod * (n_g + 1) * 2 * (n_s + 1)
@@ -56,7 +62,7 @@ def sheared_arrays(model, n_mod, n_g, n_q):  # type: ignore[no-untyped-def]
     o6 = o5 + n_mod * n_g
     o7 = o6 + n_q * n_q
     o8 = o7 + n_q
-    return (model[o0:o1].reshape((n_mod, n_g + 1, 3, n_q)), model[o1:o2].reshape((n_mod, n_g + 1, 3, n_q)),
+    return (first_array(model, n_mod, n_g, n_q), model[o1:o2].reshape((n_mod, n_g + 1, 3, n_q)),
             model[o2:o3].reshape((n_mod, 3, n_q)), model[o3:o4].reshape((n_mod, n_g + 1, 2, n_s + 1)),
             model[o4:o5].reshape((n_mod, n_g + 1, 2, n_t)), model[o5:o6].reshape((n_mod, n_g)),
             coefficients(model, n_mod), model[o6:o7].reshape((n_q, n_q)), model[o7:o8],
@@ -88,8 +94,9 @@ def stretch_ok(model, n_mod, n_g, q, softening, law):  # type: ignore[no-untyped
     if not softening or law != _k.LINEAR:
         return True
     n_q = q.shape[0]
+    first = first_array(model, n_mod, n_g, n_q)
     if model[0] == KIRCHHOFF:
-        basis = kirchhoff_arrays(model, n_mod, n_g, n_q)[0]
+        basis = first
         per_mod = n_q // n_mod
         for k in range(n_mod):
             for g in range(n_g):
@@ -103,7 +110,7 @@ def stretch_ok(model, n_mod, n_g, q, softening, law):  # type: ignore[no-untyped
                 if a0 * a0 + a1 * a1 + a2 * a2 >= 4.0:
                     return False
         return True
-    d1 = sheared_arrays(model, n_mod, n_g, n_q)[0]
+    d1 = first
     for k in range(n_mod):
         for g in range(n_g):
             r2 = 0.0
