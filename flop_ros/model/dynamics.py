@@ -394,6 +394,26 @@ class RitzSystem:
         self.fd_step = 1e-7 * float(np.sum(robot.lengths))
         self._backbone_maps: dict[int, Array] = {}
 
+    def state_names(self) -> list[str]:
+        """A name for every entry of q (DESIGN.md section 2; the `state` topic names them so).
+
+        Nodes 'm{k}_mid_x' ... 'm{k}_tip_z' at 3 points per module ('m{k}_node{i}_x' before the tip
+        otherwise), then with shear 'base_slope_x', 'base_slope_y', per module 'm{k}_shear{i}_x',
+        'm{k}_shear{i}_y' (shear node i) and 'm{k}_twist{i}' (coefficient of (s/l)^i) [m, -, rad].
+        """
+        n_nodes = self.points_per_module - 1
+        names = []
+        for k in range(self.n_modules):
+            for i in range(1, n_nodes + 1):
+                node = 'tip' if i == n_nodes else ('mid' if n_nodes == 2 else f'node{i}')
+                names += [f'm{k}_{node}_{c}' for c in 'xyz']
+        if self.shear:
+            names += ['base_slope_x', 'base_slope_y']
+            for k in range(self.n_modules):
+                names += [f'm{k}_shear{i}_{c}' for i in range(1, self.n_shear + 1) for c in 'xy']
+                names += [f'm{k}_twist{i}' for i in range(1, self.n_twist + 1)]
+        return names
+
     def straight_q(self) -> Array:
         """Coordinates of the undeformed straight arm, shape (n_q,) [m]."""
         q = np.zeros(self.n_q)

@@ -30,6 +30,12 @@ def test_layout_appends_shear_and_twist_states():
     assert kirchhoff.n_q == 12 and kirchhoff.tip_slice == slice(9, 12)
     # nodes (12), module 0's base slope (2), per module one shear node (2) and a quadratic twist (2)
     assert sheared.n_q == 12 + 2 + 2 * 4 and sheared.tip_slice == slice(9, 12)
+    assert kirchhoff.state_names() == [f'm{k}_{n}_{c}' for k in (0, 1) for n in ('mid', 'tip') for c in 'xyz']
+    assert sheared.state_names() == kirchhoff.state_names() + [
+        'base_slope_x', 'base_slope_y', 'm0_shear1_x', 'm0_shear1_y', 'm0_twist1', 'm0_twist2',
+        'm1_shear1_x', 'm1_shear1_y', 'm1_twist1', 'm1_twist2']
+    assert RitzSystem(robot, 4).state_names()[:6] == ['m0_node1_x', 'm0_node1_y', 'm0_node1_z',
+                                                      'm0_node2_x', 'm0_node2_y', 'm0_node2_z']
     np.testing.assert_array_equal(sheared.straight_q()[:12], kirchhoff.straight_q())
     np.testing.assert_array_equal(sheared.straight_q()[12:], 0.0)
     eq = RitzDynamics(robot, 3, shear=True).equilibrium(np.zeros(6))
