@@ -56,8 +56,12 @@ N_COEF_SHEAR = N_COEF + 2
 _FRAME_EPS = 1e-9
 
 # rows of the per-point Jacobian scratch
-_LAM, _S2, _K0, _UZ, _PSI, _V0, _T0, _W0, _WP0 = 0, 1, 2, 5, 6, 7, 10, 13, 16
-_N_ROWS = 19
+_LAM, _S2, _K0, _UZ, _PSI, _V0, _T0, _W0 = 0, 1, 2, 5, 6, 7, 10, 13
+_N_ROWS = 16
+# the 3-vectors of a module's base and of a point: a(0), gamma_0 (2), a, b, a_dot, Gamma, Gamma', d, d', d^,
+# d^', kappa, w, w', t, R tau_p
+_A0, _GAM0, _A, _B, _AD, _GAM, _GAMP, _D, _DP, _DH, _DHP, _KAP, _W, _WP, _T, _RT = range(16)
+_N_VEC = 16
 
 
 @njit(cache=True)
@@ -86,6 +90,7 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
     n_t = twist_basis.shape[3]
     per_mod = 2 * n_s + n_t
     first_extra = n_q - per_mod * n_mod
+    nodes_per_mod = (first_extra - 2) // n_mod  # node coordinates of one module
     want_kin = kin.shape[0] == n_mod
     for i in range(n_q):
         q_out[i] = gravity[i] + tip_map[0, i] * loads[0] + tip_map[1, i] * loads[1] + tip_map[2, i] * loads[2]
@@ -96,9 +101,17 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
                 c_out[i, j] = 0.0
     rb = np.eye(3)
     theta = np.zeros((3, n_q))  # virtual rotation of the base frame, dtheta_b = theta dq
+    cols = np.empty(n_q, np.int64)  # the active columns of a module, ascending
     jg0 = np.empty((2, n_q))
-    rows = np.empty((_N_ROWS, n_q))
+    rows = np.empty((_N_ROWS, n_q))  # per column of `cols`
+    cc = np.empty((n_q, n_q))  # C and M of one module on its active columns (lower triangle)
+    mc = np.empty((n_q, n_q))
     rn = np.empty((3, 3))
+    sa = np.empty((3, 3))
+    vec = np.empty((_N_VEC, 3))  # the 3-vectors, views below (allocated once per call)
+    a0, gam0 = vec[_A0], vec[_GAM0]
+    a, b, ad, gam, gamp, d, dp = vec[_A], vec[_B], vec[_AD], vec[_GAM], vec[_GAMP], vec[_D], vec[_DP]
+    dh, dhp, kap, w, wp, t, rt = vec[_DH], vec[_DHP], vec[_KAP], vec[_W], vec[_WP], vec[_T], vec[_RT]
     elastic = 0.0
     pressure = 0.0
     for k in range(n_mod):
@@ -113,30 +126,51 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
         tpx = loads[7 + 3 * k]
         tpy = loads[8 + 3 * k]
         ext = first_extra + per_mod * k
+        # module k depends only on the nodes of modules 0..k, the base slope and the extras of modules 0..k
+        # (the other columns of d1[k], d2[k], d1_base[k] and theta are zero): its n_act active columns, the
+        # module's own extras last (from `own` on)
+        n_act = 0
+        for j in range(nodes_per_mod * (k + 1)):
+            cols[n_act] = j
+            n_act += 1
+        for j in range(first_extra - 2, ext + per_mod):
+            cols[n_act] = j
+            n_act += 1
+        own = n_act - per_mod
+        if want_matrices:
+            for ii in range(n_act):
+                for jj in range(ii + 1):
+                    cc[ii, jj] = 0.0
+                    mc[ii, jj] = 0.0
         # gamma_0 = -(e_1 . a(0), e_2 . a(0)) and its Jacobian
-        a0 = np.zeros(3)
-        for j in range(n_q):
-            for c in range(3):
-                a0[c] += d1_base[k, c, j] * q[j]
-        gam0 = np.empty(2)
+        for c in range(3):
+            acc = 0.0
+            for jj in range(n_act):
+                acc += d1_base[k, c, cols[jj]] * q[cols[jj]]
+            a0[c] = acc
         for e in range(2):
             ex, ey, ez = rb[0, e], rb[1, e], rb[2, e]
             gam0[e] = -(ex * a0[0] + ey * a0[1] + ez * a0[2])
             cx = ey * a0[2] - ez * a0[1]  # e x a0
             cy = ez * a0[0] - ex * a0[2]
             cz = ex * a0[1] - ey * a0[0]
-            for j in range(n_q):
-                jg0[e, j] = -(ex * d1_base[k, 0, j] + ey * d1_base[k, 1, j] + ez * d1_base[k, 2, j]
-                              + cx * theta[0, j] + cy * theta[1, j] + cz * theta[2, j])
+            for jj in range(n_act):
+                j = cols[jj]
+                jg0[e, jj] = -(ex * d1_base[k, 0, j] + ey * d1_base[k, 1, j] + ez * d1_base[k, 2, j]
+                               + cx * theta[0, j] + cy * theta[1, j] + cz * theta[2, j])
         for g in range(n_g + 1):
-            a = np.zeros(3)
-            b = np.zeros(3)
-            ad = np.zeros(3)
-            for j in range(n_q):
-                for c in range(3):
-                    a[c] += d1[k, g, c, j] * q[j]
-                    b[c] += d2[k, g, c, j] * q[j]
-                    ad[c] += d1[k, g, c, j] * v[j]
+            for c in range(3):
+                acc_a = 0.0
+                acc_b = 0.0
+                acc_d = 0.0
+                for jj in range(n_act):
+                    j = cols[jj]
+                    acc_a += d1[k, g, c, j] * q[j]
+                    acc_b += d2[k, g, c, j] * q[j]
+                    acc_d += d1[k, g, c, j] * v[j]
+                a[c] = acc_a
+                b[c] = acc_b
+                ad[c] = acc_d
             sv = shear_basis[k, g, 0]
             sd = shear_basis[k, g, 1]
             gx = sv[0] * gam0[0]
@@ -153,43 +187,46 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
             for i in range(n_t):
                 phi += twist_basis[k, g, 0, i] * q[ext + 2 * n_s + i]
                 phip += twist_basis[k, g, 1, i] * q[ext + 2 * n_s + i]
-            gam = np.empty(3)
-            gamp = np.empty(3)
             for c in range(3):
                 gam[c] = rb[c, 0] * gx + rb[c, 1] * gy
                 gamp[c] = rb[c, 0] * gpx + rb[c, 1] * gpy
-            d = a + gam
-            dp = b + gamp
+                d[c] = a[c] + gam[c]
+                dp[c] = b[c] + gamp[c]
             nd = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
             ra = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
             if not (nd > 0.0 and ra > 0.0 and math.isfinite(nd) and math.isfinite(ra)):
                 return NON_FINITE
-            dh = d / nd
+            for c in range(3):
+                dh[c] = d[c] / nd
             cdp = dh[0] * dp[0] + dh[1] * dp[1] + dh[2] * dp[2]
-            dhp = (dp - dh * cdp) / nd
-            kap = np.array([dh[1] * dhp[2] - dh[2] * dhp[1], dh[2] * dhp[0] - dh[0] * dhp[2],
-                            dh[0] * dhp[1] - dh[1] * dhp[0]])
+            for c in range(3):
+                dhp[c] = (dp[c] - dh[c] * cdp) / nd
+            kap[0] = dh[1] * dhp[2] - dh[2] * dhp[1]
+            kap[1] = dh[2] * dhp[0] - dh[0] * dhp[2]
+            kap[2] = dh[0] * dhp[1] - dh[1] * dhp[0]
             lam = a[0] * dh[0] + a[1] * dh[1] + a[2] * dh[2]
-            w = np.empty(3)
-            wp = np.empty(3)
             for c in range(3):
                 w[c] = rb[0, c] * dh[0] + rb[1, c] * dh[1] + rb[2, c] * dh[2]
                 wp[c] = rb[0, c] * dhp[0] + rb[1, c] * dhp[1] + rb[2, c] * dhp[2]
+                t[c] = a[c] / ra
             opc = 1.0 + w[2]
             if opc < _FRAME_EPS:
                 return FRAME_SINGULAR
             gtw = (w[1] * wp[0] - w[0] * wp[1]) / opc
             uz = phip + gtw
-            t = a / ra
             # Jacobian rows, column by column (every chain is linear in the column)
-            for j in range(n_q):
-                dg0 = sv[0] * jg0[0, j]
-                dg1 = sv[0] * jg0[1, j]
-                dgp0 = sd[0] * jg0[0, j]
-                dgp1 = sd[0] * jg0[1, j]
+            inv_nd = 1.0 / nd
+            inv_ra = 1.0 / ra
+            inv_opc = 1.0 / opc
+            for jj in range(n_act):
+                j = cols[jj]
+                dg0 = sv[0] * jg0[0, jj]
+                dg1 = sv[0] * jg0[1, jj]
+                dgp0 = sd[0] * jg0[0, jj]
+                dgp1 = sd[0] * jg0[1, jj]
                 dphi = 0.0
                 dphip = 0.0
-                rel = j - ext
+                rel = jj - own
                 if 0 <= rel < 2 * n_s:
                     i = rel // 2 + 1
                     if rel % 2 == 0:
@@ -198,7 +235,7 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
                     else:
                         dg1 += sv[i]
                         dgp1 += sd[i]
-                elif 2 * n_s <= rel < per_mod:
+                elif 2 * n_s <= rel:
                     dphi = twist_basis[k, g, 0, rel - 2 * n_s]
                     dphip = twist_basis[k, g, 1, rel - 2 * n_s]
                 th0, th1, th2 = theta[0, j], theta[1, j], theta[2, j]
@@ -211,26 +248,26 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
                 dq1 = d2[k, g, 1, j] + rb[1, 0] * dgp0 + rb[1, 1] * dgp1 + th2 * gamp[0] - th0 * gamp[2]
                 dq2 = d2[k, g, 2, j] + rb[2, 0] * dgp0 + rb[2, 1] * dgp1 + th0 * gamp[1] - th1 * gamp[0]
                 dnd = dh[0] * dd0 + dh[1] * dd1 + dh[2] * dd2
-                e0 = (dd0 - dh[0] * dnd) / nd  # d(d^)
-                e1 = (dd1 - dh[1] * dnd) / nd
-                e2 = (dd2 - dh[2] * dnd) / nd
+                e0 = (dd0 - dh[0] * dnd) * inv_nd  # d(d^)
+                e1 = (dd1 - dh[1] * dnd) * inv_nd
+                e2 = (dd2 - dh[2] * dnd) * inv_nd
                 dc = e0 * dp[0] + e1 * dp[1] + e2 * dp[2] + dh[0] * dq0 + dh[1] * dq1 + dh[2] * dq2
-                f0 = (dq0 - e0 * cdp - dh[0] * dc - dhp[0] * dnd) / nd  # d(d^')
-                f1 = (dq1 - e1 * cdp - dh[1] * dc - dhp[1] * dnd) / nd
-                f2 = (dq2 - e2 * cdp - dh[2] * dc - dhp[2] * dnd) / nd
+                f0 = (dq0 - e0 * cdp - dh[0] * dc - dhp[0] * dnd) * inv_nd  # d(d^')
+                f1 = (dq1 - e1 * cdp - dh[1] * dc - dhp[1] * dnd) * inv_nd
+                f2 = (dq2 - e2 * cdp - dh[2] * dc - dhp[2] * dnd) * inv_nd
                 dlam = dh[0] * da0 + dh[1] * da1 + dh[2] * da2 + a[0] * e0 + a[1] * e1 + a[2] * e2
-                rows[_LAM, j] = dlam
-                rows[_S2, j] = 2.0 * (a[0] * da0 + a[1] * da1 + a[2] * da2) - 2.0 * lam * dlam
-                rows[_K0, j] = e1 * dhp[2] - e2 * dhp[1] + dh[1] * f2 - dh[2] * f1
-                rows[_K0 + 1, j] = e2 * dhp[0] - e0 * dhp[2] + dh[2] * f0 - dh[0] * f2
-                rows[_K0 + 2, j] = e0 * dhp[1] - e1 * dhp[0] + dh[0] * f1 - dh[1] * f0
-                rows[_V0, j] = da0 - dh[0] * dlam - lam * e0
-                rows[_V0 + 1, j] = da1 - dh[1] * dlam - lam * e1
-                rows[_V0 + 2, j] = da2 - dh[2] * dlam - lam * e2
+                rows[_LAM, jj] = dlam
+                rows[_S2, jj] = 2.0 * (a[0] * da0 + a[1] * da1 + a[2] * da2) - 2.0 * lam * dlam
+                rows[_K0, jj] = e1 * dhp[2] - e2 * dhp[1] + dh[1] * f2 - dh[2] * f1
+                rows[_K0 + 1, jj] = e2 * dhp[0] - e0 * dhp[2] + dh[2] * f0 - dh[0] * f2
+                rows[_K0 + 2, jj] = e0 * dhp[1] - e1 * dhp[0] + dh[0] * f1 - dh[1] * f0
+                rows[_V0, jj] = da0 - dh[0] * dlam - lam * e0
+                rows[_V0 + 1, jj] = da1 - dh[1] * dlam - lam * e1
+                rows[_V0 + 2, jj] = da2 - dh[2] * dlam - lam * e2
                 tda = t[0] * da0 + t[1] * da1 + t[2] * da2
-                rows[_T0, j] = (da0 - t[0] * tda) / ra
-                rows[_T0 + 1, j] = (da1 - t[1] * tda) / ra
-                rows[_T0 + 2, j] = (da2 - t[2] * tda) / ra
+                rows[_T0, jj] = (da0 - t[0] * tda) * inv_ra
+                rows[_T0 + 1, jj] = (da1 - t[1] * tda) * inv_ra
+                rows[_T0 + 2, jj] = (da2 - t[2] * tda) * inv_ra
                 # dw = R_b^T (d(d^) + d^ x dtheta_b), dw' = R_b^T (d(d^') + d^' x dtheta_b)
                 x0 = e0 + dh[1] * th2 - dh[2] * th1
                 x1 = e1 + dh[2] * th0 - dh[0] * th2
@@ -238,28 +275,38 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
                 y0 = f0 + dhp[1] * th2 - dhp[2] * th1
                 y1 = f1 + dhp[2] * th0 - dhp[0] * th2
                 y2 = f2 + dhp[0] * th1 - dhp[1] * th0
-                for c in range(3):
-                    rows[_W0 + c, j] = rb[0, c] * x0 + rb[1, c] * x1 + rb[2, c] * x2
-                    rows[_WP0 + c, j] = rb[0, c] * y0 + rb[1, c] * y1 + rb[2, c] * y2
-                dw0, dw1, dw2 = rows[_W0, j], rows[_W0 + 1, j], rows[_W0 + 2, j]
-                dgtw = (dw1 * wp[0] + w[1] * rows[_WP0, j] - dw0 * wp[1] - w[0] * rows[_WP0 + 1, j]
-                        - gtw * dw2) / opc
-                rows[_UZ, j] = dphip + dgtw
-                rows[_PSI, j] = dh[0] * th0 + dh[1] * th1 + dh[2] * th2 + (w[1] * dw0 - w[0] * dw1) / opc + dphi
+                dw0 = rb[0, 0] * x0 + rb[1, 0] * x1 + rb[2, 0] * x2
+                dw1 = rb[0, 1] * x0 + rb[1, 1] * x1 + rb[2, 1] * x2
+                dw2 = rb[0, 2] * x0 + rb[1, 2] * x1 + rb[2, 2] * x2
+                dwp0 = rb[0, 0] * y0 + rb[1, 0] * y1 + rb[2, 0] * y2
+                dwp1 = rb[0, 1] * y0 + rb[1, 1] * y1 + rb[2, 1] * y2
+                rows[_W0, jj] = dw0
+                rows[_W0 + 1, jj] = dw1
+                rows[_W0 + 2, jj] = dw2
+                dgtw = (dw1 * wp[0] + w[1] * dwp0 - dw0 * wp[1] - w[0] * dwp1 - gtw * dw2) * inv_opc
+                rows[_UZ, jj] = dphip + dgtw
+                rows[_PSI, jj] = dh[0] * th0 + dh[1] * th1 + dh[2] * th2 + (w[1] * dw0 - w[0] * dw1) * inv_opc + dphi
             # the section frame R = R_b SA(w) Rz(phi)
-            sa = np.array([[1.0 - w[0] * w[0] / opc, -w[0] * w[1] / opc, w[0]],
-                           [-w[0] * w[1] / opc, 1.0 - w[1] * w[1] / opc, w[1]],
-                           [-w[0], -w[1], w[2]]])
+            sa[0, 0] = 1.0 - w[0] * w[0] / opc
+            sa[0, 1] = -w[0] * w[1] / opc
+            sa[0, 2] = w[0]
+            sa[1, 0] = -w[0] * w[1] / opc
+            sa[1, 1] = 1.0 - w[1] * w[1] / opc
+            sa[1, 2] = w[1]
+            sa[2, 0] = -w[0]
+            sa[2, 1] = -w[1]
+            sa[2, 2] = w[2]
             cph = math.cos(phi)
             sph = math.sin(phi)
             if g == n_g:
                 # the next base frame's virtual rotation: theta += R_b (w x dw) + d^ (twist of SA + dphi) ...
-                for j in range(n_q):
-                    dw0, dw1, dw2 = rows[_W0, j], rows[_W0 + 1, j], rows[_W0 + 2, j]
+                for jj in range(n_act):
+                    j = cols[jj]
+                    dw0, dw1, dw2 = rows[_W0, jj], rows[_W0 + 1, jj], rows[_W0 + 2, jj]
                     c0 = w[1] * dw2 - w[2] * dw1
                     c1 = w[2] * dw0 - w[0] * dw2
                     c2 = w[0] * dw1 - w[1] * dw0
-                    spin = rows[_PSI, j] - (dh[0] * theta[0, j] + dh[1] * theta[1, j] + dh[2] * theta[2, j])
+                    spin = rows[_PSI, jj] - (dh[0] * theta[0, j] + dh[1] * theta[1, j] + dh[2] * theta[2, j])
                     for c in range(3):
                         theta[c, j] += rb[c, 0] * c0 + rb[c, 1] * c1 + rb[c, 2] * c2 + dh[c] * spin
                 # ... and the frame itself, R(l) = R_b SA(w) Rz(phi)
@@ -289,7 +336,6 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
             # pressure moment in flop_base, R tau_p = R_b SA(w) Rz(phi) (tau_px, tau_py, 0) (Eq. 10)
             tl0 = cph * tpx - sph * tpy
             tl1 = sph * tpx + cph * tpy
-            rt = np.empty(3)
             for c in range(3):
                 acc = 0.0
                 for i in range(3):
@@ -301,29 +347,40 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
             # strain rates (rows . v) for the damping, and the tangent rate for the rotary terms
             ldot = 0.0
             uzdot = 0.0
-            kd = np.zeros(3)
-            vd = np.zeros(3)
-            for j in range(n_q):
-                ldot += rows[_LAM, j] * v[j]
-                uzdot += rows[_UZ, j] * v[j]
-                for c in range(3):
-                    kd[c] += rows[_K0 + c, j] * v[j]
-                    vd[c] += rows[_V0 + c, j] * v[j]
+            kd0 = kd1 = kd2 = vd0 = vd1 = vd2 = 0.0
+            for jj in range(n_act):
+                vj = v[cols[jj]]
+                ldot += rows[_LAM, jj] * vj
+                uzdot += rows[_UZ, jj] * vj
+                kd0 += rows[_K0, jj] * vj
+                kd1 += rows[_K0 + 1, jj] * vj
+                kd2 += rows[_K0 + 2, jj] * vj
+                vd0 += rows[_V0, jj] * vj
+                vd1 += rows[_V0 + 1, jj] * vj
+                vd2 += rows[_V0 + 2, jj] * vj
             rdot = t[0] * ad[0] + t[1] * ad[1] + t[2] * ad[2]
-            td = (ad - t * rdot) / ra
             wt = weights[k, g]
             c_lam = wt * (fpz - n_ax - cv * ldot)
             c_s2 = -0.5 * wt * ga * soft2
-            c_k = wt * (rt - ej * soft3 * kap - cu * kd)
+            c_k0 = wt * (rt[0] - ej * soft3 * kap[0] - cu * kd0)
+            c_k1 = wt * (rt[1] - ej * soft3 * kap[1] - cu * kd1)
+            c_k2 = wt * (rt[2] - ej * soft3 * kap[2] - cu * kd2)
             c_uz = -wt * (gj * soft3 * uz + cu * uzdot)
             c_psi = wt * p_tw
-            c_v = -wt * cv * vd
-            c_t = wt * sj * 2.0 * rdot / ra * td  # rotary inertia velocity term (Eq. 17)
-            for j in range(n_q):
-                q_out[j] += (c_lam * rows[_LAM, j] + c_s2 * rows[_S2, j] + c_uz * rows[_UZ, j] + c_psi * rows[_PSI, j]
-                             + c_k[0] * rows[_K0, j] + c_k[1] * rows[_K0 + 1, j] + c_k[2] * rows[_K0 + 2, j]
-                             + c_v[0] * rows[_V0, j] + c_v[1] * rows[_V0 + 1, j] + c_v[2] * rows[_V0 + 2, j]
-                             + c_t[0] * rows[_T0, j] + c_t[1] * rows[_T0 + 1, j] + c_t[2] * rows[_T0 + 2, j])
+            c_v0 = -wt * cv * vd0
+            c_v1 = -wt * cv * vd1
+            c_v2 = -wt * cv * vd2
+            # rotary inertia velocity term (Eq. 17), c_t t_dot with the tangent rate t_dot = (a_dot - t rdot)/|a|
+            c_t = wt * sj * 2.0 * rdot / ra
+            c_t0 = c_t * ((ad[0] - t[0] * rdot) / ra)
+            c_t1 = c_t * ((ad[1] - t[1] * rdot) / ra)
+            c_t2 = c_t * ((ad[2] - t[2] * rdot) / ra)
+            for jj in range(n_act):
+                q_out[cols[jj]] += (c_lam * rows[_LAM, jj] + c_s2 * rows[_S2, jj] + c_uz * rows[_UZ, jj]
+                                    + c_psi * rows[_PSI, jj]
+                                    + c_k0 * rows[_K0, jj] + c_k1 * rows[_K0 + 1, jj] + c_k2 * rows[_K0 + 2, jj]
+                                    + c_v0 * rows[_V0, jj] + c_v1 * rows[_V0 + 1, jj] + c_v2 * rows[_V0 + 2, jj]
+                                    + c_t0 * rows[_T0, jj] + c_t1 * rows[_T0 + 1, jj] + c_t2 * rows[_T0 + 2, jj])
             if law == LINEAR:
                 axial = 0.5 * ea * (lam - 1.0) ** 2
             else:
@@ -342,23 +399,28 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
                 wv = wt * cv
                 wu = wt * cu
                 wj = wt * sj
-                for i in range(n_q):
-                    li = rows[_LAM, i]
-                    ui = rows[_UZ, i]
-                    k0, k1, k2 = rows[_K0, i], rows[_K0 + 1, i], rows[_K0 + 2, i]
-                    v0, v1, v2 = rows[_V0, i], rows[_V0 + 1, i], rows[_V0 + 2, i]
-                    t0, t1, t2 = rows[_T0, i], rows[_T0 + 1, i], rows[_T0 + 2, i]
-                    for j in range(i, n_q):
-                        c_out[i, j] += (wv * (li * rows[_LAM, j] + v0 * rows[_V0, j] + v1 * rows[_V0 + 1, j]
-                                              + v2 * rows[_V0 + 2, j])
-                                        + wu * (ui * rows[_UZ, j] + k0 * rows[_K0, j] + k1 * rows[_K0 + 1, j]
-                                                + k2 * rows[_K0 + 2, j]))
-                        m_out[i, j] += wj * (t0 * rows[_T0, j] + t1 * rows[_T0 + 1, j] + t2 * rows[_T0 + 2, j])
+                for ii in range(n_act):
+                    li = wv * rows[_LAM, ii]
+                    ui = wu * rows[_UZ, ii]
+                    k0, k1, k2 = wu * rows[_K0, ii], wu * rows[_K0 + 1, ii], wu * rows[_K0 + 2, ii]
+                    v0, v1, v2 = wv * rows[_V0, ii], wv * rows[_V0 + 1, ii], wv * rows[_V0 + 2, ii]
+                    t0, t1, t2 = wj * rows[_T0, ii], wj * rows[_T0 + 1, ii], wj * rows[_T0 + 2, ii]
+                    for jj in range(ii + 1):  # the lower triangle (the compiler vectorises this loop)
+                        cc[ii, jj] += (li * rows[_LAM, jj] + v0 * rows[_V0, jj] + v1 * rows[_V0 + 1, jj]
+                                       + v2 * rows[_V0 + 2, jj] + ui * rows[_UZ, jj] + k0 * rows[_K0, jj]
+                                       + k1 * rows[_K0 + 1, jj] + k2 * rows[_K0 + 2, jj])
+                        mc[ii, jj] += t0 * rows[_T0, jj] + t1 * rows[_T0 + 1, jj] + t2 * rows[_T0 + 2, jj]
+        if want_matrices:  # the module's share of C and M, on its active columns
+            for ii in range(n_act):
+                i = cols[ii]
+                for jj in range(ii + 1):
+                    c_out[i, cols[jj]] += cc[ii, jj]
+                    m_out[i, cols[jj]] += mc[ii, jj]
     if want_matrices:
         for i in range(n_q):
             for j in range(i + 1, n_q):
-                m_out[j, i] = m_out[i, j]
-                c_out[j, i] = c_out[i, j]
+                m_out[i, j] = m_out[j, i]
+                c_out[i, j] = c_out[j, i]
     out[0] = elastic
     out[1] = pressure
     for c in range(3):
