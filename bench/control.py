@@ -9,6 +9,14 @@
   ~125 kPa around the circle. Metrics over t >= 1.5 s (two full turns): lateral RMS and max error,
   commanded pressures outside the bounds (samples), infeasible ticks, controller wall time per tick
   (median and 99th percentile, `TipController.update` including its model evaluations).
+- Configuration control (Sec. IV, the mid point): `ConfigurationController` (defaults: Eq. 23 on the
+  minimum-phase tip task, the node setpoint mapped onto the tip through the model's static gain plus
+  an integral on the node error) on a circle of the node about its rest position, period 3 s, the
+  radius ramped in over 1 s: one module's mid point (1.25 mm radius, the tip on ~5 mm) on the six
+  plants above; two modules' junction (1 mm, tip ~4.4 mm) and first mid point (0.25 mm, tip
+  ~4.6 mm), the modules sharing their bending, on the nominal and E +-10 % plants, and with the
+  20 ms lag for comparison (no two-module task survives it at these gains). Metrics over t >= 1.5 s:
+  the node's lateral RMS and max error, commanded pressures outside the bounds, infeasible ticks.
 - Observer: `ForceObserver` (defaults) at 1 kHz against the plant at a constant 50 kPa common mode
   with a lateral tip force, constant (0.2, -0.1) N or 0.5 Hz (0.2 sin, 0.1 cos) N, tip measured with
   0.02 mm (1 sigma, per axis, white) noise; error = RMS over t >= 0.5 s of the lateral error vector,
@@ -28,6 +36,8 @@ from numpy.typing import NDArray
 from flop_ros.model import Manipulator, ModuleParams
 from flop_ros.model.control import (
     CircleReference,
+    ConfigurationController,
+    ConfigurationParams,
     ControllerParams,
     ForceObserver,
     ObserverParams,
@@ -47,6 +57,8 @@ SETTLE = 1.5
 NOISE = 0.02 * MM
 #: targets: circle RMS [mm] nominal / with +-10 % stiffness; observer lateral error [%] matched / 10 % stiffness
 RMS_NOMINAL, RMS_STIFFNESS = 0.2, 0.5
+#: configuration control target: node RMS [mm] (any listed plant but the two-module lag rows)
+RMS_CONFIGURATION = 0.05
 OBS_MATCHED, OBS_STIFFNESS = 5.0, 10.0
 
 PLANTS: list[tuple[str, dict[str, float]]] = [
@@ -73,6 +85,20 @@ def circle(robot: Manipulator, plant_kw: dict[str, float]) -> dict[str, float]:
             'p_hi': float(run.command.max()) / KPA, 'z': float(np.mean(run.tip[m, 2])) / MM,
             'tick_med': float(np.median(run.tick_time)) * 1e6,
             'tick_p99': float(np.percentile(run.tick_time, 99)) * 1e6, 'failed': run.status != 'finished'}
+
+
+def configuration(robot: Manipulator, node: tuple[int, int], radius: float,
+                  plant_kw: dict[str, float]) -> dict[str, float]:
+    ctl = ConfigurationController(robot, ConfigurationParams(node=node))
+    plant = make_plant(plant_kw.get('youngs_scale', 1.0), plant_kw.get('tip_mass_scale', 1.0),
+                       plant_kw.get('pressure_lag', 0.0), n_modules=len(robot.modules))
+    run = run_tip_tracking(plant, ctl, CircleReference(radius=radius), DURATION)
+    m = run.t >= SETTLE
+    err = np.linalg.norm((run.extra['nodes'][:, 0] - run.reference)[m, :2], axis=1) if np.any(m) else np.full(1, np.inf)
+    return {'rms': float(np.sqrt(np.mean(err**2))) / MM, 'max': float(np.max(err)) / MM,
+            'oob': int(np.sum((run.command < P_MIN) | (run.command > P_MAX))), 'infeasible': int(np.sum(~run.feasible)),
+            'p_lo': float(run.command.min()) / KPA, 'p_hi': float(run.command.max()) / KPA,
+            'failed': run.status != 'finished'}
 
 
 def _constant(t: float) -> Array:
@@ -124,6 +150,27 @@ def run() -> None:
         print(f'{name:26s} {r["rms"]:8.4f} {r["max"]:8.4f} {r["oob"]:13d} {r["infeasible"]:10d} '
               f'{r["p_lo"]:6.1f}-{r["p_hi"]:<6.1f} {r["z"]:6.2f} {r["tick_med"]:8.0f}/{r["tick_p99"]:<8.0f}  '
               f'{_verdict(ok)} (RMS <= {target:g} mm, 0 out of bounds)')
+
+    print(f'configuration control: node circle, period {CIRCLE.period:g} s, node lateral error over t >= {SETTLE:g} s')
+    print(f'{"task / plant":44s} {"RMS mm":>8s} {"max mm":>8s} {"out-of-bounds":>13s} {"infeasible":>10s} '
+          f'{"p range kPa":>13s}  verdict')
+    two = Manipulator([ModuleParams.stiff_flop()] * 2)
+    lag_rows = {'20 ms pressure lag': {'pressure_lag': 0.02}}
+    two_plants = [*PLANTS[:3], *lag_rows.items()]
+    tasks: list[tuple[str, Manipulator, tuple[int, int], float, list[tuple[str, dict[str, float]]]]] = [
+        ('1 module, mid point, r 1.25 mm', robot, (0, 1), 1.25 * MM, PLANTS),
+        ('2 modules, junction, r 1 mm', two, (0, 2), 1.0 * MM, two_plants),
+        ('2 modules, mid point 0, r 0.25 mm', two, (0, 1), 0.25 * MM, two_plants),
+    ]
+    for task, arm, node, radius, plants in tasks:
+        for name, kw in plants:
+            r = configuration(arm, node, radius, kw)
+            ok = not r['failed'] and r['rms'] <= RMS_CONFIGURATION and r['oob'] == 0
+            comparison = arm is two and name in lag_rows
+            verdict = '(comparison, no target)' if comparison else \
+                f'{_verdict(ok)} (RMS <= {RMS_CONFIGURATION:g} mm, 0 out of bounds)'
+            print(f'{task + ", " + name:44s} {r["rms"]:8.4f} {r["max"]:8.4f} {r["oob"]:13d} {r["infeasible"]:10d} '
+                  f'{r["p_lo"]:6.1f}-{r["p_hi"]:<6.1f}  {verdict}')
 
     print(f'observer: 50 kPa common mode, tip noise {NOISE / MM:g} mm, lateral error in % of the amplitude '
           '(RMS / max over t >= 0.5 s)')

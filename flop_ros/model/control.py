@@ -16,7 +16,10 @@ differentiations:
 
 - forward simulation: A1 = 0, A2 = I, B = the inputs (`augmented_solve` reproduces M^-1 Q);
 - tip-position control: A1 = tip-acceleration rows, B = desired tip acceleration + PID (`TipController`);
-- configuration control: A1 = rows of any other node (the mid point), same core (`ControllerParams.node`);
+- configuration control: A1 = rows of any other node (`ControllerParams.node`) only where that is
+  minimum phase (module tips); a mid point or a junction has right-half-plane zeros (one module's mid
+  point +147 rad/s), so exact inversion is refused and `ConfigurationController` keeps A1 on the tip
+  and maps the node setpoint onto it through the model's statics (B = the tip's reference + PID);
 - tip-force control for a known position profile: position rows plus the force fixed to the
   desired force + PID on the force error (`ControllerParams.mode = 'force'`);
 - shape-based tip-force estimation: p and tau known, f unknown, A1 = tip rows with B = the measured
@@ -56,7 +59,7 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import expm
+from scipy.linalg import eig, expm
 from scipy.optimize import lsq_linear
 
 from flop_ros.model.dynamics import RitzDynamics, RitzSystem
@@ -396,6 +399,56 @@ def _check_positive(name: str, value: float, allow_zero: bool = True) -> None:
 # --- the tip controller --------------------------------------------------------------------------
 
 @dataclass(frozen=True)
+class TaskLinearisation:
+    """The Ritz EOM linearised at rest, M dq_dd = K dq + D dq_d + C_p P db, for a task's input directions.
+
+    Attributes:
+        q: the equilibrium, shape (n_q,) [m].
+        mass: M, shape (n_q, n_q) [kg]; stiffness: K = dQ/dq [N/m]; damping: D = dQ/dq_dot = -C [N s/m].
+        pressure: C_p, shape (n_q, n_in) [N/Pa].
+        directions: P, the pressure change per unit task acceleration, shape (n_in, n_task) [Pa s^2/m].
+    """
+
+    q: Array
+    mass: Array
+    stiffness: Array
+    damping: Array
+    pressure: Array
+    directions: Array
+
+    def static_gain(self, rows: Array) -> Array:
+        """The static change of `rows` q per unit task input, rows K^-1 C_p P, shape (n_rows, n_task)."""
+        out: Array = rows @ np.linalg.solve(-self.stiffness, self.pressure @ self.directions)
+        return out
+
+
+def transmission_zeros(lin: TaskLinearisation, rows: ArrayLike) -> NDArray[np.complex128]:
+    """Transmission zeros [rad/s] from the task inputs (`TaskLinearisation.directions`) to `rows` q.
+
+    The finite generalised eigenvalues s of the Rosenbrock pencil [[A - s I, B], [C, 0]] with the
+    state (q, q_dot), A = [[0, I], [M^-1 K, M^-1 D]], B = [0; M^-1 C_p P], C = [rows, 0]. Exact
+    inversion of the task (Eq. 23) makes them closed-loop poles of the free coordinates, so the
+    task must have none in the right half-plane. Largest real part first.
+    """
+    c_rows = np.atleast_2d(np.asarray(rows, dtype=float))
+    n = lin.q.shape[0]
+    m_inv = np.linalg.inv(lin.mass)
+    b_in = m_inv @ lin.pressure @ lin.directions
+    n_u, n_y = b_in.shape[1], c_rows.shape[0]
+    pencil = np.zeros((2 * n + n_y, 2 * n + n_u))
+    pencil[:n, n:2 * n] = np.eye(n)
+    pencil[n:2 * n, :n], pencil[n:2 * n, n:2 * n] = m_inv @ lin.stiffness, m_inv @ lin.damping
+    pencil[n:2 * n, 2 * n:] = b_in
+    pencil[2 * n:, :n] = c_rows
+    weight = np.zeros_like(pencil)
+    weight[:2 * n, :2 * n] = np.eye(2 * n)
+    vals = eig(pencil, weight, right=False)
+    vals = vals[np.isfinite(vals)]
+    out: NDArray[np.complex128] = vals[np.argsort(-vals.real)]
+    return out
+
+
+@dataclass(frozen=True)
 class ControllerParams:
     """Parameters of `TipController` (SI units).
 
@@ -424,13 +477,22 @@ class ControllerParams:
         integral_limit: bound on |ki int(e)| per axis [m/s^2].
         feasibility_tol: largest task residual still reported as feasible [m/s^2].
         node: (module, node) of the controlled point, node 1..points-1, or a tuple of such pairs for
-            several points (configuration control); None = the tip. With 3 points per module, (k, 1)
-            is module k's mid point and (k, 2) its tip. A module's interior node is non-minimum phase
-            under pressure (the instantaneous generalised pressure force pushes it against its static
-            deflection), so exact inversion on it diverges: the constructor checks the sign and raises
-            ConfigError for such a task. The mid point of a two-module arm is the junction (0, 2);
-            the chambers of modules distal to every controlled node are held at the common mode
+            several points; None = the tip. With 3 points per module, (k, 1) is module k's mid point
+            and (k, 2) its tip. The task is inverted exactly, so it must be minimum phase: the
+            constructor computes the transmission zeros of the linearised task (`TipController.zeros`)
+            and raises ConfigError when one lies in the right half-plane. Mid points and junctions are
+            not minimum phase (Table I, 75 kPa: one module's mid point +147 rad/s; the junction of two
+            modules +621 and +711 rad/s; see `ConfigurationController` for configuration control).
+            The chambers of modules distal to every controlled node are held at the common mode
             (or mid-range).
+        shared_bending: extra rows p_k - p_0 = c_k - c_0 chamber by chamber for every module k > 0
+            (with the common mode c): every module takes module 0's differential pressures, so the arm
+            bends like one module (the inner task of `ConfigurationController` for a proximal node).
+        model_youngs_scale: the controller's model E relative to the robot's [-]. Exact inversion
+            with a model stiffer than the plant leaves negative stiffness in the loop; a model at the
+            softest expected plant leaves only positive stiffness, at some cost in tracking. Two
+            modules, the 5 mm tip circle: with 1.0 an E -10 % plant limit-cycles (1.6 mm RMS,
+            linearised poles +17 +- 49j 1/s); with 0.9 E -10 % gives 0.003 mm, E +10 % 0.44 mm.
         mode: 'position' or 'force' (tip-force control for a known position profile, Sec. IV).
         force_axes: force-controlled components ('force' mode), a subset of `axes`.
         force_kp: proportional gain on the force error [N/N] (force mode). Default 0: the model's tip
@@ -470,12 +532,15 @@ class ControllerParams:
     force_ki: float = 30.0
     contact_kp: float = 0.0
     contact_kd: float = 1000.0
+    shared_bending: bool = False
+    model_youngs_scale: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ('kp', 'kd', 'ki', 'common_mode_weight', 'regularization', 'velocity_filter',
                      'reference_filter', 'tracking_time', 'integral_limit', 'feasibility_tol', 'force_kp',
                      'force_ki', 'contact_kp', 'contact_kd'):
             _check_positive(name, getattr(self, name))
+        _check_positive('model_youngs_scale', self.model_youngs_scale, allow_zero=False)
         for name in ('p_min', 'p_max'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
@@ -545,13 +610,20 @@ class TipController:
         system: the nominal `RitzSystem`.
         params: the parameters.
         nodes: slices of q of the controlled nodes.
-        minimum_phase_margin: the constructor's minimum-phase check (> 0; see `_check_minimum_phase`).
+        linearisation: the model linearised at the equilibrium of the reference pressures
+            (`TaskLinearisation`; None if that equilibrium did not converge).
+        zeros: transmission zeros of the linearised task [rad/s], largest real part first
+            (`transmission_zeros`); all in the left half-plane (else the constructor raised).
     """
 
     def __init__(self, robot: Manipulator, params: ControllerParams | None = None, points_per_module: int = 3,
                  damping: Literal['lumped', 'distributed'] = 'lumped') -> None:
         self.params = ControllerParams() if params is None else params
-        self.system = RitzSystem(robot, points_per_module, damping=damping)
+        scale = self.params.model_youngs_scale
+        model = robot if scale == 1.0 else Manipulator(
+            [replace(m, youngs_modulus=m.youngs_modulus * scale) for m in robot.modules], gravity=robot.gravity,
+            stretch_softening=robot.stretch_softening)
+        self.system = RitzSystem(model, points_per_module, damping=damping)
         self.terms = ModelTerms(self.system)
         par, system = self.params, self.system
         n_mod = system.n_modules
@@ -576,10 +648,9 @@ class TipController:
             np.zeros(0, dtype=np.intp)
         self._is_force_axis = np.tile(np.isin(self._axes, self._force_axes), len(self.nodes))
         n_in = 3 * n_mod
-        self._task_index = np.array([sl.start + a for sl in self.nodes for a in self._axes], dtype=np.intp)
-        rows = np.zeros((len(self._task_index), system.n_q))
-        rows[np.arange(len(self._task_index)), self._task_index] = 1.0
-        self._task_rows = rows
+        task_index = np.array([sl.start + a for sl in self.nodes for a in self._axes], dtype=np.intp)
+        self._task_rows = np.zeros((len(task_index), system.n_q))
+        self._task_rows[np.arange(len(task_index)), task_index] = 1.0
         self._lower, self._upper = np.full(n_in, par.p_min), np.full(n_in, par.p_max)
         if par.common_mode is None:
             self._cm_rows, self._cm = None, None
@@ -592,52 +663,66 @@ class TipController:
             self._cm = cm
             self._cm_rows = np.kron(np.eye(n_mod), np.full((1, 3), 1.0 / 3.0))
             self._p_ref = np.repeat(cm, 3)
+        # the extra rows of the solve: the common mode, and with shared bending p_k - p_0 = p_ref,k - p_ref,0
+        extra = [] if self._cm_rows is None else [self._cm_rows]
+        if par.shared_bending and n_mod > 1:
+            extra.append(np.hstack([np.tile(-np.eye(3), (n_mod - 1, 1)), np.eye(3 * (n_mod - 1))]))
+        self._extra_rows = np.vstack(extra) if extra else None
+        self._extra_rhs = None if self._extra_rows is None else self._extra_rows @ self._p_ref
         # the chambers of modules distal to every controlled node are held at the reference: they
         # cannot move a proximal node statically, only push it about through the reactions
         last = max(m for m, _ in pairs)
         held = np.arange(n_in) >= 3 * (last + 1)
         self._lower = np.where(held, self._p_ref, self._lower)
         self._upper = np.where(held, self._p_ref, self._upper)
-        self.minimum_phase_margin = self._check_minimum_phase()
+        self.linearisation = self._linearise()
+        self.zeros = np.zeros(0, dtype=complex) if self.linearisation is None else \
+            transmission_zeros(self.linearisation, self._task_rows)
+        unstable = self.zeros[self.zeros.real > 1e-3 * np.abs(self.zeros)]
+        if unstable.size:
+            listed = ', '.join(f'{z.real:+.0f}{z.imag:+.0f}j' for z in unstable)
+            msg = (f'the task is non-minimum phase: transmission zeros {listed} rad/s in the right half-plane. '
+                   'Exact inversion (Eq. 23) places closed-loop poles on them, so the free nodes diverge and '
+                   'the pressure bounds turn that into a limit cycle. Mid points and junctions are (the '
+                   'generalised pressure force pushes a mid point against its static deflection); control '
+                   'module tips, or a mid point quasi-statically with ConfigurationController')
+            raise ConfigError(msg)
         self.reset()
 
-    def _check_minimum_phase(self) -> float:
-        """Whether pushing the task acceleration one way also moves the task statically that way.
+    def _linearise(self) -> TaskLinearisation | None:
+        """The model at rest in the equilibrium of the reference pressures, and the task's input directions.
 
-        At the equilibrium of the reference pressures: P = the pressure directions the task solve
-        uses for unit task accelerations, D = A1 K^-1 C_p P the static displacement they cause
-        (K = -dQ/dq). A non-minimum-phase task has an eigenvalue of sym(D) <= 0; exact inversion on
-        it diverges (the node is driven against its static response). Returns the smallest
-        eigenvalue of sym(D) scaled by its largest magnitude; raises ConfigError when it is <= 0.
+        The directions P are those the task solve uses for unit task accelerations (task rows plus
+        the extra rows, held chambers fixed; least norm when the task leaves freedom): dp = P b to
+        first order.
         """
         system = self.system
         dyn = RitzDynamics(system.robot, system.points_per_module, damping=system.damping)
         eq = dyn.equilibrium(self._p_ref)
         if not eq.converged:
-            return math.nan
+            return None
         zero = np.zeros(system.n_q)
+        loads = system.loads(self._p_ref)
         terms = self.terms.at(eq.q, zero, want_pressure=True)
         assert terms.pressure is not None
-        k_mat = -system.stiffness(eq.q, zero, system.loads(self._p_ref))
-        gain = self._task_rows @ np.linalg.solve(terms.mass, terms.pressure)
+        held = self._lower == self._upper
+        c_p = np.where(held[None, :], 0.0, terms.pressure)
+        gain = self._task_rows @ np.linalg.solve(terms.mass, c_p)
         rows, rhs = [gain], [np.eye(gain.shape[0])]
-        if self._cm_rows is not None:
-            rows.append(self._cm_rows * float(np.linalg.norm(gain)))
-            rhs.append(np.zeros((self._cm_rows.shape[0], gain.shape[0])))
+        if self._extra_rows is not None:
+            rows.append(self._extra_rows * float(np.linalg.norm(gain)))
+            rhs.append(np.zeros((self._extra_rows.shape[0], gain.shape[0])))
+        rows.append(np.diag(held.astype(float)) * float(np.linalg.norm(gain)))
+        rhs.append(np.zeros((held.shape[0], gain.shape[0])))
         directions = np.linalg.lstsq(np.vstack(rows), np.vstack(rhs), rcond=None)[0]
-        static = self._task_rows @ np.linalg.solve(k_mat, terms.pressure @ directions)
-        eig = np.linalg.eigvalsh(0.5 * (static + static.T))
-        margin = float(eig[0] / max(float(np.max(np.abs(eig))), 1e-300))
-        if margin <= 0.0:
-            msg = ('the task is non-minimum phase: the pressures that accelerate the controlled point one way '
-                   'move it statically the other way (a module\'s interior node is; use module tips, e.g. the '
-                   f'junction and the tip of a two-module arm); smallest scaled eigenvalue {margin:.3g}')
-            raise ConfigError(msg)
-        return margin
+        # Eq. 18: the damping force is -C(q) q_dot
+        return TaskLinearisation(q=eq.q, mass=terms.mass, stiffness=system.stiffness(eq.q, zero, loads),
+                                 damping=-system.evaluate(eq.q, zero, loads).damping, pressure=terms.pressure,
+                                 directions=directions)
 
     def reset(self, pressures: ArrayLike | None = None) -> None:
         """Clear the integrals, filters and the warm start (optionally seeding it with `pressures` [Pa])."""
-        self._integral = np.zeros(len(self._task_index))
+        self._integral = np.zeros(self._task_rows.shape[0])
         self._force_integral = np.zeros(3)
         self._t: float | None = None
         self._v_filt: Array | None = None
@@ -647,22 +732,9 @@ class TipController:
     def _reference(self, dt: float, setpoint: Array, velocity: Array | None,
                    acceleration: Array | None) -> tuple[Array, Array, Array]:
         """Reference position, velocity, acceleration of the node (prefiltered when derivatives are absent)."""
-        tau = self.params.reference_filter
-        if velocity is not None or tau <= 0.0:
-            v = np.zeros_like(setpoint) if velocity is None else velocity
-            a = np.zeros_like(setpoint) if acceleration is None else acceleration
-            self._ref_state = None
-            return setpoint, v, a
-        if self._ref_state is None:
-            self._ref_state = np.array([setpoint, np.zeros_like(setpoint)])
-        w = 1.0 / tau
-        x_r, v_r = self._ref_state
-        # critically damped 2nd order, semi-implicit Euler (stable for dt w < 2)
-        a_r = w * w * (setpoint - x_r) - 2.0 * w * v_r
-        v_new = v_r + dt * a_r
-        x_new = x_r + dt * v_new
-        self._ref_state = np.array([x_new, v_new])
-        return x_new, v_new, a_r
+        self._ref_state, x, v, a = _prefilter(self._ref_state, dt, setpoint, velocity, acceleration,
+                                              self.params.reference_filter)
+        return x, v, a
 
     def update(self, t: float, q: ArrayLike, v: ArrayLike, setpoint: ArrayLike,
                setpoint_velocity: ArrayLike | None = None, setpoint_acceleration: ArrayLike | None = None, *,
@@ -727,8 +799,8 @@ class TipController:
         assert terms.pressure is not None
         cm_rows = self._cm_rows
         sol = bounded_task_solve(terms.mass, terms.h, terms.pressure, self._task_rows, demand, self._lower,
-                                 self._upper, cm_rows, self._cm, par.common_mode_weight, par.regularization,
-                                 self._p_ref, self._p_prev, par.feasibility_tol)
+                                 self._upper, self._extra_rows, self._extra_rhs, par.common_mode_weight,
+                                 par.regularization, self._p_ref, self._p_prev, par.feasibility_tol)
         p = sol.inputs
         self._p_prev = p.copy()
 
@@ -766,6 +838,199 @@ class TipController:
             msg = f'`{name}` must be a finite array of shape (3,) or ({n_nodes}, 3), got shape {arr.shape}'
             raise ConfigError(msg)
         return arr
+
+
+@dataclass(frozen=True)
+class ConfigurationParams:
+    """Parameters of `ConfigurationController` (SI units).
+
+    Attributes:
+        node: (module, node) of the controlled point, as `ControllerParams.node` (default (0, 1), the
+            first module's mid point; (0, 2) is the junction of a two-module arm).
+        outer_gain: bandwidth of the integral on the node error [1/s]: well below the inner task's
+            poles (50 rad/s) and the node's smallest right-half-plane zero z (the constructor refuses
+            more than z / 10). None: min(10, z / 15) (one module's mid point 9.4 1/s, the first mid
+            point of two modules 1.9 1/s; 6.2 1/s there was measured to ring up).
+        inner: the inner tip task's parameters (`TipController`, `node` None, position mode). Its
+            axes are the node's commanded axes, its reference filter the node setpoint's prefilter.
+            None: `ControllerParams(model_youngs_scale=0.95)` for a node of the last module, else
+            `ControllerParams(model_youngs_scale=0.8)`; shared bending is forced on for a node
+            proximal to the last module (see `ConfigurationController`).
+    """
+
+    node: tuple[int, int] = (0, 1)
+    outer_gain: float | None = None
+    inner: ControllerParams | None = None
+
+    def __post_init__(self) -> None:
+        if self.outer_gain is not None:
+            _check_positive('outer_gain', self.outer_gain, allow_zero=False)
+        if self.inner is not None and (self.inner.node is not None or self.inner.mode != 'position'):
+            msg = 'the inner task of configuration control is the tip: leave `inner.node` None, mode position'
+            raise ConfigError(msg)
+
+
+class ConfigurationController:
+    """Configuration control (Sec. IV: "changing A1 to control ... any other intermediate point"), quasi-static.
+
+    Exact inversion of a mid point is impossible: the generalised pressure force on a mid node points
+    against its static deflection (Eq. 22 shape functions: a module's uniform pressure moment loads
+    its mid node with -8/l and its tip with +4/l per unit moment, while statically the mid point
+    moves a quarter of the tip's way), so the task has a real right-half-plane zero and Eq. 23
+    with A1 = the node's rows makes the free coordinates diverge (Table I, 75 kPa common mode: one
+    module's mid point +147 rad/s, i.e. e^(147 t); two modules: the first mid point +58 rad/s, the
+    junction +621 and +711 rad/s per axis, a real pair, so the static gain keeps its sign;
+    `TipController` refuses them all). A zero at z bounds the bandwidth of any controller of that
+    point to about z / 2, not the positions it can reach: statically each mid point in the
+    workspace belongs to one shape of its module.
+
+    So the task rows of Eq. 23 go on the tip, a minimum-phase output y that fixes the node
+    statically, and the node setpoint is mapped onto y through the model's static gain at the reference
+    equilibrium, S = (C_y K^-1 C_p P)(C_node K^-1 C_p P)^-1 (`TaskLinearisation.static_gain`, P the
+    inner task's pressure directions), with an integral on the node error for the model mismatch
+    and the nonlinearity of the map:
+
+        y_ref = y_eq + S (x_ref - x_eq + outer_gain int(x_ref - x_node) dt),
+
+    S x_ref_dot and S x_ref_ddot being y's reference derivatives. The node error then decays at
+    `outer_gain` and a slow path is tracked quasi-statically. The inner task:
+
+    - a node of the last module: the tip (x, y plus the common mode; S = 4.04 I for one module's
+      mid point: it moves a quarter of the tip's way), the inner model at E * 0.95 by default: with
+      the nominal model an E -10 % plant bursts into the bounds after ~5 s of the circle (1.3 mm, as
+      the tip task's own bench row, 2.4 mm), with 0.95 it stays at 0.012 mm RMS; the 20 ms lag
+      rows are unaffected (with 0.9 the lag's 71 rad/s pair crosses to +0.4 1/s, linearised);
+    - a node of a proximal module: the tip with shared bending (`ControllerParams.shared_bending`:
+      every module takes module 0's differential pressures), which makes module 0 bend (the least
+      norm split of the plain tip task bends the last module: S = 2760 for the first mid point, and
+      a zero at +1.8 rad/s). Two modules: S = 18.4 for the first mid point, 4.41 for the junction;
+      slowest node zeros +28.1 / +37.8 rad/s, so the outer gain defaults to 1.9 / 2.5 1/s. The inner model
+      is E * 0.8 by default: a model stiffer than the plant leaves negative stiffness (the plain tip
+      task with the nominal model against an E -10 % plant: closed-loop poles +17 +- 49j 1/s,
+      linearised, a 1.6 mm limit cycle on the 5 mm circle), and with a matched model the junction
+      drifted by 0.7 mm over seconds after a 1 mm step; E * 0.8 settled for plants at E 0.9-1.1.
+      No two-module tip task survives a 20 ms pressure lag at the 50 rad/s gains (the arm's first
+      lateral mode, 23 rad/s and nearly undamped, goes unstable: +5 +- 28j 1/s, linearised).
+
+    Args:
+        robot: the nominal arm (the inner controller's model, with its `model_youngs_scale`).
+        params: the node, the outer gain and the inner task.
+        points_per_module: series points per module of the model.
+        damping: damping reading of the model.
+
+    Attributes:
+        inner: the inner tip controller.
+        system: its model.
+        nodes: [slice of q of the controlled node].
+        static_map: S, shape (n_axes, n_axes) [m/m].
+        outer_gain: the outer integral's gain in use [1/s].
+        node_zeros: transmission zeros of the node's own task [rad/s], largest real part first.
+
+    Raises:
+        ConfigError: bad parameters, a node the inner task cannot move statically, or an outer gain
+            above a tenth of the node's smallest right-half-plane zero.
+    """
+
+    def __init__(self, robot: Manipulator, params: ConfigurationParams | None = None, points_per_module: int = 3,
+                 damping: Literal['lumped', 'distributed'] = 'lumped') -> None:
+        self.params = ConfigurationParams() if params is None else params
+        module, node = self.params.node
+        n_mod = len(robot.modules)
+        if not (0 <= module < n_mod and 1 <= node <= points_per_module - 1):
+            msg = (f'`node` must be (module in [0, {n_mod - 1}], node in [1, {points_per_module - 1}]), '
+                   f'got {self.params.node}')
+            raise ConfigError(msg)
+        inner = self.params.inner
+        if module < n_mod - 1:
+            inner = replace(ControllerParams(model_youngs_scale=0.8) if inner is None else inner, shared_bending=True)
+        elif inner is None:
+            inner = ControllerParams(model_youngs_scale=0.95)
+        self.inner = TipController(robot, inner, points_per_module, damping)
+        self.system = self.inner.system
+        lin = self.inner.linearisation
+        if lin is None:
+            msg = 'no equilibrium for the reference pressures: cannot map the node onto the inner task'
+            raise ConfigError(msg)
+        self.nodes = [self.system.series.node_index(module, node)]
+        self._axes = self.inner._axes
+        rows = np.zeros((len(self._axes), self.system.n_q))
+        rows[np.arange(len(self._axes)), self.nodes[0].start + self._axes] = 1.0
+        g_node, g_inner = lin.static_gain(rows), lin.static_gain(self.inner._task_rows)
+        if np.linalg.cond(g_node) > 1e6:
+            msg = f'node {self.params.node} does not move statically under the inner task\'s pressures'
+            raise ConfigError(msg)
+        self.static_map = g_inner @ np.linalg.inv(g_node)
+        self.node_zeros = transmission_zeros(lin, rows)
+        rhp = self.node_zeros.real[self.node_zeros.real > 1e-3 * np.abs(self.node_zeros)]
+        slowest = float(np.min(rhp)) if rhp.size else math.inf
+        self.outer_gain = min(10.0, slowest / 15.0) if self.params.outer_gain is None else self.params.outer_gain
+        if self.outer_gain > 0.1 * slowest:
+            msg = (f'`outer_gain` {self.outer_gain:g} 1/s must stay below a tenth of the node\'s '
+                   f'right-half-plane zero {slowest:.3g} rad/s')
+            raise ConfigError(msg)
+        self._x_eq = lin.q[self.nodes[0]][self._axes]
+        self._y_eq = self.inner._task_rows @ lin.q
+        self._p_ref = self.inner._p_ref
+        self.reset()
+
+    def reset(self, pressures: ArrayLike | None = None) -> None:
+        """Clear the node integral, the prefilter and the inner controller (seeded with `pressures` [Pa])."""
+        self.inner.reset(pressures)
+        self._integral = np.zeros(len(self._axes))
+        self._t: float | None = None
+        self._ref_state: Array | None = None
+
+    def update(self, t: float, q: ArrayLike, v: ArrayLike, setpoint: ArrayLike,
+               setpoint_velocity: ArrayLike | None = None, setpoint_acceleration: ArrayLike | None = None, *,
+               tip_force: ArrayLike | None = None, tip_torque: ArrayLike | None = None) -> ControlOutput:
+        """One tick: the node setpoint [m] (shape (3,), axes not commanded ignored) and its derivatives.
+
+        Returns:
+            The inner tick's output with `error` and `integral` of the node (shape (n_axes,)).
+
+        Raises:
+            ConfigError: a malformed argument. DynamicsError: the model is undefined at q.
+        """
+        q_arr = self.system.validated_state(q, 'q')
+        sp = _vec3(setpoint, 'setpoint')
+        sp_v = None if setpoint_velocity is None else _vec3(setpoint_velocity, 'setpoint_velocity')
+        sp_a = None if setpoint_acceleration is None else _vec3(setpoint_acceleration, 'setpoint_acceleration')
+        t = float(t)
+        dt = 0.0 if self._t is None else max(0.0, t - self._t)
+        self._ref_state, x_r, v_r, a_r = _prefilter(self._ref_state, dt, sp, sp_v, sp_a,
+                                                    self.inner.params.reference_filter)
+        ax, s_map = self._axes, self.static_map
+        e = x_r[ax] - q_arr[self.nodes[0]][ax]
+        y_ref, y_v, y_a = np.zeros(3), np.zeros(3), np.zeros(3)
+        y_ref[ax] = self._y_eq + s_map @ (x_r[ax] - self._x_eq + self.outer_gain * self._integral)
+        y_v[ax], y_a[ax] = s_map @ v_r[ax], s_map @ a_r[ax]
+        out = self.inner.update(t, q_arr, v, y_ref, y_v, y_a, tip_force=tip_force, tip_torque=tip_torque)
+        self._t = t
+        if dt > 0.0 and out.feasible:  # anti-windup as the inner task: frozen while infeasible
+            self._integral = self._integral + dt * e
+        return replace(out, error=e, integral=self._integral.copy())
+
+
+def _prefilter(state: Array | None, dt: float, setpoint: Array, velocity: Array | None, acceleration: Array | None,
+               tau: float) -> tuple[Array | None, Array, Array, Array]:
+    """The reference (state, x, v, a) of a setpoint.
+
+    Its own derivatives when given (or tau = 0), else a critically damped 2nd-order prefilter with
+    time constant tau [s]; state = the prefilter's (x, v), None = unset.
+    """
+    if velocity is not None or tau <= 0.0:
+        v = np.zeros_like(setpoint) if velocity is None else velocity
+        a = np.zeros_like(setpoint) if acceleration is None else acceleration
+        return None, setpoint, v, a
+    if state is None:
+        state = np.array([setpoint, np.zeros_like(setpoint)])
+    w = 1.0 / tau
+    x_r, v_r = state
+    # critically damped 2nd order, semi-implicit Euler (stable for dt w < 2)
+    a_r = w * w * (setpoint - x_r) - 2.0 * w * v_r
+    v_new = v_r + dt * a_r
+    x_new = x_r + dt * v_new
+    return np.array([x_new, v_new]), x_new, v_new, a_r
 
 
 def _vec3(value: ArrayLike, name: str) -> Array:
@@ -1335,7 +1600,7 @@ class ClosedLoopRun:
     extra: dict[str, Array] = field(default_factory=dict)
 
 
-def run_tip_tracking(plant: LaggedPlant, controller: TipController,
+def run_tip_tracking(plant: LaggedPlant, controller: TipController | ConfigurationController,
                      reference: Callable[[float], tuple[Array, Array | None, Array | None]], duration: float,
                      dt: float = 1e-3, initial_pressures: ArrayLike | None = None,
                      tip_force: Callable[[float], ArrayLike] | None = None) -> ClosedLoopRun:
@@ -1344,14 +1609,16 @@ def run_tip_tracking(plant: LaggedPlant, controller: TipController,
     Args:
         plant: the plant (its state is reset to the equilibrium).
         controller: the controller (reset here).
-        reference: t -> (position, velocity or None, acceleration or None) of the controlled node.
+        reference: t -> (position, velocity or None, acceleration or None) of the controlled node
+            (the first node of a multi-node task: the reference of each sample).
         duration: [s].
         dt: controller period = plant step [s].
         initial_pressures: start pressures [Pa] (default: the controller's common mode or mid-range).
         tip_force: t -> external tip force on the plant [N] (unknown to the controller).
 
     Returns:
-        The samples; a plant failure ends the run early with status set.
+        The samples, with the plant's controlled nodes in extra['nodes'], shape (T, n_nodes, 3) [m];
+        a plant failure ends the run early with status set.
     """
     import time
 
@@ -1367,6 +1634,7 @@ def run_tip_tracking(plant: LaggedPlant, controller: TipController,
     ts, tips, refs = np.zeros(n_steps), np.zeros((n_steps, 3)), np.zeros((n_steps, 3))
     cmds, feas, sat, tick = np.zeros((n_steps, n_in)), np.zeros(n_steps, bool), np.zeros(n_steps, bool), \
         np.zeros(n_steps)
+    nodes = np.zeros((n_steps, len(controller.nodes), 3))
     status, done = 'finished', 0
     for i in range(n_steps):
         t = i * dt
@@ -1380,16 +1648,21 @@ def run_tip_tracking(plant: LaggedPlant, controller: TipController,
         tick[i] = time.perf_counter() - c0
         ts[i], tips[i], refs[i], cmds[i], feas[i], sat[i] = t, plant.tip_position, pos, out.pressures, \
             out.feasible, out.saturated
+        q_now = plant.q
+        nodes[i] = [q_now[sl] for sl in controller.nodes]
         done = i + 1
         plant.step(dt, out.pressures, (0.0, 0.0, 0.0) if tip_force is None else tip_force(t))
         if plant.dynamics.status == 'failed' or not np.all(np.abs(plant.q) < 1.0):
             status = f'plant failed at t = {t:.3f} s: {plant.dynamics.message or "diverged"}'
             break
     return ClosedLoopRun(t=ts[:done], tip=tips[:done], reference=refs[:done], command=cmds[:done],
-                         feasible=feas[:done], saturated=sat[:done], tick_time=tick[:done], status=status)
+                         feasible=feas[:done], saturated=sat[:done], tick_time=tick[:done], status=status,
+                         extra={'nodes': nodes[:done]})
 
 
-__all__ = ['BoundedSolution', 'CircleReference', 'ClosedLoopRun', 'ControlOutput', 'ControllerParams',
+__all__ = ['BoundedSolution', 'CircleReference', 'ClosedLoopRun', 'ConfigurationController', 'ConfigurationParams',
+           'ControlOutput', 'ControllerParams',
            'ForceObserver', 'InputTerms', 'LaggedPlant', 'ModelTerms', 'ObserverOutput', 'ObserverParams',
-           'SCALE_RANGE', 'StateVariableFilter', 'TipController', 'augmented_solve', 'bounded_lsq',
-           'bounded_task_solve', 'make_plant', 'off_nominal_robot', 'run_tip_tracking']
+           'SCALE_RANGE', 'StateVariableFilter', 'TaskLinearisation', 'TipController', 'augmented_solve',
+           'bounded_lsq', 'bounded_task_solve', 'make_plant', 'off_nominal_robot', 'run_tip_tracking',
+           'transmission_zeros']

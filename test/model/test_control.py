@@ -7,6 +7,8 @@ from scipy.optimize import lsq_linear
 from flop_ros.model import ConfigError, Manipulator, ModuleParams
 from flop_ros.model.control import (
     CircleReference,
+    ConfigurationController,
+    ConfigurationParams,
     ControllerParams,
     ForceObserver,
     ModelTerms,
@@ -17,6 +19,7 @@ from flop_ros.model.control import (
     bounded_task_solve,
     make_plant,
     run_tip_tracking,
+    transmission_zeros,
 )
 from flop_ros.model.dynamics import RitzSystem
 
@@ -218,10 +221,104 @@ def test_tip_force_control_known_position(robot, youngs_scale):
     assert abs(plant.tip_position[1]) < 0.05 * MM
 
 
-def test_mid_node_of_a_module_is_refused_as_non_minimum_phase(robot):
-    with pytest.raises(ConfigError, match='non-minimum phase'):
+def test_mid_node_exact_inversion_is_refused_with_its_zeros(robot):
+    """Eq. 23 on a mid point or a junction has right-half-plane zeros: refused, naming them."""
+    with pytest.raises(ConfigError, match=r'non-minimum phase: transmission zeros \+147\+0j'):
         TipController(robot, ControllerParams(node=(0, 1)))
-    assert TipController(robot, ControllerParams(node=(0, 2))).minimum_phase_margin > 0.5
+    two = Manipulator([ModuleParams.stiff_flop()] * 2)
+    with pytest.raises(ConfigError, match=r'\+711\+0j, \+711\+0j, \+621\+0j, \+621\+0j rad/s'):
+        TipController(two, ControllerParams(node=(0, 2)))  # a real pair: the static gain keeps its sign
+    for ctl in (TipController(robot), TipController(two)):  # the tips are minimum phase
+        assert np.all(ctl.zeros.real <= 1e-3 * np.abs(ctl.zeros))
+
+
+def test_transmission_zeros_of_the_mid_point_are_its_unstable_zero_dynamics(robot):
+    """The +147 rad/s zero is what exact inversion does: the mid node held, the free tip diverges at that rate."""
+    lin = TipController(robot).linearisation
+    system = RitzSystem(robot)
+    mid = system.series.node_index(0, 1)
+    rows = np.zeros((2, system.n_q))
+    rows[[0, 1], [mid.start, mid.start + 1]] = 1.0
+    zeros = transmission_zeros(lin, rows)
+    np.testing.assert_allclose(zeros[:2].real, 147.0, rtol=0.01)
+    # the zero dynamics directly: lateral x with the mid node's x pinned (q_mid_x = 0 for all t): the tip's x
+    # and the pressure that pins the mid node are the unknowns, M q_dd = K q + D q_d + C_p P u
+    ix, it = mid.start, system.series.node_index(0, 2).start
+    b = lin.pressure @ lin.directions[:, 0]
+    m, k, d = lin.mass, lin.stiffness, lin.damping
+    # row ix fixes u, row it then gives the tip's 2nd-order ODE: m_tt x'' = k_tt x + d_tt x' + b_t u(x, x', x'')
+    u = np.array([m[ix, it], -d[ix, it], -k[ix, it]]) / b[ix]  # u = (m_it x'' - d_it x' - k_it x) / b_i
+    poly = np.array([m[it, it], -d[it, it], -k[it, it]]) - b[it] * u
+    assert np.max(np.roots(poly).real) == pytest.approx(zeros[0].real, rel=0.05)
+
+
+CONFIG_PLANTS = [({}, 'nominal'), ({'youngs_scale': 0.9}, 'E-10'), ({'youngs_scale': 1.1}, 'E+10'),
+                 ({'youngs_scale': 0.9, 'tip_mass_scale': 1.2, 'pressure_lag': 0.02}, 'E-10_mass+20_lag20ms')]
+
+
+def node_error(run, t_from):
+    m = run.t >= t_from
+    err = np.linalg.norm((run.extra['nodes'][:, 0] - run.reference)[m, :2], axis=1)
+    return float(np.sqrt(np.mean(err**2))), float(np.max(err))
+
+
+@pytest.mark.parametrize('plant_kw', [kw for kw, _ in CONFIG_PLANTS], ids=[name for _, name in CONFIG_PLANTS])
+def test_configuration_control_one_module_mid_point_circle(robot, plant_kw):
+    """One module's mid point on a 1.25 mm circle (the tip on ~5 mm): quasi-static through the tip task."""
+    ctl = ConfigurationController(robot)
+    assert ctl.static_map[0, 0] == pytest.approx(4.04, abs=0.01) and ctl.outer_gain == pytest.approx(9.45, abs=0.1)
+    run = run_tip_tracking(make_plant(**plant_kw), ctl, CircleReference(radius=1.25 * MM), 2.5)
+    assert run.status == 'finished'
+    rms, peak = node_error(run, 1.5)
+    assert rms < 0.03 * MM and peak < 0.05 * MM  # measured 0.006 to 0.019 mm
+    assert np.all(run.command >= 0.0) and np.all(run.command <= P_MAX) and np.all(run.feasible)
+    tip_radius = np.linalg.norm(run.tip[run.t >= 1.5, :2], axis=1)
+    assert np.all(np.abs(tip_radius - 5.05 * MM) < 0.15 * MM)  # the tip goes where the mid point needs it
+
+
+def test_configuration_control_one_module_mid_point_step(robot):
+    """A 1 mm mid-point step: settled within 0.5 s, no windup, pressures inside the bounds."""
+    target = np.array([0.8, 0.6, 0.0]) * MM
+    run = run_tip_tracking(make_plant(youngs_scale=0.9), ConfigurationController(robot),
+                           lambda t: (target if t >= 0.1 else np.zeros(3), None, None), 1.0)
+    err = np.linalg.norm(run.extra['nodes'][:, 0, :2] - target[:2], axis=1)
+    assert np.max(err[run.t >= 0.6]) < 0.02 * MM
+    assert np.all(run.command >= 0.0) and np.all(run.command <= P_MAX)
+
+
+@pytest.mark.parametrize('youngs_scale', [0.9, 1.0, 1.1], ids=['E-10', 'E', 'E+10'])
+def test_configuration_control_two_module_junction_step(youngs_scale):
+    """The junction of two modules (the tip free, the modules sharing their bending): a 1 mm step settles."""
+    two = Manipulator([ModuleParams.stiff_flop()] * 2)
+    ctl = ConfigurationController(two, ConfigurationParams(node=(0, 2)))
+    target = np.array([0.8, 0.6, 0.0]) * MM
+    run = run_tip_tracking(make_plant(youngs_scale=youngs_scale, n_modules=2), ctl,
+                           lambda t: (target if t >= 0.1 else np.zeros(3), None, None), 1.6)
+    assert run.status == 'finished'
+    err = np.linalg.norm(run.extra['nodes'][:, 0, :2] - target[:2], axis=1)
+    assert np.max(err[run.t >= 1.1]) < 0.03 * MM
+    assert np.all(run.command >= 0.0) and np.all(run.command <= P_MAX) and np.all(run.feasible)
+    p = run.command[-1]
+    np.testing.assert_allclose(p[3:] - p[:3], 0.0, atol=10.0)  # shared bending: module 1 copies module 0 [Pa]
+
+
+def test_configuration_control_two_module_mid_point_circle():
+    """The first module's mid point of two modules on a 0.25 mm circle (the tip on ~4.6 mm)."""
+    two = Manipulator([ModuleParams.stiff_flop()] * 2)
+    ctl = ConfigurationController(two)
+    run = run_tip_tracking(make_plant(n_modules=2), ctl, CircleReference(radius=0.25 * MM), 2.5)
+    rms, peak = node_error(run, 1.5)
+    assert rms < 0.02 * MM and peak < 0.03 * MM  # measured 0.010 mm
+    assert np.all(run.command >= 0.0) and np.all(run.command <= P_MAX) and np.all(run.feasible)
+
+
+def test_configuration_params_validated(robot):
+    with pytest.raises(ConfigError, match='inner.node'):
+        ConfigurationParams(inner=ControllerParams(node=(0, 1)))
+    with pytest.raises(ConfigError, match='node'):
+        ConfigurationController(robot, ConfigurationParams(node=(1, 1)))
+    with pytest.raises(ConfigError, match='a tenth of the node'):
+        ConfigurationController(robot, ConfigurationParams(outer_gain=20.0))  # above 147 / 10
 
 
 @pytest.mark.parametrize(('kw', 'match'), [
