@@ -492,7 +492,11 @@ class ControllerParams:
             with a model stiffer than the plant leaves negative stiffness in the loop; a model at the
             softest expected plant leaves only positive stiffness, at some cost in tracking. Two
             modules, the 5 mm tip circle: with 1.0 an E -10 % plant limit-cycles (1.6 mm RMS,
-            linearised poles +17 +- 49j 1/s); with 0.9 E -10 % gives 0.003 mm, E +10 % 0.44 mm.
+            linearised poles +17 +- 49j 1/s); with 0.9 E -10 % gives 0.003 mm, E +10 % 0.44 mm. Default
+            0.95, the middle of the +-10 % design range: one module, the 5 mm circle, with 1.0 an E -10 %
+            plant bursts to 2.4 mm (83 infeasible ticks in 7 s; the lightly damped plant, integrated
+            without numerical damping, shows what a damped integrator hid); with 0.95 the RMS error is
+            0.12 mm nominal, 0.12 / 0.34 mm at E -/+10 % and no tick is infeasible (bench/control.py).
         mode: 'position' or 'force' (tip-force control for a known position profile, Sec. IV).
         force_axes: force-controlled components ('force' mode), a subset of `axes`.
         force_kp: proportional gain on the force error [N/N] (force mode). Default 0: the model's tip
@@ -533,7 +537,7 @@ class ControllerParams:
     contact_kp: float = 0.0
     contact_kd: float = 1000.0
     shared_bending: bool = False
-    model_youngs_scale: float = 1.0
+    model_youngs_scale: float = 0.95
 
     def __post_init__(self) -> None:
         for name in ('kp', 'kd', 'ki', 'common_mode_weight', 'regularization', 'velocity_filter',
@@ -853,7 +857,7 @@ class ConfigurationParams:
             point of two modules 1.9 1/s; 6.2 1/s there was measured to ring up).
         inner: the inner tip task's parameters (`TipController`, `node` None, position mode). Its
             axes are the node's commanded axes, its reference filter the node setpoint's prefilter.
-            None: `ControllerParams(model_youngs_scale=0.95)` for a node of the last module, else
+            None: `ControllerParams()` (model at E 0.95) for a node of the last module, else
             `ControllerParams(model_youngs_scale=0.8)`; shared bending is forced on for a node
             proximal to the last module (see `ConfigurationController`).
     """
@@ -944,7 +948,7 @@ class ConfigurationController:
         if module < n_mod - 1:
             inner = replace(ControllerParams(model_youngs_scale=0.8) if inner is None else inner, shared_bending=True)
         elif inner is None:
-            inner = ControllerParams(model_youngs_scale=0.95)
+            inner = ControllerParams()
         self.inner = TipController(robot, inner, points_per_module, damping)
         self.system = self.inner.system
         lin = self.inner.linearisation

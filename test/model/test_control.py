@@ -124,10 +124,13 @@ def test_bounded_task_solve_reports_infeasible_without_raising(robot):
 # --- tip-position control ----------------------------------------------------------------------------
 
 def test_controller_tracks_circle_nominal(robot):
-    run = run_tip_tracking(make_plant(), TipController(robot), CIRCLE, 3.0)
+    """With a matched model the circle is tracked to micrometres; the robust default (model at E 0.95) to 0.2 mm."""
+    run = run_tip_tracking(make_plant(), TipController(robot, ControllerParams(model_youngs_scale=1.0)), CIRCLE, 3.0)
     assert run.status == 'finished'
     rms, peak = lateral_rms(run, 1.5)
     assert rms < 0.02 * MM and peak < 0.05 * MM
+    robust = run_tip_tracking(make_plant(), TipController(robot), CIRCLE, 3.0)
+    assert robust.status == 'finished' and lateral_rms(robust, 1.5)[0] < 0.2 * MM
     assert np.all(run.command >= 0.0) and np.all(run.command <= P_MAX)
     assert np.all(run.feasible)
     # the chambers keep a margin: the common mode keeps all of them positive
@@ -224,17 +227,17 @@ def test_tip_force_control_known_position(robot, youngs_scale):
 def test_mid_node_exact_inversion_is_refused_with_its_zeros(robot):
     """Eq. 23 on a mid point or a junction has right-half-plane zeros: refused, naming them."""
     with pytest.raises(ConfigError, match=r'non-minimum phase: transmission zeros \+147\+0j'):
-        TipController(robot, ControllerParams(node=(0, 1)))
+        TipController(robot, ControllerParams(node=(0, 1), model_youngs_scale=1.0))
     two = Manipulator([ModuleParams.stiff_flop()] * 2)
     with pytest.raises(ConfigError, match=r'\+711\+0j, \+711\+0j, \+621\+0j, \+621\+0j rad/s'):
-        TipController(two, ControllerParams(node=(0, 2)))  # a real pair: the static gain keeps its sign
+        TipController(two, ControllerParams(node=(0, 2), model_youngs_scale=1.0))  # a real pair: the sign is kept
     for ctl in (TipController(robot), TipController(two)):  # the tips are minimum phase
         assert np.all(ctl.zeros.real <= 1e-3 * np.abs(ctl.zeros))
 
 
 def test_transmission_zeros_of_the_mid_point_are_its_unstable_zero_dynamics(robot):
     """The +147 rad/s zero is what exact inversion does: the mid node held, the free tip diverges at that rate."""
-    lin = TipController(robot).linearisation
+    lin = TipController(robot, ControllerParams(model_youngs_scale=1.0)).linearisation
     system = RitzSystem(robot)
     mid = system.series.node_index(0, 1)
     rows = np.zeros((2, system.n_q))
