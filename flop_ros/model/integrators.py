@@ -198,37 +198,29 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softenin
         return status
     q = y[:n_q]
     v = y[n_q:]
-    m = np.empty((n_q, n_q))
-    c = np.empty((n_q, n_q))
-    m2 = np.empty((n_q, n_q))
-    c2 = np.empty((n_q, n_q))
-    f = np.empty(n_q)
+    mats = np.empty((5, n_q, n_q))  # one allocation each for the matrices and the vectors (each costs ~50 ns)
+    m, c, m2, c2, lu = mats[0], mats[1], mats[2], mats[3], mats[4]
+    vecs = np.empty((10, n_q))
+    f, k1q, k1v, q_s, v_s, a_s = vecs[0], vecs[1], vecs[2], vecs[3], vecs[4], vecs[5]
+    rq, rv, k2q, k2v = vecs[6], vecs[7], vecs[8], vecs[9]
     status = _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,
                                 move_tol, fd_step)
     if status != OK:
         return status
     g = ROS2_GAMMA * h
-    lu = np.empty((n_q, n_q))
     piv = np.empty(n_q, dtype=np.int64)
     if not _w_factor(m, c, jac, g, lu, piv):
         return SINGULAR_MATRIX
-    k1q = np.empty(n_q)
-    k1v = np.empty(n_q)
     _w_solve(lu, piv, jac, g, v, f, k1q, k1v)
-    q_s = np.empty(n_q)
-    v_s = np.empty(n_q)
     for i in range(n_q):
         q_s[i] = q[i] + h * k1q[i]
         v_s[i] = v[i] + h * k1v[i]
     if not stretch_ok(model, n_mod, n_g, q_s, softening, law):
         return SOFTENING_LIMIT
-    a_s = np.empty(n_q)
     status = _acceleration(model, n_mod, n_g, q_s, v_s, loads, softening, law, m2, c2, a_s)
     if status != OK:
         return status
     # second right-hand side F(y*) - 2 k1, its v part premultiplied by M(y_n)
-    rq = np.empty(n_q)
-    rv = np.empty(n_q)
     for i in range(n_q):
         rq[i] = v_s[i] - 2.0 * k1q[i]
     for i in range(n_q):
@@ -236,8 +228,6 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softenin
         for j in range(n_q):
             acc += m[i, j] * (a_s[j] - 2.0 * k1v[j])
         rv[i] = acc
-    k2q = np.empty(n_q)
-    k2v = np.empty(n_q)
     _w_solve(lu, piv, jac, g, rq, rv, k2q, k2v)
     for i in range(n_q):
         q_s[i] = q[i] + 0.5 * h * (3.0 * k1q[i] + k2q[i])
