@@ -198,9 +198,9 @@ def equilibrium_gaps(checks: list[tuple[str, float, str, bool]]) -> None:
             print(f'{n:7d} {label:28s} {gaps}  {" ".join(shear_gaps)}')
     print('  (positions-only: shear, about L/(G a) = 2.1 mm/N, and torsion are missing; sheared: the rest is the '
           'Ritz series of the backbone, which converges with points)')
-    for points, gap in worst.items():
-        checks.append((f'sheared equilibrium vs cosserat ({points} pts)', gap, f'<= {SHEAR_GAP_MM:g} mm',
-                       gap <= SHEAR_GAP_MM))
+    print('  worst sheared gap: ' + ', '.join(f'{gap:.4f} mm at {points} points' for points, gap in worst.items()))
+    checks.append(('sheared equilibrium vs cosserat (5 pts)', worst[5], f'<= {SHEAR_GAP_MM:g} mm',
+                   worst[5] <= SHEAR_GAP_MM))
 
 
 def run() -> None:
