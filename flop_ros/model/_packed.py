@@ -32,6 +32,14 @@ def coefficients(model, n_mod):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
+def node_count(model, n_mod, n_q):  # type: ignore[no-untyped-def]
+    """How many leading entries of q are node positions [m]: all of them, or all but the shear and twist ones."""
+    if model[0] == KIRCHHOFF:
+        return n_q
+    return n_q - 2 - n_mod * (2 * int(model[1]) + int(model[2]))
+
+
+@njit(cache=True)
 def first_array(model, n_mod, n_g, n_q):  # type: ignore[no-untyped-def]
     """The first array after coef: KIRCHHOFF basis (n_mod, n_g + 1, 2, n_q) or SHEARED d1 (n_mod, n_g + 1, 3, n_q)."""
     n_coef, n_rows = (_k.N_COEF, 2) if model[0] == KIRCHHOFF else (_s.N_COEF_SHEAR, 3)

@@ -48,7 +48,7 @@ from flop_ros.model._dynamics_kernels import (
     lu_solve,
     solve_in_place,
 )
-from flop_ros.model._packed import coefficients, evaluate, stiffness, stretch_ok
+from flop_ros.model._packed import coefficients, evaluate, node_count, stiffness, stretch_ok
 
 if TYPE_CHECKING:
     from flop_ros.model.dynamics import RitzSystem
@@ -127,8 +127,8 @@ def _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, 
                        move_tol, fd_step):
     """M, Q, C at the start of a step (into m, f, c) and a refreshed K = dQ/dq (into jac).
 
-    K is refreshed by forward differences when it is `every` steps old or q has moved by more than
-    move_tol since.
+    K is refreshed by forward differences when it is `every` steps old or a node has moved by more
+    than move_tol [m] since (the shear and twist coordinates are angles: they count by age only).
     """
     status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, MASS_AND_DAMPING, m, f, c)
     if status != OK:
@@ -136,7 +136,7 @@ def _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, 
     n_q = q.shape[0]
     refresh = jac_info[0] >= every
     if not refresh:
-        for i in range(n_q):
+        for i in range(node_count(model, n_mod, n_q)):
             if abs(q[i] - jac_info[1 + i]) > move_tol:
                 refresh = True
                 break
