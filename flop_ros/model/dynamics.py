@@ -647,7 +647,7 @@ class RitzDynamics:
 
     def __init__(self, robot: Manipulator, points_per_module: int = 3, method: Method = 'rosenbrock2',
                  axial_law: AxialLaw = 'linear', gauss_points: int | None = None, damping: Damping = 'lumped',
-                 jacobian_every: int = 20, jacobian_move: float = 3e-3, shear: bool = False, shear_nodes: int = 1,
+                 jacobian_every: int = 50, jacobian_move: float = 3e-3, shear: bool = False, shear_nodes: int = 1,
                  twist_degree: int = 2) -> None:
         if method not in METHODS:
             msg = f'`method` must be one of {METHODS}, got {method!r}'
