@@ -1,7 +1,8 @@
 """One packed array per dynamic model and the compiled calls that dispatch on its kind.
 
 The steppers take the model as one float array (each array argument costs ~0.2 us of numba
-dispatch): a header [kind, n_s, n_t], the module constants `coef`, then the kind's arrays raveled:
+dispatch): a header [kind, n_s, n_t, n_mod, n_g, softening, law], the module constants `coef`, then
+the kind's arrays raveled:
     KIRCHHOFF (`_dynamics_kernels`): basis, weights, mass, gravity;
     SHEARED (`_shear_kernels`): d1, d2, d1_base, shear_basis, twist_basis, weights, mass, gravity, tip_map.
 """
@@ -16,12 +17,20 @@ from flop_ros.model import _shear_kernels as _s
 
 KIRCHHOFF = 0
 SHEARED = 1
-HEADER = 3
+HEADER = 7
 
 
-def pack(kind: int, n_s: int, n_t: int, coef: np.ndarray, *arrays: np.ndarray) -> np.ndarray:
-    """The packed model: header, coef and the arrays in the order of the module docstring."""
-    return np.concatenate([np.array([kind, n_s, n_t], dtype=float), coef.ravel(), *(a.ravel() for a in arrays)])
+def pack(kind: int, n_s: int, n_t: int, n_g: int, softening: bool, law: int, coef: np.ndarray,
+         *arrays: np.ndarray) -> np.ndarray:
+    """The packed model: header, coef (n_mod rows) and the arrays in the order of the module docstring."""
+    header = np.array([kind, n_s, n_t, coef.shape[0], n_g, float(softening), law], dtype=float)
+    return np.concatenate([header, coef.ravel(), *(a.ravel() for a in arrays)])
+
+
+@njit(cache=True)
+def dimensions(model):  # type: ignore[no-untyped-def]
+    """(n_mod, n_g, softening, law) from the header."""
+    return int(model[3]), int(model[4]), model[5] != 0.0, int(model[6])
 
 
 @njit(cache=True)

@@ -80,6 +80,7 @@ STATUS_MESSAGES = {
     _k.SINGULAR_MATRIX: 'singular iteration matrix',
 }
 _ZERO3 = (0.0, 0.0, 0.0)
+_OK = _k.OK
 #: Gauss-Legendre points for the constant mass matrix and weight: exact for Psi^T Psi (degree <= 10)
 _EXACT_GAUSS = 8
 
@@ -378,8 +379,9 @@ class RitzSystem:
         if shear:
             tip_map = np.zeros((3, n_q))
             tip_map[:, :n_series] = self.series.evaluate(n_mod - 1, np.array([robot.lengths[-1]]))[0]
-            self.model = _packed.pack(_packed.SHEARED, self.n_shear, self.n_twist, self.coef, d1, d2, d1_base,
-                                      shear_basis, twist_basis, self.weights, self.mass_t, self.gravity_force, tip_map)
+            self.model = _packed.pack(_packed.SHEARED, self.n_shear, self.n_twist, gauss_points, self.softening,
+                                      self.law, self.coef, d1, d2, d1_base, shear_basis, twist_basis, self.weights,
+                                      self.mass_t, self.gravity_force, tip_map)
         else:
             off_component = np.arange(3)[:, None] != np.arange(n_q)[None, :] % 3  # entries (c, j) with c != j % 3
             for k in range(n_mod):
@@ -389,8 +391,8 @@ class RitzSystem:
                     msg = 'the series is not component-wise and causal (the kernels rely on both)'
                     raise AssertionError(msg)
             self.basis = np.stack([d1.sum(axis=2), d2.sum(axis=2)], axis=2)  # the one nonzero entry of each column
-            self.model = _packed.pack(_packed.KIRCHHOFF, 0, 0, self.coef, self.basis, self.weights, self.mass_t,
-                                      self.gravity_force)
+            self.model = _packed.pack(_packed.KIRCHHOFF, 0, 0, gauss_points, self.softening, self.law, self.coef,
+                                      self.basis, self.weights, self.mass_t, self.gravity_force)
         self.fd_step = 1e-7 * float(np.sum(robot.lengths))
         self._backbone_maps: dict[int, Array] = {}
 
@@ -665,17 +667,14 @@ class RitzDynamics:
         self.jacobian_move = float(jacobian_move)
         n_q = self.system.n_q
         self._y = np.zeros(2 * n_q)
-        self._jac = np.zeros((n_q, n_q))
-        self._jac_info = np.zeros(1 + n_q)
         self._zeros = np.zeros(3)
         sys = self.system
-        # the stepper and its trailing arguments, bound once (attribute look-ups cost per step)
-        model = (sys.model, sys.n_modules, sys.weights.shape[1], sys.softening, sys.law)
+        # the implicit steppers' state (`integrators.stepper_work`) and the stepper's trailing arguments,
+        # bound once: numba's dispatch costs per argument, attribute look-ups per step
+        self._work = np.zeros(4 + n_q + n_q * n_q)
+        self._work[:3] = self.jacobian_every, self.jacobian_move, sys.fd_step
         self._stepper = _STEPPERS[method]
-        self._step_args: tuple[object, ...] = model
-        if method != 'rk4':
-            self._step_args = (*model, self._jac, self._jac_info, self.jacobian_every, self.jacobian_move,
-                               sys.fd_step)
+        self._step_args: tuple[object, ...] = (sys.model,) if method == 'rk4' else (sys.model, self._work)
         self._n_inputs = (3 * sys.n_modules,)
         self.t = 0.0
         self.status = 'running'
@@ -719,7 +718,7 @@ class RitzDynamics:
             msg = f'`t` must be finite, got {t!r}'
             raise ConfigError(msg)
         self._y[:n_q], self._y[n_q:], self.t = q_new, v_new, t
-        self._jac_info[0] = self.jacobian_every  # refresh dQ/dq on the next implicit step
+        self._work[3] = self.jacobian_every  # refresh dQ/dq on the next implicit step
         self.status = 'running'
         self.message = ''
 
@@ -740,11 +739,14 @@ class RitzDynamics:
         if self.status == 'failed':
             msg = f'step() on a failed simulation (t = {self.t:.6g} s): {self.message}'
             raise DynamicsError(msg)
-        try:
-            h = float(dt)
-        except (TypeError, ValueError):
-            msg = f'`dt` must be a positive number of seconds, got {dt!r}'
-            raise ConfigError(msg) from None
+        if type(dt) is float:  # the driver's case, without the conversion
+            h = dt
+        else:
+            try:
+                h = float(dt)
+            except (TypeError, ValueError):
+                msg = f'`dt` must be a positive number of seconds, got {dt!r}'
+                raise ConfigError(msg) from None
         if not (h > 0.0 and math.isfinite(h)):
             msg = f'`dt` must be a positive finite number of seconds, got {dt!r}'
             raise ConfigError(msg)
@@ -758,7 +760,7 @@ class RitzDynamics:
         if m.shape != (3,):
             as_vector3(m, 'tip_torque')
         status = self._stepper(self._y, h, p, f, m, *self._step_args)
-        if status == _k.OK:
+        if status == _OK:
             self.t += h
         elif status == _k.BAD_INPUT:
             self.system.pressures_vector(p)

@@ -48,7 +48,7 @@ from flop_ros.model._dynamics_kernels import (
     lu_solve,
     solve_in_place,
 )
-from flop_ros.model._packed import coefficients, evaluate, node_count, stiffness, stretch_ok
+from flop_ros.model._packed import coefficients, dimensions, evaluate, node_count, stiffness, stretch_ok
 
 if TYPE_CHECKING:
     from flop_ros.model.dynamics import RitzSystem
@@ -73,25 +73,34 @@ def _accept(q, v, q_new, v_new, model, n_mod, n_g, softening, law, jac_info):  #
 
 
 @njit(cache=True)
-def implicit_euler_step(y, h, pressures, force, torque, model, n_mod, n_g, softening, law,  # type: ignore[no-untyped-def]
-                        jac, jac_info, every, move_tol, fd_step):
+def stepper_work(work, n_q):  # type: ignore[no-untyped-def]
+    """Views of the implicit steppers' state, kept in one array so that it costs one argument.
+
+    work = [every, move_tol, fd_step, steps since the refresh of jac, q at that refresh (n_q), jac (n_q x n_q)]:
+    refresh jac = dQ/dq [N/m] after `every` steps or when a node has moved by more than move_tol [m];
+    fd_step [m] is the forward-difference step. Set work[3] >= every to force a refresh.
+    Returns (jac_info = work[3:4 + n_q], jac, every, move_tol, fd_step).
+    """
+    jac = work[4 + n_q:4 + n_q + n_q * n_q].reshape((n_q, n_q))
+    return work[3:4 + n_q], jac, int(work[0]), work[1], work[2]
+
+
+@njit(cache=True)
+def implicit_euler_step(y, h, pressures, force, torque, model, work):  # type: ignore[no-untyped-def]
     """One linearly implicit Euler step of size h [s] on y = (q, v), shape (2 n_q,), in place.
 
     Args:
         pressures: (3 n_mod,) [Pa]; force, torque: tip load (3,) [N], [N m].
-        model: the packed model (`flop_ros.model._packed`) of n_mod modules with n_g Gauss points each.
-        softening, law: stretch softening on/off and the axial law code.
-        jac: dQ/dq [N/m], shape (n_q, n_q), reused between steps.
-        jac_info: (1 + n_q,) [steps since the refresh of jac, q at that refresh]; set
-            jac_info[0] >= every to force a refresh.
-        every: refresh jac after this many steps; move_tol [m]: or when max|q - q_ref| exceeds it.
-        fd_step: forward-difference step of the refresh [m].
+        model: the packed model (`flop_ros.model._packed`).
+        work: the Jacobian and its refresh state (`stepper_work`), kept between steps.
 
     Returns:
         Status code of `flop_ros.model._dynamics_kernels` (OK, BAD_INPUT, NON_FINITE, SOFTENING_LIMIT,
         FRAME_SINGULAR, SINGULAR_MATRIX); y changes only on OK.
     """
     n_q = y.shape[0] // 2
+    n_mod, n_g, softening, law = dimensions(model)
+    jac_info, jac, every, move_tol, fd_step = stepper_work(work, n_q)
     loads = np.empty(6 + 3 * n_mod)
     status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
@@ -183,8 +192,7 @@ ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
 
 @njit(cache=True)
-def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softening, law,  # type: ignore[no-untyped-def]
-                     jac, jac_info, every, move_tol, fd_step):
+def rosenbrock2_step(y, h, pressures, force, torque, model, work):  # type: ignore[no-untyped-def]
     """One ROS2 (Rosenbrock-W, order 2) step of size h [s] on y = (q, v), in place.
 
     (I - gamma h W) k1 = F(y_n);  (I - gamma h W) k2 = F(y_n + h k1) - 2 k1;
@@ -192,6 +200,8 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, n_mod, n_g, softenin
     Arguments and return value as for `implicit_euler_step`.
     """
     n_q = y.shape[0] // 2
+    n_mod, n_g, softening, law = dimensions(model)
+    jac_info, jac, every, move_tol, fd_step = stepper_work(work, n_q)
     loads = np.empty(6 + 3 * n_mod)
     status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
@@ -247,12 +257,13 @@ def _acceleration(model, n_mod, n_g, q, v, loads, softening, law, m, c, out):  #
 
 
 @njit(cache=True)
-def rk4_step(y, h, pressures, force, torque, model, n_mod, n_g, softening, law):  # type: ignore[no-untyped-def]
+def rk4_step(y, h, pressures, force, torque, model):  # type: ignore[no-untyped-def]
     """One classical RK4 step of size h [s] on y = (q, v), shape (2 n_q,), in place; returns a status.
 
-    Arguments as for `implicit_euler_step`.
+    Arguments as for `implicit_euler_step` (no work array).
     """
     n_q = y.shape[0] // 2
+    n_mod, n_g, softening, law = dimensions(model)
     loads = np.empty(6 + 3 * n_mod)
     status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
