@@ -1,4 +1,4 @@
-"""Tests of the positions-only virtual-work ("Ritz") dynamics (flop_ros.model.dynamics)."""
+"""Tests of the virtual-work ("Ritz") dynamics (flop_ros.model.dynamics), positions-only unless marked sheared."""
 
 import dataclasses
 
@@ -76,11 +76,12 @@ def test_kinematic_gradients_match_finite_differences(n_modules, points):
                                    atol=1e-7 * np.max(np.abs(terms.tangent_gradient)))
 
 
-@pytest.mark.parametrize('damping', ['lumped', 'distributed'])
+@pytest.mark.parametrize(('damping', 'shear'), [('lumped', False), ('distributed', False), ('lumped', True)])
 @pytest.mark.parametrize('n_modules', [1, 2])
-def test_damping_matrix_is_minus_velocity_jacobian(n_modules, damping):
+def test_damping_matrix_is_minus_velocity_jacobian(n_modules, damping, shear):
+    """Both forms: C = -dQ/dv at v = 0, symmetric, positive semi-definite; M positive definite."""
     robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)
-    system = RitzSystem(robot, 4, damping=damping)
+    system = RitzSystem(robot, 4, damping=damping, shear=shear)
     q = near_state(system, np.random.default_rng(3))
     loads = system.loads(np.full(3 * n_modules, 2e4))
     zero = np.zeros(system.n_q)
@@ -92,6 +93,7 @@ def test_damping_matrix_is_minus_velocity_jacobian(n_modules, damping):
     np.testing.assert_allclose(jac, -damping_matrix, atol=1e-8 * np.max(np.abs(damping_matrix)))
     np.testing.assert_allclose(damping_matrix, damping_matrix.T)
     assert np.all(np.linalg.eigvalsh(damping_matrix) > -1e-12 * np.max(np.abs(damping_matrix)))
+    assert np.all(np.linalg.eigvalsh(system.evaluate(q, zero, loads).mass) > 0.0)
 
 
 def test_distributed_damping_is_lumped_over_length():

@@ -100,23 +100,6 @@ def test_tip_torque_does_virtual_work_on_the_tip_section_rotation():
 
 
 @pytest.mark.parametrize('n_modules', [1, 2])
-def test_damping_matrix_is_minus_velocity_jacobian(n_modules):
-    robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)
-    system = RitzSystem(robot, 3, shear=True)
-    q = near_state(system, np.random.default_rng(3))
-    loads = system.loads(np.full(3 * n_modules, 2e4))
-    zero = np.zeros(system.n_q)
-    h = 1e-6
-    jac = np.array([(system.evaluate(q, h * e, loads).force - system.evaluate(q, -h * e, loads).force) / (2 * h)
-                    for e in np.eye(system.n_q)]).T
-    damping_matrix = system.evaluate(q, zero, loads).damping
-    np.testing.assert_allclose(jac, -damping_matrix, atol=1e-8 * np.max(np.abs(damping_matrix)))
-    np.testing.assert_allclose(damping_matrix, damping_matrix.T)
-    assert np.all(np.linalg.eigvalsh(damping_matrix) > -1e-12 * np.max(np.abs(damping_matrix)))
-    assert np.all(np.linalg.eigvalsh(system.evaluate(q, zero, loads).mass) > 0.0)
-
-
-@pytest.mark.parametrize('n_modules', [1, 2])
 def test_energy_conserved_without_damping(n_modules):
     """RK4 at 10 us, 3D pressures and tip force, gravity across the arm: the total energy stays put."""
     robot = Manipulator([undamped()] * n_modules, gravity=(0, 4.0, 9.0), stretch_softening=False)
