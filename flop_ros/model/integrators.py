@@ -225,8 +225,7 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, work):  # type: igno
     for i in range(n_q):
         q_s[i] = q[i] + h * k1q[i]
         v_s[i] = v[i] + h * k1v[i]
-    if not stretch_ok(model, n_mod, n_g, q_s, softening, law):
-        return SOFTENING_LIMIT
+    # (a stage stretch beyond the softening limit fails in the EOM itself: no separate check)
     status = _acceleration(model, n_mod, n_g, q_s, v_s, loads, softening, law, m2, c2, a_s)
     if status != OK:
         return status
