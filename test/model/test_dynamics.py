@@ -9,6 +9,7 @@ from flop_ros.model import Manipulator, ModuleParams
 from flop_ros.model.dynamics import RitzDynamics, RitzSystem, simulate
 from flop_ros.model.integrators import integrate_solve_ivp
 from flop_ros.model.series import Series
+from test.model.oracles import assert_forces_are_minus_energy_gradient, near_state
 
 KPA = 1e3
 MM = 1e-3
@@ -26,13 +27,6 @@ def rigid_static_tip(robot, pressures, force=(0.0, 0.0, 0.0), points=3):
     eq = robot.series_grid(points).solve('ritz_galerkin', dataclasses.replace(case, kv=kv), None)
     assert eq.converged
     return eq
-
-
-def near_state(system, rng, scale=3e-4, planar=False):
-    q = system.straight_q() + scale * rng.standard_normal(system.n_q)
-    if planar:
-        q[1::3] = 0.0
-    return q
 
 
 # --- series and kinematics ---------------------------------------------------------------------
@@ -111,21 +105,10 @@ def test_forces_are_minus_energy_gradient_in_planar_case(n_modules, points, axia
     """Softening off, planar: Q(q, 0) = -dU/dq with U = elastic + pressure + gravity + tip-load potential."""
     robot = Manipulator([undamped()] * n_modules, gravity=(0.0, 0.0, 9.81), stretch_softening=False)
     dyn = RitzDynamics(robot, points, axial_law=axial_law)
-    system = dyn.system
-    q = near_state(system, np.random.default_rng(5), planar=True)
-    zero = np.zeros(system.n_q)
+    q = near_state(dyn.system, np.random.default_rng(5), planar=True)
     pressures = np.zeros(3 * n_modules)
     pressures[0::3] = [90 * KPA, 40 * KPA][:n_modules]
-    force = (0.1, 0.0, 0.3)
-
-    def potential(x):
-        e = dyn.energy(pressures, force, q=x, v=zero)
-        return e.elastic + e.pressure + e.gravity + e.load
-
-    h = 1e-7
-    grad = np.array([(potential(q + h * e) - potential(q - h * e)) / (2 * h) for e in np.eye(system.n_q)])
-    force_q = system.evaluate(q, zero, system.loads(pressures, force)).force
-    np.testing.assert_allclose(force_q, -grad, atol=1e-7 * np.max(np.abs(force_q)))
+    assert_forces_are_minus_energy_gradient(dyn, q, pressures, (0.1, 0.0, 0.3), rtol=1e-7)
 
 
 def test_tip_torque_does_virtual_work_on_tip_rotation():

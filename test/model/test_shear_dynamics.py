@@ -5,6 +5,7 @@ import pytest
 
 from flop_ros.model import ConfigError, Manipulator, ModuleParams
 from flop_ros.model.dynamics import RitzDynamics, RitzSystem, simulate
+from test.model.oracles import assert_forces_are_minus_energy_gradient, near_state
 
 KPA = 1e3
 MM = 1e-3
@@ -12,12 +13,6 @@ MM = 1e-3
 
 def undamped():
     return ModuleParams.stiff_flop(damping_linear=0.0, damping_angular=0.0)
-
-
-def near_state(system, rng, scale=3e-4, extra_scale=0.05):
-    q = system.straight_q() + scale * rng.standard_normal(system.n_q)
-    q[system.series.n_q:] = extra_scale * rng.standard_normal(system.n_q - system.series.n_q)
-    return q
 
 
 def axial_vector(skew):
@@ -63,20 +58,9 @@ def test_forces_are_minus_energy_gradient(n_modules, points, axial_law):
     """
     robot = Manipulator([undamped()] * n_modules, gravity=(0.0, 9.81, 0.0), stretch_softening=False)
     dyn = RitzDynamics(robot, points, axial_law=axial_law, shear=True)
-    system = dyn.system
-    q = near_state(system, np.random.default_rng(n_modules + points))
-    zero = np.zeros(system.n_q)
+    q = near_state(dyn.system, np.random.default_rng(n_modules + points), extra_scale=0.05)
     pressures = np.array([90, 20, 0, 10, 0, 60])[:3 * n_modules] * KPA
-    force = (0.1, -0.2, 0.3)
-
-    def potential(x):
-        e = dyn.energy(pressures, force, q=x, v=zero)
-        return e.elastic + e.pressure + e.gravity + e.load
-
-    h = 1e-7
-    grad = np.array([(potential(q + h * e) - potential(q - h * e)) / (2 * h) for e in np.eye(system.n_q)])
-    force_q = system.evaluate(q, zero, system.loads(pressures, force)).force
-    np.testing.assert_allclose(force_q, -grad, atol=1e-6 * np.max(np.abs(force_q)))
+    assert_forces_are_minus_energy_gradient(dyn, q, pressures, (0.1, -0.2, 0.3), rtol=1e-6)
 
 
 def test_tip_torque_does_virtual_work_on_the_tip_section_rotation():
@@ -84,7 +68,7 @@ def test_tip_torque_does_virtual_work_on_the_tip_section_rotation():
     robot = Manipulator([ModuleParams.stiff_flop()] * 2)
     system = RitzSystem(robot, 3, shear=True)
     rng = np.random.default_rng(6)
-    q, zero = near_state(system, rng), np.zeros(system.n_q)
+    q, zero = near_state(system, rng, extra_scale=0.05), np.zeros(system.n_q)
     pressures = np.array([50, 0, 10, 0, 30, 0]) * KPA
     torque = np.array([3e-3, -2e-3, 1e-3])
     q_torque = (system.evaluate(q, zero, system.loads(pressures, tip_torque=torque)).force
