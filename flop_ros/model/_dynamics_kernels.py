@@ -330,6 +330,8 @@ def eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_m
 def lu_factor(a, piv):  # type: ignore[no-untyped-def]
     """LU factorisation with partial pivoting in place: a holds L (unit diagonal, below) and U; piv the row swaps.
 
+    piv is a float array (it can then live in a stepper's float scratch); its entries are row indices.
+
     Returns:
         False if a pivot is zero or non-finite (singular matrix).
     """
@@ -364,7 +366,7 @@ def lu_solve(a, piv, b):  # type: ignore[no-untyped-def]
     """Solve with the factors of `lu_factor`: b becomes x."""
     n = b.shape[0]
     for col in range(n):  # the row swaps (whole rows, L included, were swapped), then L y = P b
-        p = piv[col]
+        p = int(piv[col])
         if p != col:
             tmp = b[col]
             b[col] = b[p]
@@ -380,13 +382,12 @@ def lu_solve(a, piv, b):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def solve_in_place(a, b):  # type: ignore[no-untyped-def]
-    """Solve a x = b (Gaussian elimination with partial pivoting); a is destroyed, b becomes x.
+def solve_in_place(a, b, piv):  # type: ignore[no-untyped-def]
+    """Solve a x = b (Gaussian elimination with partial pivoting); a is destroyed, b becomes x, piv is scratch (n,).
 
     Returns:
         False if a pivot is zero or non-finite (singular matrix).
     """
-    piv = np.empty(a.shape[0], dtype=np.int64)
     if not lu_factor(a, piv):
         return False
     lu_solve(a, piv, b)

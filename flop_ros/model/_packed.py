@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numpy.lib.stride_tricks import as_strided
 
 from flop_ros.model import _dynamics_kernels as _k
 from flop_ros.model import _shear_kernels as _s
@@ -28,6 +29,31 @@ def pack(kind: int, n_s: int, n_t: int, n_g: int, softening: bool, law: int, coe
 
 
 @njit(cache=True)
+def view2(flat, start, n0, n1):  # type: ignore[no-untyped-def]
+    """flat[start:start + n0 n1] as a C-order (n0, n1) view.
+
+    These views replace reshape in the hot path: numba's reshape calls a copy-check helper (~55 ns
+    each, about 0.9 us per integrator step before); the caller guarantees the length.
+    """
+    s = flat.itemsize
+    return as_strided(flat[start:], shape=(n0, n1), strides=(n1 * s, s))
+
+
+@njit(cache=True)
+def view3(flat, start, n0, n1, n2):  # type: ignore[no-untyped-def]
+    """flat[start:start + n0 n1 n2] as a C-order (n0, n1, n2) view (see `view2`)."""
+    s = flat.itemsize
+    return as_strided(flat[start:], shape=(n0, n1, n2), strides=(n1 * n2 * s, n2 * s, s))
+
+
+@njit(cache=True)
+def view4(flat, start, n0, n1, n2, n3):  # type: ignore[no-untyped-def]
+    """flat[start:start + n0 n1 n2 n3] as a C-order (n0, n1, n2, n3) view (see `view2`)."""
+    s = flat.itemsize
+    return as_strided(flat[start:], shape=(n0, n1, n2, n3), strides=(n1 * n2 * n3 * s, n2 * n3 * s, n3 * s, s))
+
+
+@njit(cache=True)
 def dimensions(model):  # type: ignore[no-untyped-def]
     """(n_mod, n_g, softening, law) from the header."""
     return int(model[3]), int(model[4]), model[5] != 0.0, int(model[6])
@@ -37,7 +63,7 @@ def dimensions(model):  # type: ignore[no-untyped-def]
 def coefficients(model, n_mod):  # type: ignore[no-untyped-def]
     """The module constants, shape (n_mod, N_COEF) or (n_mod, N_COEF_SHEAR)."""
     n_coef = _k.N_COEF if model[0] == KIRCHHOFF else _s.N_COEF_SHEAR
-    return model[HEADER:HEADER + n_mod * n_coef].reshape((n_mod, n_coef))
+    return view2(model, HEADER, n_mod, n_coef)
 
 
 @njit(cache=True)
@@ -53,7 +79,7 @@ def first_array(model, n_mod, n_g, n_q):  # type: ignore[no-untyped-def]
     """The first array after coef: KIRCHHOFF basis (n_mod, n_g + 1, 2, n_q) or SHEARED d1 (n_mod, n_g + 1, 3, n_q)."""
     n_coef, n_rows = (_k.N_COEF, 2) if model[0] == KIRCHHOFF else (_s.N_COEF_SHEAR, 3)
     o0 = HEADER + n_mod * n_coef
-    return model[o0:o0 + n_mod * (n_g + 1) * n_rows * n_q].reshape((n_mod, n_g + 1, n_rows, n_q))
+    return view4(model, o0, n_mod, n_g + 1, n_rows, n_q)
 
 
 @njit(cache=True)
@@ -62,8 +88,8 @@ def kirchhoff_arrays(model, n_mod, n_g, n_q):  # type: ignore[no-untyped-def]
     o1 = HEADER + n_mod * _k.N_COEF + n_mod * (n_g + 1) * 2 * n_q
     o2 = o1 + n_mod * n_g
     o3 = o2 + n_q * n_q
-    return (first_array(model, n_mod, n_g, n_q), model[o1:o2].reshape((n_mod, n_g)),
-            coefficients(model, n_mod), model[o2:o3].reshape((n_q, n_q)), model[o3:o3 + n_q])
+    return (first_array(model, n_mod, n_g, n_q), view2(model, o1, n_mod, n_g), coefficients(model, n_mod),
+            view2(model, o2, n_q, n_q), model[o3:o3 + n_q])
 
 
 @njit(cache=True)
@@ -79,11 +105,10 @@ def sheared_arrays(model, n_mod, n_g, n_q):  # type: ignore[no-untyped-def]
     o6 = o5 + n_mod * n_g
     o7 = o6 + n_q * n_q
     o8 = o7 + n_q
-    return (first_array(model, n_mod, n_g, n_q), model[o1:o2].reshape((n_mod, n_g + 1, 3, n_q)),
-            model[o2:o3].reshape((n_mod, 3, n_q)), model[o3:o4].reshape((n_mod, n_g + 1, 2, n_s + 1)),
-            model[o4:o5].reshape((n_mod, n_g + 1, 2, n_t)), model[o5:o6].reshape((n_mod, n_g)),
-            coefficients(model, n_mod), model[o6:o7].reshape((n_q, n_q)), model[o7:o8],
-            model[o8:o8 + 3 * n_q].reshape((3, n_q)))
+    return (first_array(model, n_mod, n_g, n_q), view4(model, o1, n_mod, n_g + 1, 3, n_q),
+            view3(model, o2, n_mod, 3, n_q), view4(model, o3, n_mod, n_g + 1, 2, n_s + 1),
+            view4(model, o4, n_mod, n_g + 1, 2, n_t), view2(model, o5, n_mod, n_g), coefficients(model, n_mod),
+            view2(model, o6, n_q, n_q), model[o7:o8], view2(model, o8, 3, n_q))
 
 
 @njit(cache=True)
@@ -95,8 +120,9 @@ def evaluate(model, n_mod, n_g, q, v, loads, softening, law, want_matrices, m, f
     n_q = q.shape[0]
     if model[0] == KIRCHHOFF:
         basis, weights, coef, mass, gravity = kirchhoff_arrays(model, n_mod, n_g, n_q)
+        # no gradients: empty views of f stand in for their outputs (without an allocation)
         return _k.eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_matrices, False,
-                      m, f, c, np.empty((0, 0, 4)), np.empty((0, 0, 7, 0)))
+                      m, f, c, view3(f, 0, 0, 0, 4), view4(f, 0, 0, 0, 7, 0))
     d1, d2, d1_base, sb, tb, weights, coef, mass, gravity, tip_map = sheared_arrays(model, n_mod, n_g, n_q)
     return _s.eom(q, v, loads, d1, d2, d1_base, sb, tb, weights, coef, mass, gravity, tip_map, softening, law,
                   want_matrices != _k.FORCE_ONLY, m, f, c, np.empty((0, 0, 6)), np.empty(11))

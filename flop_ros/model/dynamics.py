@@ -55,7 +55,7 @@ from flop_ros.model import _dynamics_kernels as _k
 from flop_ros.model import _packed
 from flop_ros.model import _shear_kernels as _s
 from flop_ros.model.errors import ConfigError, FlopError
-from flop_ros.model.integrators import implicit_euler_step, rk4_step, rosenbrock2_step
+from flop_ros.model.integrators import implicit_euler_step, rk4_step, rosenbrock2_step, sim_views, simulator_buffer
 from flop_ros.model.kinematics import quaternion_from_matrix
 from flop_ros.model.manipulator import POINTS_PER_MODULE, Manipulator, as_vector3
 from flop_ros.model.series import Series
@@ -80,6 +80,7 @@ STATUS_MESSAGES = {
     _k.SINGULAR_MATRIX: 'singular iteration matrix',
 }
 _ZERO3 = (0.0, 0.0, 0.0)
+_F64 = np.dtype(np.float64)
 _OK = _k.OK
 #: Gauss-Legendre points for the constant mass matrix and weight: exact for Psi^T Psi (degree <= 10)
 _EXACT_GAUSS = 8
@@ -116,6 +117,14 @@ def _force_and_inputs_kernel(model, n_mod, n_g, q, v, softening, law, m_out, q0_
         for i in range(n_q):
             b_out[i, j] = f_j[i] - q0_out[i]
     return _k.OK
+
+
+def _set_vector3(out: Array, value: ArrayLike, name: str) -> None:
+    """Copy a 3-vector into `out`; a float64 array of shape (3,) without checks (the stepper checks finiteness)."""
+    if type(value) is np.ndarray and value.shape == (3,) and value.dtype is _F64:
+        out[...] = value
+    else:
+        out[...] = as_vector3(value, name)
 
 
 class DynamicsError(FlopError, RuntimeError):
@@ -634,8 +643,8 @@ class RitzDynamics:
         damping: 'lumped' (c = mu l, default) or 'distributed' (c = mu per metre), see the module docstring.
         shear: add shear and twist coordinates (`_shear_kernels`); False is the paper's positions-only form.
         shear_nodes, twist_degree: shear nodes and twist polynomial degree per module (sheared model).
-        jacobian_every: implicit Euler refreshes dQ/dq after this many steps...
-        jacobian_move: ...or when q has moved by more than this since [m].
+        jacobian_every: the implicit steppers refresh their Jacobian (dQ/dq and C) after this many steps...
+        jacobian_move: ...or when a node has moved by more than this since [m].
 
     Attributes:
         t: simulated time [s].
@@ -649,7 +658,7 @@ class RitzDynamics:
 
     def __init__(self, robot: Manipulator, points_per_module: int = 3, method: Method = 'rosenbrock2',
                  axial_law: AxialLaw = 'linear', gauss_points: int | None = None, damping: Damping = 'lumped',
-                 jacobian_every: int = 50, jacobian_move: float = 3e-3, shear: bool = False, shear_nodes: int = 1,
+                 jacobian_every: int = 100, jacobian_move: float = 6e-3, shear: bool = False, shear_nodes: int = 1,
                  twist_degree: int = 2) -> None:
         if method not in METHODS:
             msg = f'`method` must be one of {METHODS}, got {method!r}'
@@ -665,17 +674,15 @@ class RitzDynamics:
         self.method = method
         self.jacobian_every = jacobian_every
         self.jacobian_move = float(jacobian_move)
-        n_q = self.system.n_q
-        self._y = np.zeros(2 * n_q)
-        self._zeros = np.zeros(3)
         sys = self.system
-        # the implicit steppers' state (`integrators.stepper_work`) and the stepper's trailing arguments,
-        # bound once: numba's dispatch costs per argument, attribute look-ups per step
-        self._work = np.zeros(4 + n_q + n_q * n_q)
-        self._work[:3] = self.jacobian_every, self.jacobian_move, sys.fd_step
+        # state, inputs, Jacobian state, scratch and model in one buffer, the stepper's one array
+        # argument (numba's dispatch costs per argument); the views below write into it
+        self._sim = simulator_buffer(sys.model, sys.n_q, 3 * sys.n_modules, jacobian_every, self.jacobian_move,
+                                     sys.fd_step)
+        self._y, self._pressures, self._force, self._torque, self._work, _, _ = sim_views(self._sim)
         self._stepper = _STEPPERS[method]
-        self._step_args: tuple[object, ...] = (sys.model,) if method == 'rk4' else (sys.model, self._work)
         self._n_inputs = (3 * sys.n_modules,)
+        self._tip_load = False  # a nonzero tip force or torque is in the buffer
         self.t = 0.0
         self.status = 'running'
         self.message = ''
@@ -750,22 +757,26 @@ class RitzDynamics:
         if not (h > 0.0 and math.isfinite(h)):
             msg = f'`dt` must be a positive finite number of seconds, got {dt!r}'
             raise ConfigError(msg)
-        p = np.ascontiguousarray(pressures, dtype=float)
-        if p.shape != self._n_inputs:
-            p = self.system.pressures_vector(p)  # validates the (n_modules, 3) form, raises otherwise
-        f = self._zeros if tip_force is _ZERO3 else np.ascontiguousarray(tip_force, dtype=float)
-        m = self._zeros if tip_torque is _ZERO3 else np.ascontiguousarray(tip_torque, dtype=float)
-        if f.shape != (3,):
-            as_vector3(f, 'tip_force')
-        if m.shape != (3,):
-            as_vector3(m, 'tip_torque')
-        status = self._stepper(self._y, h, p, f, m, *self._step_args)
+        if type(pressures) is np.ndarray and pressures.shape == self._n_inputs and pressures.dtype is _F64:
+            self._pressures[...] = pressures  # the driver's case, without the conversion ([...] is the fastest copy)
+        else:
+            self._pressures[...] = self.system.pressures_vector(pressures)  # validates, raises with the name
+        if tip_force is _ZERO3 and tip_torque is _ZERO3:
+            if self._tip_load:
+                self._force[:] = 0.0
+                self._torque[:] = 0.0
+                self._tip_load = False
+        else:
+            self._tip_load = True
+            _set_vector3(self._force, tip_force, 'tip_force')
+            _set_vector3(self._torque, tip_torque, 'tip_torque')
+        status = self._stepper(self._sim, h)
         if status == _OK:
             self.t += h
         elif status == _k.BAD_INPUT:
-            self.system.pressures_vector(p)
-            as_vector3(f, 'tip_force')
-            as_vector3(m, 'tip_torque')
+            self.system.pressures_vector(pressures)
+            as_vector3(tip_force, 'tip_force')
+            as_vector3(tip_torque, 'tip_torque')
         else:
             self.status = 'failed'
             self.message = f'at t = {self.t:.6g} s: {STATUS_MESSAGES[status]}'

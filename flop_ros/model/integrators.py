@@ -1,9 +1,10 @@
 """Time integrators of the Ritz dynamics M(q) q_ddot = Q(q, q_dot, inputs) on y = (q, v).
 
 - `implicit_euler_step`: the linearly implicit Euler (a first-order Rosenbrock-W
-  method) (I - h J) dy = h f(y) with J = [[0, I], [M^-1 K, -M^-1 C]], K = dQ/dq by forward
-  differences, refreshed every `every` steps or when q has moved by more than `move_tol` since,
-  and the damping matrix C exact each step. The block system is solved without M^-1:
+  method) (I - h J) dy = h f(y) with J = [[0, I], [M^-1 K, -M^-1 C]]: K = dQ/dq by forward
+  differences, refreshed every `every` steps or when a node has moved by more than `move_tol`
+  since, and M and the damping matrix C exact each step (a stale C destabilises the stiff damped
+  modes that bending brings: 5 points, distributed damping). The block system is solved without M^-1:
   (M + h C - h^2 K) dv = h (Q + h K v), then v += dv, q += h v. The method is first order for
   any K (a stale K only costs accuracy in the stiff modes, never consistency) and L-stable with the
   exact K. Explicit schemes are out of reach at 1 ms: Eq. 18 read literally (damping='distributed')
@@ -21,8 +22,9 @@
   lumped damping, 0.3 ms with distributed damping, one module; less with more points or modules).
 - `integrate_solve_ivp`: scipy.integrate.solve_ivp with any of its methods, for reference.
 
-Inputs are held constant over a step (zero-order hold, as the driver does). A step that fails
-(status != OK) leaves y untouched.
+The steppers take one array, the simulator buffer (`simulator_buffer`, `sim_views`): state, inputs,
+Jacobian state, scratch (no allocation per step) and the packed model. Inputs are held constant over
+a step (zero-order hold, as the driver does). A step that fails (status != OK) leaves y untouched.
 """
 
 from __future__ import annotations
@@ -48,12 +50,85 @@ from flop_ros.model._dynamics_kernels import (
     lu_solve,
     solve_in_place,
 )
-from flop_ros.model._packed import coefficients, dimensions, evaluate, node_count, stiffness, stretch_ok
+from flop_ros.model._packed import (
+    coefficients,
+    dimensions,
+    evaluate,
+    node_count,
+    stiffness,
+    stretch_ok,
+    view2,
+    view3,
+)
 
 if TYPE_CHECKING:
     from flop_ros.model.dynamics import RitzSystem
 
 Array = NDArray[np.float64]
+
+
+#: the simulator buffer `sim`, the one array a stepper takes (each array argument costs ~0.2 us of
+#: numba dispatch): [n_q, n_in, y (2 n_q), pressures (n_in), force (3), torque (3), work, scratch, model]
+SIM_HEADER = 2
+
+
+def work_size(n_q: int) -> int:
+    """Length of the implicit steppers' state in `sim` (see `stepper_work`)."""
+    return 4 + n_q + n_q * n_q
+
+
+def scratch_size(n_q: int, n_in: int) -> int:
+    """Length of the steppers' scratch in `sim`: 4 matrices and 13 vectors of n_q, and the loads."""
+    return 4 * n_q * n_q + 13 * n_q + 6 + n_in
+
+
+def simulator_buffer(model: Array, n_q: int, n_in: int, every: int, move_tol: float, fd_step: float) -> Array:
+    """A zeroed simulator buffer for `model` with n_q coordinates and n_in pressures.
+
+    The Jacobian refresh policy of `stepper_work` (every [steps], move_tol [m], fd_step [m]) is stored
+    in it. Read and write its parts through the views of `sim_views`.
+    """
+    sim = np.zeros(SIM_HEADER + 2 * n_q + n_in + 6 + work_size(n_q) + scratch_size(n_q, n_in) + model.shape[0])
+    sim[0], sim[1] = n_q, n_in
+    sim[sim.shape[0] - model.shape[0]:] = model
+    _, _, _, _, work, _, _ = sim_views(sim)
+    work[:3] = every, move_tol, fd_step
+    return sim
+
+
+@njit(cache=True)
+def sim_views(sim):  # type: ignore[no-untyped-def]
+    """Views (y, pressures, force, torque, work, scratch, model) of a simulator buffer (`simulator_buffer`).
+
+    y = (q, v) is the state, pressures [Pa], force [N] and torque [N m] the inputs held over a step.
+    """
+    n_q = int(sim[0])
+    n_in = int(sim[1])
+    o = SIM_HEADER
+    y = sim[o:o + 2 * n_q]
+    o += 2 * n_q
+    pressures = sim[o:o + n_in]
+    force = sim[o + n_in:o + n_in + 3]
+    torque = sim[o + n_in + 3:o + n_in + 6]
+    o += n_in + 6
+    n_work = 4 + n_q + n_q * n_q
+    work = sim[o:o + n_work]
+    o += n_work
+    n_scratch = 4 * n_q * n_q + 13 * n_q + 6 + n_in
+    return y, pressures, force, torque, work, sim[o:o + n_scratch], sim[o + n_scratch:]
+
+
+@njit(cache=True)
+def stepper_work(work, n_q):  # type: ignore[no-untyped-def]
+    """Views of the implicit steppers' state.
+
+    work = [every, move_tol, fd_step, steps since the refresh of jac, q at that refresh (n_q), jac (n_q x n_q)]:
+    refresh jac = dQ/dq [N/m] after `every` steps or when a node has moved by more than move_tol [m];
+    fd_step [m] is the forward-difference step. Set work[3] >= every to force a refresh.
+    Returns (jac_info = work[3:4 + n_q], jac, every, move_tol, fd_step).
+    """
+    jac = view2(work, 4 + n_q, n_q, n_q)
+    return work[3:4 + n_q], jac, int(work[0]), work[1], work[2]
 
 
 @njit(cache=True)
@@ -73,44 +148,31 @@ def _accept(q, v, q_new, v_new, model, n_mod, n_g, softening, law, jac_info):  #
 
 
 @njit(cache=True)
-def stepper_work(work, n_q):  # type: ignore[no-untyped-def]
-    """Views of the implicit steppers' state, kept in one array so that it costs one argument.
-
-    work = [every, move_tol, fd_step, steps since the refresh of jac, q at that refresh (n_q), jac (n_q x n_q)]:
-    refresh jac = dQ/dq [N/m] after `every` steps or when a node has moved by more than move_tol [m];
-    fd_step [m] is the forward-difference step. Set work[3] >= every to force a refresh.
-    Returns (jac_info = work[3:4 + n_q], jac, every, move_tol, fd_step).
-    """
-    jac = work[4 + n_q:4 + n_q + n_q * n_q].reshape((n_q, n_q))
-    return work[3:4 + n_q], jac, int(work[0]), work[1], work[2]
-
-
-@njit(cache=True)
-def implicit_euler_step(y, h, pressures, force, torque, model, work):  # type: ignore[no-untyped-def]
-    """One linearly implicit Euler step of size h [s] on y = (q, v), shape (2 n_q,), in place.
+def implicit_euler_step(sim, h):  # type: ignore[no-untyped-def]
+    """One linearly implicit Euler step of size h [s] on the state of `sim`, in place.
 
     Args:
-        pressures: (3 n_mod,) [Pa]; force, torque: tip load (3,) [N], [N m].
-        model: the packed model (`flop_ros.model._packed`).
-        work: the Jacobian and its refresh state (`stepper_work`), kept between steps.
+        sim: the simulator buffer (`simulator_buffer`): state, inputs, Jacobian state, scratch, model.
+        h: step [s].
 
     Returns:
         Status code of `flop_ros.model._dynamics_kernels` (OK, BAD_INPUT, NON_FINITE, SOFTENING_LIMIT,
-        FRAME_SINGULAR, SINGULAR_MATRIX); y changes only on OK.
+        FRAME_SINGULAR, SINGULAR_MATRIX); the state changes only on OK.
     """
+    y, pressures, force, torque, work, scratch, model = sim_views(sim)
     n_q = y.shape[0] // 2
     n_mod, n_g, softening, law = dimensions(model)
     jac_info, jac, every, move_tol, fd_step = stepper_work(work, n_q)
-    loads = np.empty(6 + 3 * n_mod)
+    mats = view3(scratch, 0, 3, n_q, n_q)
+    m, c, a = mats[0], mats[1], mats[2]
+    vecs = view2(scratch, 3 * n_q * n_q, 4, n_q)
+    f, rhs, q_new, piv = vecs[0], vecs[1], vecs[2], vecs[3]
+    loads = scratch[3 * n_q * n_q + 4 * n_q:3 * n_q * n_q + 4 * n_q + 6 + 3 * n_mod]
     status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
         return status
     q = y[:n_q]
     v = y[n_q:]
-    mats = np.empty((3, n_q, n_q))
-    m, c, a = mats[0], mats[1], mats[2]
-    vecs = np.empty((3, n_q))
-    f, rhs, q_new = vecs[0], vecs[1], vecs[2]
     status = _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,
                                 move_tol, fd_step)
     if status != OK:
@@ -123,7 +185,7 @@ def implicit_euler_step(y, h, pressures, force, torque, model, work):  # type: i
             a[i, j] = m[i, j] + h * c[i, j] - h2 * jac[i, j]
             kv += jac[i, j] * v[j]
         rhs[i] = h * (f[i] + h * kv)
-    if not solve_in_place(a, rhs):
+    if not solve_in_place(a, rhs, piv):
         return SINGULAR_MATRIX
     for i in range(n_q):
         rhs[i] += v[i]  # v_new
@@ -192,33 +254,33 @@ ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
 
 @njit(cache=True)
-def rosenbrock2_step(y, h, pressures, force, torque, model, work):  # type: ignore[no-untyped-def]
-    """One ROS2 (Rosenbrock-W, order 2) step of size h [s] on y = (q, v), in place.
+def rosenbrock2_step(sim, h):  # type: ignore[no-untyped-def]
+    """One ROS2 (Rosenbrock-W, order 2) step of size h [s] on the state of `sim`, in place.
 
     (I - gamma h W) k1 = F(y_n);  (I - gamma h W) k2 = F(y_n + h k1) - 2 k1;
     y_n+1 = y_n + h (3 k1 + k2)/2, with W built from M, C at y_n and the refreshed K.
     Arguments and return value as for `implicit_euler_step`.
     """
+    y, pressures, force, torque, work, scratch, model = sim_views(sim)
     n_q = y.shape[0] // 2
     n_mod, n_g, softening, law = dimensions(model)
     jac_info, jac, every, move_tol, fd_step = stepper_work(work, n_q)
-    loads = np.empty(6 + 3 * n_mod)
+    mats = view3(scratch, 0, 4, n_q, n_q)
+    m, c, m2, lu = mats[0], mats[1], mats[2], mats[3]
+    vecs = view2(scratch, 4 * n_q * n_q, 12, n_q)
+    f, k1q, k1v, q_s, v_s, a_s = vecs[0], vecs[1], vecs[2], vecs[3], vecs[4], vecs[5]
+    rq, rv, k2q, k2v, piv, piv2 = vecs[6], vecs[7], vecs[8], vecs[9], vecs[10], vecs[11]
+    loads = scratch[4 * n_q * n_q + 12 * n_q:4 * n_q * n_q + 12 * n_q + 6 + 3 * n_mod]
     status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
         return status
     q = y[:n_q]
     v = y[n_q:]
-    mats = np.empty((5, n_q, n_q))  # one allocation each for the matrices and the vectors (each costs ~50 ns)
-    m, c, m2, c2, lu = mats[0], mats[1], mats[2], mats[3], mats[4]
-    vecs = np.empty((10, n_q))
-    f, k1q, k1v, q_s, v_s, a_s = vecs[0], vecs[1], vecs[2], vecs[3], vecs[4], vecs[5]
-    rq, rv, k2q, k2v = vecs[6], vecs[7], vecs[8], vecs[9]
     status = _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,
                                 move_tol, fd_step)
     if status != OK:
         return status
     g = ROS2_GAMMA * h
-    piv = np.empty(n_q, dtype=np.int64)
     if not _w_factor(m, c, jac, g, lu, piv):
         return SINGULAR_MATRIX
     _w_solve(lu, piv, jac, g, v, f, k1q, k1v)
@@ -226,7 +288,7 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, work):  # type: igno
         q_s[i] = q[i] + h * k1q[i]
         v_s[i] = v[i] + h * k1v[i]
     # (a stage stretch beyond the softening limit fails in the EOM itself: no separate check)
-    status = _acceleration(model, n_mod, n_g, q_s, v_s, loads, softening, law, m2, c2, a_s)
+    status = _acceleration(model, n_mod, n_g, q_s, v_s, loads, softening, law, m2, c, a_s, piv2)
     if status != OK:
         return status
     # second right-hand side F(y*) - 2 k1, its v part premultiplied by M(y_n)
@@ -245,34 +307,34 @@ def rosenbrock2_step(y, h, pressures, force, torque, model, work):  # type: igno
 
 
 @njit(cache=True)
-def _acceleration(model, n_mod, n_g, q, v, loads, softening, law, m, c, out):  # type: ignore[no-untyped-def]
-    """Set out = M(q)^-1 Q(q, v) (c is scratch); returns a status code."""
+def _acceleration(model, n_mod, n_g, q, v, loads, softening, law, m, c, out, piv):  # type: ignore[no-untyped-def]
+    """Set out = M(q)^-1 Q(q, v) (m, c and piv are scratch); returns a status code."""
     status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, MASS, m, out, c)
     if status != OK:
         return status
-    if not solve_in_place(m, out):
+    if not solve_in_place(m, out, piv):
         return SINGULAR_MATRIX
     return OK
 
 
 @njit(cache=True)
-def rk4_step(y, h, pressures, force, torque, model):  # type: ignore[no-untyped-def]
-    """One classical RK4 step of size h [s] on y = (q, v), shape (2 n_q,), in place; returns a status.
+def rk4_step(sim, h):  # type: ignore[no-untyped-def]
+    """One classical RK4 step of size h [s] on the state of `sim`, in place; returns a status.
 
-    Arguments as for `implicit_euler_step` (no work array).
+    Arguments as for `implicit_euler_step` (the Jacobian state is not used).
     """
+    y, pressures, force, torque, _, scratch, model = sim_views(sim)
     n_q = y.shape[0] // 2
     n_mod, n_g, softening, law = dimensions(model)
-    loads = np.empty(6 + 3 * n_mod)
+    mats = view3(scratch, 0, 2, n_q, n_q)
+    m, c = mats[0], mats[1]
+    vecs = view2(scratch, 2 * n_q * n_q, 13, n_q)
+    dq, dv = vecs[0:4], vecs[4:8]
+    qs, vs, q_new, v_new, piv = vecs[8], vecs[9], vecs[10], vecs[11], vecs[12]
+    loads = scratch[2 * n_q * n_q + 13 * n_q:2 * n_q * n_q + 13 * n_q + 6 + 3 * n_mod]
     status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
         return status
-    m = np.empty((n_q, n_q))
-    c = np.empty((n_q, n_q))
-    dq = np.empty((4, n_q))
-    dv = np.empty((4, n_q))
-    qs = np.empty(n_q)
-    vs = np.empty(n_q)
     for stage in range(4):
         for i in range(n_q):
             qs[i] = y[i]
@@ -282,21 +344,21 @@ def rk4_step(y, h, pressures, force, torque, model):  # type: ignore[no-untyped-
             for i in range(n_q):
                 qs[i] += frac * dq[stage - 1, i]
                 vs[i] += frac * dv[stage - 1, i]
-        status = _acceleration(model, n_mod, n_g, qs, vs, loads, softening, law, m, c, dv[stage])
+        status = _acceleration(model, n_mod, n_g, qs, vs, loads, softening, law, m, c, dv[stage], piv)
         if status != OK:
             return status
         for i in range(n_q):
             dq[stage, i] = vs[i]
-    y_new = np.empty(2 * n_q)
     for i in range(n_q):
-        y_new[i] = y[i] + h / 6.0 * (dq[0, i] + 2.0 * dq[1, i] + 2.0 * dq[2, i] + dq[3, i])
-        y_new[n_q + i] = y[n_q + i] + h / 6.0 * (dv[0, i] + 2.0 * dv[1, i] + 2.0 * dv[2, i] + dv[3, i])
-    for i in range(2 * n_q):
-        if not math.isfinite(y_new[i]):
+        q_new[i] = y[i] + h / 6.0 * (dq[0, i] + 2.0 * dq[1, i] + 2.0 * dq[2, i] + dq[3, i])
+        v_new[i] = y[n_q + i] + h / 6.0 * (dv[0, i] + 2.0 * dv[1, i] + 2.0 * dv[2, i] + dv[3, i])
+        if not (math.isfinite(q_new[i]) and math.isfinite(v_new[i])):
             return NON_FINITE
-    if not stretch_ok(model, n_mod, n_g, y_new[:n_q], softening, law):
+    if not stretch_ok(model, n_mod, n_g, q_new, softening, law):
         return SOFTENING_LIMIT
-    y[:] = y_new
+    for i in range(n_q):
+        y[i] = q_new[i]
+        y[n_q + i] = v_new[i]
     return OK
 
 
