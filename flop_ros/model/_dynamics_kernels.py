@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numpy.lib.stride_tricks import as_strided
 
 # status codes
 OK = 0
@@ -33,6 +34,7 @@ SOFTENING_LIMIT = 2
 FRAME_SINGULAR = 3
 SINGULAR_MATRIX = 4
 BAD_INPUT = 5
+MASS_NOT_DEFINITE = 6
 
 # what `eom` computes besides Q (its want_matrices argument)
 FORCE_ONLY = 0
@@ -56,6 +58,31 @@ N_COEF = 14
 
 #: 1 + t_z below which a module's tangent has turned back on its base axis (shortest arc undefined)
 _FRAME_EPS = 1e-9
+
+
+@njit(cache=True)
+def view2(flat, start, n0, n1):  # type: ignore[no-untyped-def]
+    """flat[start:start + n0 n1] as a C-order (n0, n1) view.
+
+    These views replace reshape in the hot path: numba's reshape calls a copy-check helper (~55 ns
+    each, about 0.9 us per integrator step before); the caller guarantees the length.
+    """
+    s = flat.itemsize
+    return as_strided(flat[start:], shape=(n0, n1), strides=(n1 * s, s))
+
+
+@njit(cache=True)
+def view3(flat, start, n0, n1, n2):  # type: ignore[no-untyped-def]
+    """flat[start:start + n0 n1 n2] as a C-order (n0, n1, n2) view (see `view2`)."""
+    s = flat.itemsize
+    return as_strided(flat[start:], shape=(n0, n1, n2), strides=(n1 * n2 * s, n2 * s, s))
+
+
+@njit(cache=True)
+def view4(flat, start, n0, n1, n2, n3):  # type: ignore[no-untyped-def]
+    """flat[start:start + n0 n1 n2 n3] as a C-order (n0, n1, n2, n3) view (see `view2`)."""
+    s = flat.itemsize
+    return as_strided(flat[start:], shape=(n0, n1, n2, n3), strides=(n1 * n2 * n3 * s, n2 * n3 * s, n3 * s, s))
 
 
 @njit(cache=True)
@@ -120,11 +147,11 @@ def eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_m
                 m_out[i, j] = mass[i, j]
                 if damp:
                     c_out[i, j] = 0.0
-    vec = np.empty((3, 3))
-    t, alpha, beta = vec[0], vec[1], vec[2]  # tangent; Q_j += p1 alpha_c + p2 beta_c
-    uz = np.empty((2, 3, 3))
-    uu, zz = uz[0], uz[1]  # rows u_c, z_c
-    tab = np.empty((n_g, 4, 3, 3))  # per point: A (rotary mass), B, E, F (damping) tables, see below
+    scratch = np.empty(27 + 36 * n_g)  # one allocation (~40 ns each) for the small arrays below
+    t, alpha, beta = scratch[0:3], scratch[3:6], scratch[6:9]  # tangent; Q_j += p1 alpha_c + p2 beta_c
+    uu = view2(scratch, 9, 3, 3)  # rows u_c
+    zz = view2(scratch, 18, 3, 3)  # rows z_c
+    tab = view4(scratch, 27, n_g, 4, 3, 3)  # per point: A (rotary mass), B, E, F (damping) tables, see below
     # r: rotation of the current module's base frame (the previous module's tip frame) into flop_base
     r00, r01, r02 = 1.0, 0.0, 0.0
     r10, r11, r12 = 0.0, 1.0, 0.0
@@ -391,6 +418,43 @@ def solve_in_place(a, b, piv):  # type: ignore[no-untyped-def]
     if not lu_factor(a, piv):
         return False
     lu_solve(a, piv, b)
+    return True
+
+
+@njit(cache=True)
+def cholesky_solve(a, b):  # type: ignore[no-untyped-def]
+    """Solve a x = b for a symmetric positive definite a by Cholesky (half the work of LU, no pivoting).
+
+    Only the lower triangle of a is read; it is overwritten by L (a = L L^T). b becomes x.
+
+    Returns:
+        False if a is not (numerically) positive definite.
+    """
+    n = a.shape[0]
+    for j in range(n):
+        d = a[j, j]
+        for k in range(j):
+            d -= a[j, k] * a[j, k]
+        if not (d > 0.0 and math.isfinite(d)):
+            return False
+        d = math.sqrt(d)
+        a[j, j] = d
+        inv = 1.0 / d
+        for i in range(j + 1, n):
+            acc = a[i, j]
+            for k in range(j):
+                acc -= a[i, k] * a[j, k]
+            a[i, j] = acc * inv
+    for i in range(n):  # L y = b
+        acc = b[i]
+        for k in range(i):
+            acc -= a[i, k] * b[k]
+        b[i] = acc / a[i, i]
+    for i in range(n - 1, -1, -1):  # L^T x = y
+        acc = b[i]
+        for k in range(i + 1, n):
+            acc -= a[k, i] * b[k]
+        b[i] = acc / a[i, i]
     return True
 
 

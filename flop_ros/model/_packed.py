@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from numpy.lib.stride_tricks import as_strided
 
 from flop_ros.model import _dynamics_kernels as _k
 from flop_ros.model import _shear_kernels as _s
+from flop_ros.model._dynamics_kernels import view2, view3, view4
 
 KIRCHHOFF = 0
 SHEARED = 1
@@ -26,31 +26,6 @@ def pack(kind: int, n_s: int, n_t: int, n_g: int, softening: bool, law: int, coe
     """The packed model: header, coef (n_mod rows) and the arrays in the order of the module docstring."""
     header = np.array([kind, n_s, n_t, coef.shape[0], n_g, float(softening), law], dtype=float)
     return np.concatenate([header, coef.ravel(), *(a.ravel() for a in arrays)])
-
-
-@njit(cache=True)
-def view2(flat, start, n0, n1):  # type: ignore[no-untyped-def]
-    """flat[start:start + n0 n1] as a C-order (n0, n1) view.
-
-    These views replace reshape in the hot path: numba's reshape calls a copy-check helper (~55 ns
-    each, about 0.9 us per integrator step before); the caller guarantees the length.
-    """
-    s = flat.itemsize
-    return as_strided(flat[start:], shape=(n0, n1), strides=(n1 * s, s))
-
-
-@njit(cache=True)
-def view3(flat, start, n0, n1, n2):  # type: ignore[no-untyped-def]
-    """flat[start:start + n0 n1 n2] as a C-order (n0, n1, n2) view (see `view2`)."""
-    s = flat.itemsize
-    return as_strided(flat[start:], shape=(n0, n1, n2), strides=(n1 * n2 * s, n2 * s, s))
-
-
-@njit(cache=True)
-def view4(flat, start, n0, n1, n2, n3):  # type: ignore[no-untyped-def]
-    """flat[start:start + n0 n1 n2 n3] as a C-order (n0, n1, n2, n3) view (see `view2`)."""
-    s = flat.itemsize
-    return as_strided(flat[start:], shape=(n0, n1, n2, n3), strides=(n1 * n2 * n3 * s, n2 * n3 * s, n3 * s, s))
 
 
 @njit(cache=True)

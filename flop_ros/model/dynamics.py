@@ -78,6 +78,7 @@ STATUS_MESSAGES = {
                          'E a/4: an axial load beyond E a/4 has no equilibrium stretch (or the step was unstable)'),
     _k.FRAME_SINGULAR: "a module's tangent turned back on its base axis (shortest-arc frame undefined)",
     _k.SINGULAR_MATRIX: 'singular iteration matrix',
+    _k.MASS_NOT_DEFINITE: 'the mass matrix is not positive definite',
 }
 _ZERO3 = (0.0, 0.0, 0.0)
 _F64 = np.dtype(np.float64)

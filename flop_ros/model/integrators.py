@@ -41,14 +41,18 @@ from scipy.integrate import solve_ivp
 from flop_ros.model._dynamics_kernels import (
     MASS,
     MASS_AND_DAMPING,
+    MASS_NOT_DEFINITE,
     NON_FINITE,
     OK,
     SINGULAR_MATRIX,
     SOFTENING_LIMIT,
     assemble_loads,
+    cholesky_solve,
     lu_factor,
     lu_solve,
     solve_in_place,
+    view2,
+    view3,
 )
 from flop_ros.model._packed import (
     coefficients,
@@ -57,8 +61,6 @@ from flop_ros.model._packed import (
     node_count,
     stiffness,
     stretch_ok,
-    view2,
-    view3,
 )
 
 if TYPE_CHECKING:
@@ -78,8 +80,8 @@ def work_size(n_q: int) -> int:
 
 
 def scratch_size(n_q: int, n_in: int) -> int:
-    """Length of the steppers' scratch in `sim`: 4 matrices and 13 vectors of n_q, and the loads."""
-    return 4 * n_q * n_q + 13 * n_q + 6 + n_in
+    """Length of the steppers' scratch in `sim`: 4 matrices and 12 vectors of n_q, and the loads."""
+    return 4 * n_q * n_q + 12 * n_q + 6 + n_in
 
 
 def simulator_buffer(model: Array, n_q: int, n_in: int, every: int, move_tol: float, fd_step: float) -> Array:
@@ -114,7 +116,7 @@ def sim_views(sim):  # type: ignore[no-untyped-def]
     n_work = 4 + n_q + n_q * n_q
     work = sim[o:o + n_work]
     o += n_work
-    n_scratch = 4 * n_q * n_q + 13 * n_q + 6 + n_in
+    n_scratch = 4 * n_q * n_q + 12 * n_q + 6 + n_in
     return y, pressures, force, torque, work, sim[o:o + n_scratch], sim[o + n_scratch:]
 
 
@@ -157,7 +159,7 @@ def implicit_euler_step(sim, h):  # type: ignore[no-untyped-def]
 
     Returns:
         Status code of `flop_ros.model._dynamics_kernels` (OK, BAD_INPUT, NON_FINITE, SOFTENING_LIMIT,
-        FRAME_SINGULAR, SINGULAR_MATRIX); the state changes only on OK.
+        FRAME_SINGULAR, SINGULAR_MATRIX, MASS_NOT_DEFINITE); the state changes only on OK.
     """
     y, pressures, force, torque, work, scratch, model = sim_views(sim)
     n_q = y.shape[0] // 2
@@ -267,10 +269,10 @@ def rosenbrock2_step(sim, h):  # type: ignore[no-untyped-def]
     jac_info, jac, every, move_tol, fd_step = stepper_work(work, n_q)
     mats = view3(scratch, 0, 4, n_q, n_q)
     m, c, m2, lu = mats[0], mats[1], mats[2], mats[3]
-    vecs = view2(scratch, 4 * n_q * n_q, 12, n_q)
+    vecs = view2(scratch, 4 * n_q * n_q, 11, n_q)
     f, k1q, k1v, q_s, v_s, a_s = vecs[0], vecs[1], vecs[2], vecs[3], vecs[4], vecs[5]
-    rq, rv, k2q, k2v, piv, piv2 = vecs[6], vecs[7], vecs[8], vecs[9], vecs[10], vecs[11]
-    loads = scratch[4 * n_q * n_q + 12 * n_q:4 * n_q * n_q + 12 * n_q + 6 + 3 * n_mod]
+    rq, rv, k2q, k2v, piv = vecs[6], vecs[7], vecs[8], vecs[9], vecs[10]
+    loads = scratch[4 * n_q * n_q + 11 * n_q:4 * n_q * n_q + 11 * n_q + 6 + 3 * n_mod]
     status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
         return status
@@ -288,7 +290,7 @@ def rosenbrock2_step(sim, h):  # type: ignore[no-untyped-def]
         q_s[i] = q[i] + h * k1q[i]
         v_s[i] = v[i] + h * k1v[i]
     # (a stage stretch beyond the softening limit fails in the EOM itself: no separate check)
-    status = _acceleration(model, n_mod, n_g, q_s, v_s, loads, softening, law, m2, c, a_s, piv2)
+    status = _acceleration(model, n_mod, n_g, q_s, v_s, loads, softening, law, m2, c, a_s)
     if status != OK:
         return status
     # second right-hand side F(y*) - 2 k1, its v part premultiplied by M(y_n)
@@ -307,13 +309,13 @@ def rosenbrock2_step(sim, h):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _acceleration(model, n_mod, n_g, q, v, loads, softening, law, m, c, out, piv):  # type: ignore[no-untyped-def]
-    """Set out = M(q)^-1 Q(q, v) (m, c and piv are scratch); returns a status code."""
+def _acceleration(model, n_mod, n_g, q, v, loads, softening, law, m, c, out):  # type: ignore[no-untyped-def]
+    """Set out = M(q)^-1 Q(q, v) (m and c are scratch); returns a status code."""
     status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, MASS, m, out, c)
     if status != OK:
         return status
-    if not solve_in_place(m, out, piv):
-        return SINGULAR_MATRIX
+    if not cholesky_solve(m, out):  # M is symmetric positive definite
+        return MASS_NOT_DEFINITE
     return OK
 
 
@@ -328,10 +330,10 @@ def rk4_step(sim, h):  # type: ignore[no-untyped-def]
     n_mod, n_g, softening, law = dimensions(model)
     mats = view3(scratch, 0, 2, n_q, n_q)
     m, c = mats[0], mats[1]
-    vecs = view2(scratch, 2 * n_q * n_q, 13, n_q)
+    vecs = view2(scratch, 2 * n_q * n_q, 12, n_q)
     dq, dv = vecs[0:4], vecs[4:8]
-    qs, vs, q_new, v_new, piv = vecs[8], vecs[9], vecs[10], vecs[11], vecs[12]
-    loads = scratch[2 * n_q * n_q + 13 * n_q:2 * n_q * n_q + 13 * n_q + 6 + 3 * n_mod]
+    qs, vs, q_new, v_new = vecs[8], vecs[9], vecs[10], vecs[11]
+    loads = scratch[2 * n_q * n_q + 12 * n_q:2 * n_q * n_q + 12 * n_q + 6 + 3 * n_mod]
     status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
         return status
@@ -344,7 +346,7 @@ def rk4_step(sim, h):  # type: ignore[no-untyped-def]
             for i in range(n_q):
                 qs[i] += frac * dq[stage - 1, i]
                 vs[i] += frac * dv[stage - 1, i]
-        status = _acceleration(model, n_mod, n_g, qs, vs, loads, softening, law, m, c, dv[stage], piv)
+        status = _acceleration(model, n_mod, n_g, qs, vs, loads, softening, law, m, c, dv[stage])
         if status != OK:
             return status
         for i in range(n_q):
