@@ -55,7 +55,7 @@ from flop_ros.model import _dynamics_kernels as _k
 from flop_ros.model import _packed
 from flop_ros.model import _shear_kernels as _s
 from flop_ros.model.errors import ConfigError, FlopError
-from flop_ros.model.integrators import implicit_euler_step, rk4_step, rosenbrock2_step, sim_views, simulator_buffer
+from flop_ros.model.integrators import compiled_stepper, sim_views, simulator_buffer
 from flop_ros.model.kinematics import quaternion_from_matrix
 from flop_ros.model.manipulator import POINTS_PER_MODULE, Manipulator, as_vector3
 from flop_ros.model.series import Series
@@ -70,8 +70,6 @@ Input = ArrayLike | Callable[[float], ArrayLike]
 AXIAL_LAWS: dict[str, int] = {'linear': _k.LINEAR, 'neo_hookean': _k.NEO_HOOKEAN}
 DAMPINGS: tuple[str, ...] = ('lumped', 'distributed')
 METHODS: tuple[str, ...] = ('rosenbrock2', 'implicit_euler', 'rk4')
-_STEPPERS: dict[str, Callable[..., int]] = {
-    'rosenbrock2': rosenbrock2_step, 'implicit_euler': implicit_euler_step, 'rk4': rk4_step}
 STATUS_MESSAGES = {
     _k.NON_FINITE: 'the state became non-finite or degenerate (a zero tangent)',
     _k.SOFTENING_LIMIT: ('a stretch reached 2, where the softened axial force E a (lambda-1)/lambda^2 peaks at '
@@ -118,6 +116,19 @@ def _force_and_inputs_kernel(model, n_mod, n_g, q, v, softening, law, m_out, q0_
         for i in range(n_q):
             b_out[i, j] = f_j[i] - q0_out[i]
     return _k.OK
+
+
+def _as_step(dt: object) -> float:
+    """The step as a positive finite float [s], or ConfigError."""
+    try:
+        h = float(dt)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        msg = f'`dt` must be a positive number of seconds, got {dt!r}'
+        raise ConfigError(msg) from None
+    if not (h > 0.0 and math.isfinite(h)):
+        msg = f'`dt` must be a positive finite number of seconds, got {dt!r}'
+        raise ConfigError(msg)
+    return h
 
 
 def _set_vector3(out: Array, value: ArrayLike, name: str) -> None:
@@ -676,13 +687,12 @@ class RitzDynamics:
         self.jacobian_every = jacobian_every
         self.jacobian_move = float(jacobian_move)
         sys = self.system
-        # state, inputs, Jacobian state, scratch and model in one buffer, the stepper's one array
-        # argument (numba's dispatch costs per argument); the views below write into it
+        # state, tip load, Jacobian state, scratch and model in one buffer (numba's dispatch costs per
+        # argument); the views below write into it
         self._sim = simulator_buffer(sys.model, sys.n_q, 3 * sys.n_modules, jacobian_every, self.jacobian_move,
                                      sys.fd_step)
-        self._y, self._pressures, self._force, self._torque, self._work, _, _ = sim_views(self._sim)
-        self._stepper = _STEPPERS[method]
-        self._n_inputs = (3 * sys.n_modules,)
+        self._y, self._force, self._torque, self._work, _, _ = sim_views(self._sim)
+        self._stepper = compiled_stepper(method)
         self._tip_load = False  # a nonzero tip force or torque is in the buffer
         self.t = 0.0
         self.status = 'running'
@@ -747,21 +757,6 @@ class RitzDynamics:
         if self.status == 'failed':
             msg = f'step() on a failed simulation (t = {self.t:.6g} s): {self.message}'
             raise DynamicsError(msg)
-        if type(dt) is float:  # the driver's case, without the conversion
-            h = dt
-        else:
-            try:
-                h = float(dt)
-            except (TypeError, ValueError):
-                msg = f'`dt` must be a positive number of seconds, got {dt!r}'
-                raise ConfigError(msg) from None
-        if not (h > 0.0 and math.isfinite(h)):
-            msg = f'`dt` must be a positive finite number of seconds, got {dt!r}'
-            raise ConfigError(msg)
-        if type(pressures) is np.ndarray and pressures.shape == self._n_inputs and pressures.dtype is _F64:
-            self._pressures[...] = pressures  # the driver's case, without the conversion ([...] is the fastest copy)
-        else:
-            self._pressures[...] = self.system.pressures_vector(pressures)  # validates, raises with the name
         if tip_force is _ZERO3 and tip_torque is _ZERO3:
             if self._tip_load:
                 self._force[:] = 0.0
@@ -771,13 +766,20 @@ class RitzDynamics:
             self._tip_load = True
             _set_vector3(self._force, tip_force, 'tip_force')
             _set_vector3(self._torque, tip_torque, 'tip_torque')
-        status = self._stepper(self._sim, h)
+        try:  # the driver's case: a float dt and a float64 array of shape (3 n_modules,), passed as they are
+            status = self._stepper(self._sim, dt, pressures)
+        except TypeError:  # any other form: validated (raises naming the argument) and converted
+            dt = _as_step(dt)
+            status = self._stepper(self._sim, dt, self.system.pressures_vector(pressures))
         if status == _OK:
-            self.t += h
-        elif status == _k.BAD_INPUT:
+            self.t += dt
+        elif status == _k.BAD_INPUT:  # the stepper checks the length and finiteness: name the argument
+            _as_step(dt)
             self.system.pressures_vector(pressures)
             as_vector3(tip_force, 'tip_force')
             as_vector3(tip_torque, 'tip_torque')
+            msg = 'bad input to step()'  # not reached: one of the checks above raises
+            raise ConfigError(msg)
         else:
             self.status = 'failed'
             self.message = f'at t = {self.t:.6g} s: {STATUS_MESSAGES[status]}'

@@ -22,9 +22,10 @@
   lumped damping, 0.3 ms with distributed damping, one module; less with more points or modules).
 - `integrate_solve_ivp`: scipy.integrate.solve_ivp with any of its methods, for reference.
 
-The steppers take one array, the simulator buffer (`simulator_buffer`, `sim_views`): state, inputs,
-Jacobian state, scratch (no allocation per step) and the packed model. Inputs are held constant over
-a step (zero-order hold, as the driver does). A step that fails (status != OK) leaves y untouched.
+The steppers take (sim, h, pressures): the simulator buffer (`simulator_buffer`, `sim_views`) holds
+the state, the tip load, the Jacobian state, scratch (no allocation per step) and the packed model.
+Inputs are held constant over a step (zero-order hold, as the driver does). A step that fails
+(status != OK) leaves y untouched.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from flop_ros.model._dynamics_kernels import (
+    BAD_INPUT,
     MASS,
     MASS_AND_DAMPING,
     MASS_NOT_DEFINITE,
@@ -69,9 +71,11 @@ if TYPE_CHECKING:
 Array = NDArray[np.float64]
 
 
-#: the simulator buffer `sim`, the one array a stepper takes (each array argument costs ~0.2 us of
-#: numba dispatch): [n_q, n_in, y (2 n_q), pressures (n_in), force (3), torque (3), work, scratch, model]
+#: the simulator buffer `sim`, the array a stepper takes besides h and the pressures (each array
+#: argument costs ~0.2 us of numba dispatch): [n_q, n_in, y (2 n_q), force (3), torque (3), work, scratch, model]
 SIM_HEADER = 2
+#: every stepper's one compiled signature, (sim, h, pressures) -> status (see `compiled_stepper`)
+STEP_SIGNATURE = 'int64(float64[::1], float64, float64[::1])'
 
 
 def work_size(n_q: int) -> int:
@@ -85,39 +89,37 @@ def scratch_size(n_q: int, n_in: int) -> int:
 
 
 def simulator_buffer(model: Array, n_q: int, n_in: int, every: int, move_tol: float, fd_step: float) -> Array:
-    """A zeroed simulator buffer for `model` with n_q coordinates and n_in pressures.
+    """A zeroed simulator buffer for `model` with n_q coordinates and n_in pressure inputs.
 
     The Jacobian refresh policy of `stepper_work` (every [steps], move_tol [m], fd_step [m]) is stored
     in it. Read and write its parts through the views of `sim_views`.
     """
-    sim = np.zeros(SIM_HEADER + 2 * n_q + n_in + 6 + work_size(n_q) + scratch_size(n_q, n_in) + model.shape[0])
+    sim = np.zeros(SIM_HEADER + 2 * n_q + 6 + work_size(n_q) + scratch_size(n_q, n_in) + model.shape[0])
     sim[0], sim[1] = n_q, n_in
     sim[sim.shape[0] - model.shape[0]:] = model
-    _, _, _, _, work, _, _ = sim_views(sim)
+    _, _, _, work, _, _ = sim_views(sim)
     work[:3] = every, move_tol, fd_step
     return sim
 
 
 @njit(cache=True)
 def sim_views(sim):  # type: ignore[no-untyped-def]
-    """Views (y, pressures, force, torque, work, scratch, model) of a simulator buffer (`simulator_buffer`).
+    """Views (y, force, torque, work, scratch, model) of a simulator buffer (`simulator_buffer`).
 
-    y = (q, v) is the state, pressures [Pa], force [N] and torque [N m] the inputs held over a step.
+    y = (q, v) is the state, force [N] and torque [N m] the tip load held over a step.
     """
     n_q = int(sim[0])
     n_in = int(sim[1])
     o = SIM_HEADER
     y = sim[o:o + 2 * n_q]
-    o += 2 * n_q
-    pressures = sim[o:o + n_in]
-    force = sim[o + n_in:o + n_in + 3]
-    torque = sim[o + n_in + 3:o + n_in + 6]
-    o += n_in + 6
+    force = sim[o + 2 * n_q:o + 2 * n_q + 3]
+    torque = sim[o + 2 * n_q + 3:o + 2 * n_q + 6]
+    o += 2 * n_q + 6
     n_work = 4 + n_q + n_q * n_q
     work = sim[o:o + n_work]
     o += n_work
     n_scratch = 4 * n_q * n_q + 12 * n_q + 6 + n_in
-    return y, pressures, force, torque, work, sim[o:o + n_scratch], sim[o + n_scratch:]
+    return y, force, torque, work, sim[o:o + n_scratch], sim[o + n_scratch:]
 
 
 @njit(cache=True)
@@ -134,6 +136,15 @@ def stepper_work(work, n_q):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
+def _inputs_ok(sim, h, pressures):  # type: ignore[no-untyped-def]
+    """Whether h is positive and finite and the pressures have the buffer's length.
+
+    Their values are checked with the loads (`assemble_loads`).
+    """
+    return h > 0.0 and math.isfinite(h) and pressures.shape[0] == int(sim[1])
+
+
+@njit(cache=True)
 def _accept(q, v, q_new, v_new, model, n_mod, n_g, softening, law, jac_info):  # type: ignore[no-untyped-def]
     """Copy the new state into (q, v) if it is finite and every stretch has a root; returns a status."""
     n_q = q.shape[0]
@@ -147,52 +158,6 @@ def _accept(q, v, q_new, v_new, model, n_mod, n_g, softening, law, jac_info):  #
         v[i] = v_new[i]
     jac_info[0] += 1.0
     return OK
-
-
-@njit(cache=True)
-def implicit_euler_step(sim, h):  # type: ignore[no-untyped-def]
-    """One linearly implicit Euler step of size h [s] on the state of `sim`, in place.
-
-    Args:
-        sim: the simulator buffer (`simulator_buffer`): state, inputs, Jacobian state, scratch, model.
-        h: step [s].
-
-    Returns:
-        Status code of `flop_ros.model._dynamics_kernels` (OK, BAD_INPUT, NON_FINITE, SOFTENING_LIMIT,
-        FRAME_SINGULAR, SINGULAR_MATRIX, MASS_NOT_DEFINITE); the state changes only on OK.
-    """
-    y, pressures, force, torque, work, scratch, model = sim_views(sim)
-    n_q = y.shape[0] // 2
-    n_mod, n_g, softening, law = dimensions(model)
-    jac_info, jac, every, move_tol, fd_step = stepper_work(work, n_q)
-    mats = view3(scratch, 0, 3, n_q, n_q)
-    m, c, a = mats[0], mats[1], mats[2]
-    vecs = view2(scratch, 3 * n_q * n_q, 4, n_q)
-    f, rhs, q_new, piv = vecs[0], vecs[1], vecs[2], vecs[3]
-    loads = scratch[3 * n_q * n_q + 4 * n_q:3 * n_q * n_q + 4 * n_q + 6 + 3 * n_mod]
-    status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
-    if status != OK:
-        return status
-    q = y[:n_q]
-    v = y[n_q:]
-    status = _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,
-                                move_tol, fd_step)
-    if status != OK:
-        return status
-    # (M + h C - h^2 K) dv = h (Q + h K v)
-    h2 = h * h
-    for i in range(n_q):
-        kv = 0.0
-        for j in range(n_q):
-            a[i, j] = m[i, j] + h * c[i, j] - h2 * jac[i, j]
-            kv += jac[i, j] * v[j]
-        rhs[i] = h * (f[i] + h * kv)
-    if not solve_in_place(a, rhs, piv):
-        return SINGULAR_MATRIX
-    for i in range(n_q):
-        rhs[i] += v[i]  # v_new
-        q_new[i] = q[i] + h * rhs[i]
-    return _accept(q, v, q_new, rhs, model, n_mod, n_g, softening, law, jac_info)
 
 
 @njit(cache=True)
@@ -256,14 +221,76 @@ ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
 
 @njit(cache=True)
-def rosenbrock2_step(sim, h):  # type: ignore[no-untyped-def]
+def _acceleration(model, n_mod, n_g, q, v, loads, softening, law, m, c, out):  # type: ignore[no-untyped-def]
+    """Set out = M(q)^-1 Q(q, v) (m and c are scratch); returns a status code."""
+    status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, MASS, m, out, c)
+    if status != OK:
+        return status
+    if not cholesky_solve(m, out):  # M is symmetric positive definite
+        return MASS_NOT_DEFINITE
+    return OK
+
+
+@njit(cache=True)
+def implicit_euler_step(sim, h, pressures):  # type: ignore[no-untyped-def]
+    """One linearly implicit Euler step of size h [s] on the state of `sim`, in place.
+
+    Args:
+        sim: the simulator buffer (`simulator_buffer`): state, tip load, Jacobian state, scratch, model.
+        h: step [s], positive and finite.
+        pressures: (n_in,) [Pa], finite.
+
+    Returns:
+        Status code of `flop_ros.model._dynamics_kernels` (OK, BAD_INPUT, NON_FINITE, SOFTENING_LIMIT,
+        FRAME_SINGULAR, SINGULAR_MATRIX, MASS_NOT_DEFINITE); the state changes only on OK.
+    """
+    y, force, torque, work, scratch, model = sim_views(sim)
+    if not _inputs_ok(sim, h, pressures):
+        return BAD_INPUT
+    n_q = y.shape[0] // 2
+    n_mod, n_g, softening, law = dimensions(model)
+    jac_info, jac, every, move_tol, fd_step = stepper_work(work, n_q)
+    mats = view3(scratch, 0, 3, n_q, n_q)
+    m, c, a = mats[0], mats[1], mats[2]
+    vecs = view2(scratch, 3 * n_q * n_q, 4, n_q)
+    f, rhs, q_new, piv = vecs[0], vecs[1], vecs[2], vecs[3]
+    loads = scratch[3 * n_q * n_q + 4 * n_q:3 * n_q * n_q + 4 * n_q + 6 + 3 * n_mod]
+    status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
+    if status != OK:
+        return status
+    q = y[:n_q]
+    v = y[n_q:]
+    status = _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,
+                                move_tol, fd_step)
+    if status != OK:
+        return status
+    # (M + h C - h^2 K) dv = h (Q + h K v)
+    h2 = h * h
+    for i in range(n_q):
+        kv = 0.0
+        for j in range(n_q):
+            a[i, j] = m[i, j] + h * c[i, j] - h2 * jac[i, j]
+            kv += jac[i, j] * v[j]
+        rhs[i] = h * (f[i] + h * kv)
+    if not solve_in_place(a, rhs, piv):
+        return SINGULAR_MATRIX
+    for i in range(n_q):
+        rhs[i] += v[i]  # v_new
+        q_new[i] = q[i] + h * rhs[i]
+    return _accept(q, v, q_new, rhs, model, n_mod, n_g, softening, law, jac_info)
+
+
+@njit(cache=True)
+def rosenbrock2_step(sim, h, pressures):  # type: ignore[no-untyped-def]
     """One ROS2 (Rosenbrock-W, order 2) step of size h [s] on the state of `sim`, in place.
 
     (I - gamma h W) k1 = F(y_n);  (I - gamma h W) k2 = F(y_n + h k1) - 2 k1;
     y_n+1 = y_n + h (3 k1 + k2)/2, with W built from M, C at y_n and the refreshed K.
     Arguments and return value as for `implicit_euler_step`.
     """
-    y, pressures, force, torque, work, scratch, model = sim_views(sim)
+    y, force, torque, work, scratch, model = sim_views(sim)
+    if not _inputs_ok(sim, h, pressures):
+        return BAD_INPUT
     n_q = y.shape[0] // 2
     n_mod, n_g, softening, law = dimensions(model)
     jac_info, jac, every, move_tol, fd_step = stepper_work(work, n_q)
@@ -309,23 +336,14 @@ def rosenbrock2_step(sim, h):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _acceleration(model, n_mod, n_g, q, v, loads, softening, law, m, c, out):  # type: ignore[no-untyped-def]
-    """Set out = M(q)^-1 Q(q, v) (m and c are scratch); returns a status code."""
-    status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, MASS, m, out, c)
-    if status != OK:
-        return status
-    if not cholesky_solve(m, out):  # M is symmetric positive definite
-        return MASS_NOT_DEFINITE
-    return OK
-
-
-@njit(cache=True)
-def rk4_step(sim, h):  # type: ignore[no-untyped-def]
+def rk4_step(sim, h, pressures):  # type: ignore[no-untyped-def]
     """One classical RK4 step of size h [s] on the state of `sim`, in place; returns a status.
 
     Arguments as for `implicit_euler_step` (the Jacobian state is not used).
     """
-    y, pressures, force, torque, _, scratch, model = sim_views(sim)
+    y, force, torque, _, scratch, model = sim_views(sim)
+    if not _inputs_ok(sim, h, pressures):
+        return BAD_INPUT
     n_q = y.shape[0] // 2
     n_mod, n_g, softening, law = dimensions(model)
     mats = view3(scratch, 0, 2, n_q, n_q)
@@ -362,6 +380,24 @@ def rk4_step(sim, h):  # type: ignore[no-untyped-def]
         y[i] = q_new[i]
         y[n_q + i] = v_new[i]
     return OK
+
+
+_STEPPERS = {'rosenbrock2': rosenbrock2_step, 'implicit_euler': implicit_euler_step, 'rk4': rk4_step}
+
+
+def compiled_stepper(method: str) -> Callable[..., int]:
+    """The stepper of `method` ('rosenbrock2', 'implicit_euler', 'rk4'), compiled for STEP_SIGNATURE only.
+
+    Compiled (or loaded from numba's cache) on first use; further compilation is then disabled, so that
+    arguments of any other type (a list, an int array, a 2-D array) raise TypeError at once instead of
+    compiling a new version: the caller validates and converts those, and passes the driver's float64
+    arrays without a check of its own.
+    """
+    stepper = _STEPPERS[method]
+    if not stepper.signatures:
+        stepper.compile(STEP_SIGNATURE)
+        stepper.disable_compile()
+    return stepper
 
 
 def integrate_solve_ivp(system: RitzSystem, t_span: tuple[float, float], y0: Array,

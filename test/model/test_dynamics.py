@@ -366,6 +366,11 @@ def test_degenerate_state_fails():
     ({'pressures': np.array([[0.0, 0.0, 0.0], [0.0, np.inf, 0.0]])}, 'pressures'),
     ({'tip_force': (0.0, 0.0)}, 'tip_force'), ({'tip_force': (0.0, np.nan, 0.0)}, 'tip_force'),
     ({'tip_torque': np.zeros((3, 1))}, 'tip_torque'), ({'tip_torque': (np.inf, 0.0, 0.0)}, 'tip_torque'),
+    # float64 arrays and float dt go to the compiled stepper unchecked: it must report them
+    ({'dt': -1e-3}, 'dt'), ({'dt': float('inf')}, 'dt'),
+    ({'pressures': np.array([0.0, 0.0, np.nan, 0.0, 0.0, 0.0])}, 'pressures'),
+    ({'tip_force': np.array([0.0, np.nan, 0.0])}, 'tip_force'),
+    ({'tip_torque': np.array([0.0, 0.0, -np.inf])}, 'tip_torque'),
 ])
 def test_bad_step_inputs_raise_value_error(kwargs, name):
     dyn = RitzDynamics(Manipulator([ModuleParams.stiff_flop()] * 2))
@@ -375,6 +380,22 @@ def test_bad_step_inputs_raise_value_error(kwargs, name):
         dyn.step(**args)
     assert dyn.status == 'running' and dyn.t == t0
     np.testing.assert_array_equal(np.concatenate([dyn.q, dyn.v]), y0)
+
+
+def test_step_takes_every_form_of_the_pressures_alike():
+    """The float64 fast path and the converted forms (list, (n_modules, 3), int, strided) step identically."""
+    base = np.array([100e3, 0.0, 60e3, 0.0, 20e3, 0.0])
+    forms = [base, list(base), base.reshape(2, 3), base.astype(np.int64), np.repeat(base, 2)[::2]]
+    states = []
+    for pressures in forms:
+        dyn = RitzDynamics(Manipulator([ModuleParams.stiff_flop()] * 2))
+        for _ in range(3):
+            dyn.step(1e-3, pressures, tip_force=np.array([0.0, 0.1, 0.0]))
+        states.append(np.concatenate([dyn.q, dyn.v]))
+        assert dyn.t == pytest.approx(3e-3)
+    for state in states[1:]:
+        np.testing.assert_array_equal(state, states[0])
+    assert np.linalg.norm(states[0][:dyn.system.n_q] - dyn.system.straight_q()) > 1e-6
 
 
 def test_bad_options_raise_value_error():
