@@ -136,6 +136,14 @@ def stepper_work(work, n_q):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
+def _scratch_views(scratch, n_mats, n_vecs, n_q, n_mod):  # type: ignore[no-untyped-def]
+    """A stepper's scratch as (n_mats matrices (n_q, n_q), n_vecs vectors (n_q,), loads); see `scratch_size`."""
+    o = n_mats * n_q * n_q
+    o2 = o + n_vecs * n_q
+    return view3(scratch, 0, n_mats, n_q, n_q), view2(scratch, o, n_vecs, n_q), scratch[o2:o2 + 6 + 3 * n_mod]
+
+
+@njit(cache=True)
 def _inputs_ok(sim, h, pressures):  # type: ignore[no-untyped-def]
     """Whether h is positive and finite and the pressures have the buffer's length.
 
@@ -250,11 +258,9 @@ def implicit_euler_step(sim, h, pressures):  # type: ignore[no-untyped-def]
     n_q = y.shape[0] // 2
     n_mod, n_g, softening, law = dimensions(model)
     jac_info, jac, every, move_tol, fd_step = stepper_work(work, n_q)
-    mats = view3(scratch, 0, 3, n_q, n_q)
+    mats, vecs, loads = _scratch_views(scratch, 3, 4, n_q, n_mod)
     m, c, a = mats[0], mats[1], mats[2]
-    vecs = view2(scratch, 3 * n_q * n_q, 4, n_q)
     f, rhs, q_new, piv = vecs[0], vecs[1], vecs[2], vecs[3]
-    loads = scratch[3 * n_q * n_q + 4 * n_q:3 * n_q * n_q + 4 * n_q + 6 + 3 * n_mod]
     status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
         return status
@@ -294,12 +300,10 @@ def rosenbrock2_step(sim, h, pressures):  # type: ignore[no-untyped-def]
     n_q = y.shape[0] // 2
     n_mod, n_g, softening, law = dimensions(model)
     jac_info, jac, every, move_tol, fd_step = stepper_work(work, n_q)
-    mats = view3(scratch, 0, 4, n_q, n_q)
+    mats, vecs, loads = _scratch_views(scratch, 4, 11, n_q, n_mod)
     m, c, m2, lu = mats[0], mats[1], mats[2], mats[3]
-    vecs = view2(scratch, 4 * n_q * n_q, 11, n_q)
     f, k1q, k1v, q_s, v_s, a_s = vecs[0], vecs[1], vecs[2], vecs[3], vecs[4], vecs[5]
     rq, rv, k2q, k2v, piv = vecs[6], vecs[7], vecs[8], vecs[9], vecs[10]
-    loads = scratch[4 * n_q * n_q + 11 * n_q:4 * n_q * n_q + 11 * n_q + 6 + 3 * n_mod]
     status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
         return status
@@ -346,12 +350,10 @@ def rk4_step(sim, h, pressures):  # type: ignore[no-untyped-def]
         return BAD_INPUT
     n_q = y.shape[0] // 2
     n_mod, n_g, softening, law = dimensions(model)
-    mats = view3(scratch, 0, 2, n_q, n_q)
+    mats, vecs, loads = _scratch_views(scratch, 2, 12, n_q, n_mod)
     m, c = mats[0], mats[1]
-    vecs = view2(scratch, 2 * n_q * n_q, 12, n_q)
     dq, dv = vecs[0:4], vecs[4:8]
     qs, vs, q_new, v_new = vecs[8], vecs[9], vecs[10], vecs[11]
-    loads = scratch[2 * n_q * n_q + 12 * n_q:2 * n_q * n_q + 12 * n_q + 6 + 3 * n_mod]
     status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
     if status != OK:
         return status
