@@ -136,20 +136,26 @@ def stepper_work(work, n_q):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _scratch_views(scratch, n_mats, n_vecs, n_q, n_mod):  # type: ignore[no-untyped-def]
-    """A stepper's scratch as (n_mats matrices (n_q, n_q), n_vecs vectors (n_q,), loads); see `scratch_size`."""
+def _begin_step(sim, h, pressures, n_mats, n_vecs):  # type: ignore[no-untyped-def]
+    """What every stepper does first: check h and the pressures, carve the scratch, assemble the loads.
+
+    Returns (status, y, work, model, n_mod, n_g, softening, law, mats, vecs, loads): status is
+    BAD_INPUT unless h is positive and finite and the pressures have the buffer's length and are,
+    with the tip load, finite (`assemble_loads`); mats are n_mats scratch matrices (n_q, n_q), vecs
+    n_vecs scratch vectors (n_q,) (see `scratch_size`).
+    """
+    y, force, torque, work, scratch, model = sim_views(sim)
+    n_q = y.shape[0] // 2
+    n_mod, n_g, softening, law = dimensions(model)
     o = n_mats * n_q * n_q
     o2 = o + n_vecs * n_q
-    return view3(scratch, 0, n_mats, n_q, n_q), view2(scratch, o, n_vecs, n_q), scratch[o2:o2 + 6 + 3 * n_mod]
-
-
-@njit(cache=True)
-def _inputs_ok(sim, h, pressures):  # type: ignore[no-untyped-def]
-    """Whether h is positive and finite and the pressures have the buffer's length.
-
-    Their values are checked with the loads (`assemble_loads`).
-    """
-    return h > 0.0 and math.isfinite(h) and pressures.shape[0] == int(sim[1])
+    mats = view3(scratch, 0, n_mats, n_q, n_q)
+    vecs = view2(scratch, o, n_vecs, n_q)
+    loads = scratch[o2:o2 + 6 + 3 * n_mod]
+    status = BAD_INPUT
+    if h > 0.0 and math.isfinite(h) and pressures.shape[0] == int(sim[1]):
+        status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
+    return status, y, work, model, n_mod, n_g, softening, law, mats, vecs, loads
 
 
 @njit(cache=True)
@@ -252,18 +258,13 @@ def implicit_euler_step(sim, h, pressures):  # type: ignore[no-untyped-def]
         Status code of `flop_ros.model._dynamics_kernels` (OK, BAD_INPUT, NON_FINITE, SOFTENING_LIMIT,
         FRAME_SINGULAR, SINGULAR_MATRIX, MASS_NOT_DEFINITE); the state changes only on OK.
     """
-    y, force, torque, work, scratch, model = sim_views(sim)
-    if not _inputs_ok(sim, h, pressures):
-        return BAD_INPUT
-    n_q = y.shape[0] // 2
-    n_mod, n_g, softening, law = dimensions(model)
-    jac_info, jac, every, move_tol, fd_step = stepper_work(work, n_q)
-    mats, vecs, loads = _scratch_views(scratch, 3, 4, n_q, n_mod)
-    m, c, a = mats[0], mats[1], mats[2]
-    f, rhs, q_new, piv = vecs[0], vecs[1], vecs[2], vecs[3]
-    status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
+    status, y, work, model, n_mod, n_g, softening, law, mats, vecs, loads = _begin_step(sim, h, pressures, 3, 4)
     if status != OK:
         return status
+    n_q = y.shape[0] // 2
+    jac_info, jac, every, move_tol, fd_step = stepper_work(work, n_q)
+    m, c, a = mats[0], mats[1], mats[2]
+    f, rhs, q_new, piv = vecs[0], vecs[1], vecs[2], vecs[3]
     q = y[:n_q]
     v = y[n_q:]
     status = _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,
@@ -294,19 +295,14 @@ def rosenbrock2_step(sim, h, pressures):  # type: ignore[no-untyped-def]
     y_n+1 = y_n + h (3 k1 + k2)/2, with W built from M, C at y_n and the refreshed K.
     Arguments and return value as for `implicit_euler_step`.
     """
-    y, force, torque, work, scratch, model = sim_views(sim)
-    if not _inputs_ok(sim, h, pressures):
-        return BAD_INPUT
+    status, y, work, model, n_mod, n_g, softening, law, mats, vecs, loads = _begin_step(sim, h, pressures, 4, 11)
+    if status != OK:
+        return status
     n_q = y.shape[0] // 2
-    n_mod, n_g, softening, law = dimensions(model)
     jac_info, jac, every, move_tol, fd_step = stepper_work(work, n_q)
-    mats, vecs, loads = _scratch_views(scratch, 4, 11, n_q, n_mod)
     m, c, m2, lu = mats[0], mats[1], mats[2], mats[3]
     f, k1q, k1v, q_s, v_s, a_s = vecs[0], vecs[1], vecs[2], vecs[3], vecs[4], vecs[5]
     rq, rv, k2q, k2v, piv = vecs[6], vecs[7], vecs[8], vecs[9], vecs[10]
-    status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
-    if status != OK:
-        return status
     q = y[:n_q]
     v = y[n_q:]
     status = _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,
@@ -345,18 +341,13 @@ def rk4_step(sim, h, pressures):  # type: ignore[no-untyped-def]
 
     Arguments as for `implicit_euler_step` (the Jacobian state is not used).
     """
-    y, force, torque, _, scratch, model = sim_views(sim)
-    if not _inputs_ok(sim, h, pressures):
-        return BAD_INPUT
+    status, y, _, model, n_mod, n_g, softening, law, mats, vecs, loads = _begin_step(sim, h, pressures, 2, 12)
+    if status != OK:
+        return status
     n_q = y.shape[0] // 2
-    n_mod, n_g, softening, law = dimensions(model)
-    mats, vecs, loads = _scratch_views(scratch, 2, 12, n_q, n_mod)
     m, c = mats[0], mats[1]
     dq, dv = vecs[0:4], vecs[4:8]
     qs, vs, q_new, v_new = vecs[8], vecs[9], vecs[10], vecs[11]
-    status = assemble_loads(pressures, force, torque, coefficients(model, n_mod), loads)
-    if status != OK:
-        return status
     for stage in range(4):
         for i in range(n_q):
             qs[i] = y[i]

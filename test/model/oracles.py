@@ -1,4 +1,4 @@
-"""Shared test oracles of the dynamics tests: perturbed states and the energy-gradient check."""
+"""Shared test oracles of the dynamics tests: perturbed states, energy histories and the energy-gradient check."""
 
 import numpy as np
 
@@ -29,3 +29,16 @@ def assert_forces_are_minus_energy_gradient(dyn, q, pressures, force, rtol):
     grad = np.array([(potential(q + h * e) - potential(q - h * e)) / (2 * h) for e in np.eye(system.n_q)])
     force_q = system.evaluate(q, zero, system.loads(pressures, force)).force
     np.testing.assert_allclose(force_q, -grad, atol=rtol * np.max(np.abs(force_q)))
+
+
+def energy_history(dyn, pressures, force, dt, n_steps, every=1):
+    """Total and kinetic energy [J] at the start and after every `every` of n_steps steps of dt, loads held."""
+    e = dyn.energy(pressures, force)
+    totals, kinetic = [e.total], [e.kinetic]
+    for i in range(n_steps):
+        dyn.step(dt, pressures, force)
+        if i % every == every - 1:
+            e = dyn.energy(pressures, force)
+            totals.append(e.total)
+            kinetic.append(e.kinetic)
+    return np.array(totals), np.array(kinetic)

@@ -9,7 +9,7 @@ from flop_ros.model import Manipulator, ModuleParams
 from flop_ros.model.dynamics import RitzDynamics, RitzSystem, simulate
 from flop_ros.model.integrators import integrate_solve_ivp
 from flop_ros.model.series import Series
-from test.model.oracles import assert_forces_are_minus_energy_gradient, near_state
+from test.model.oracles import assert_forces_are_minus_energy_gradient, energy_history, near_state
 
 KPA = 1e3
 MM = 1e-3
@@ -203,13 +203,7 @@ def test_energy_conserved_without_damping(n_modules, axial_law):
     robot = Manipulator([undamped()] * n_modules, gravity=(0, 0, 9.81), stretch_softening=False)
     dyn = RitzDynamics(robot, 3, method='rk4', axial_law=axial_law)
     pressures, force = planar_loads(n_modules)
-    energies, kinetic = [dyn.energy(pressures, force).total], []
-    for i in range(20000):  # 0.2 s from straight rest into the loaded motion
-        dyn.step(1e-5, pressures, force)
-        if i % 200 == 199:
-            e = dyn.energy(pressures, force)
-            energies.append(e.total)
-            kinetic.append(e.kinetic)
+    energies, kinetic = energy_history(dyn, pressures, force, 1e-5, 20000, 200)  # 0.2 s from straight rest
     assert max(kinetic) > 1e-3  # the motion is real
     assert np.max(np.abs(np.array(energies) - energies[0])) < 1e-6 * max(kinetic)
     np.testing.assert_allclose(dyn.q[1::3], 0.0, atol=1e-12)  # stays planar
@@ -221,11 +215,7 @@ def test_energy_decays_monotonically_with_damping(method, dt):
     dyn = RitzDynamics(robot, 3, method=method)
     pressures, force = planar_loads(2)
     sample = max(1, round(1e-3 / dt))
-    energies = [dyn.energy(pressures, force).total]
-    for i in range(round(0.2 / dt)):
-        dyn.step(dt, pressures, force)
-        if i % sample == sample - 1:
-            energies.append(dyn.energy(pressures, force).total)
+    energies, _ = energy_history(dyn, pressures, force, dt, round(0.2 / dt), sample)
     assert np.all(np.diff(energies) < 0.0)
 
 

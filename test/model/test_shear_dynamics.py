@@ -5,7 +5,7 @@ import pytest
 
 from flop_ros.model import ConfigError, Manipulator, ModuleParams
 from flop_ros.model.dynamics import RitzDynamics, RitzSystem, simulate
-from test.model.oracles import assert_forces_are_minus_energy_gradient, near_state
+from test.model.oracles import assert_forces_are_minus_energy_gradient, energy_history, near_state
 
 KPA = 1e3
 MM = 1e-3
@@ -90,13 +90,7 @@ def test_energy_conserved_without_damping(n_modules):
     dyn = RitzDynamics(robot, 3, method='rk4', shear=True)
     pressures = np.array([80, 0, 30, 0, 50, 0])[:3 * n_modules] * KPA
     force = np.array([0.05, -0.1, 0.1])
-    energies, kinetic = [dyn.energy(pressures, force).total], []
-    for i in range(10000):  # 0.1 s from straight rest into the loaded 3D motion
-        dyn.step(1e-5, pressures, force)
-        if i % 200 == 199:
-            e = dyn.energy(pressures, force)
-            energies.append(e.total)
-            kinetic.append(e.kinetic)
+    energies, kinetic = energy_history(dyn, pressures, force, 1e-5, 10000, 200)  # 0.1 s into the 3D motion
     assert max(kinetic) > 1e-4  # the motion is real
     assert np.max(np.abs(np.array(energies) - energies[0])) < 1e-6 * max(kinetic)
     assert np.max(np.abs(dyn.q[dyn.system.series.n_q:])) > 1e-3  # shear and twist took part
@@ -106,10 +100,7 @@ def test_energy_decays_with_damping():
     robot = Manipulator([ModuleParams.stiff_flop()] * 2, gravity=(0, 0, 9.81), stretch_softening=False)
     dyn = RitzDynamics(robot, 3, shear=True)
     pressures, force = np.array([80, 0, 0, 0, 0, 40]) * KPA, np.array([0.1, 0.2, 0.0])
-    energies = [dyn.energy(pressures, force).total]
-    for _ in range(200):
-        dyn.step(1e-3, pressures, force)
-        energies.append(dyn.energy(pressures, force).total)
+    energies, _ = energy_history(dyn, pressures, force, 1e-3, 200)
     assert np.all(np.diff(energies) < 0.0)
 
 
