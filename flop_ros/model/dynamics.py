@@ -118,17 +118,17 @@ def _force_and_inputs_kernel(model, n_mod, n_g, q, v, softening, law, m_out, q0_
     return _k.OK
 
 
-def _as_step(dt: object) -> float:
-    """The step as a positive finite float [s], or ConfigError."""
+def _positive_seconds(value: object, name: str) -> float:
+    """A time span as a positive finite float [s], or ConfigError naming the argument."""
     try:
-        h = float(dt)  # type: ignore[arg-type]
+        seconds = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        msg = f'`dt` must be a positive number of seconds, got {dt!r}'
+        msg = f'`{name}` must be a positive number of seconds, got {value!r}'
         raise ConfigError(msg) from None
-    if not (h > 0.0 and math.isfinite(h)):
-        msg = f'`dt` must be a positive finite number of seconds, got {dt!r}'
+    if not (seconds > 0.0 and math.isfinite(seconds)):
+        msg = f'`{name}` must be a positive finite number of seconds, got {value!r}'
         raise ConfigError(msg)
-    return h
+    return seconds
 
 
 def _set_vector3(out: Array, value: ArrayLike, name: str) -> None:
@@ -655,7 +655,7 @@ class RitzDynamics:
         damping: 'lumped' (c = mu l, default) or 'distributed' (c = mu per metre), see the module docstring.
         shear: add shear and twist coordinates (`_shear_kernels`); False is the paper's positions-only form.
         shear_nodes, twist_degree: shear nodes and twist polynomial degree per module (sheared model).
-        jacobian_every: the implicit steppers refresh their Jacobian (dQ/dq and C) after this many steps...
+        jacobian_every: the implicit steppers refresh dQ/dq (finite differences) after this many steps...
         jacobian_move: ...or when a node has moved by more than this since [m].
 
     Attributes:
@@ -769,12 +769,12 @@ class RitzDynamics:
         try:  # the driver's case: a float dt and a float64 array of shape (3 n_modules,), passed as they are
             status = self._stepper(self._sim, dt, pressures)
         except TypeError:  # any other form: validated (raises naming the argument) and converted
-            dt = _as_step(dt)
+            dt = _positive_seconds(dt, 'dt')
             status = self._stepper(self._sim, dt, self.system.pressures_vector(pressures))
         if status == _OK:
             self.t += dt
         elif status == _k.BAD_INPUT:  # the stepper checks the length and finiteness: name the argument
-            _as_step(dt)
+            _positive_seconds(dt, 'dt')
             self.system.pressures_vector(pressures)
             as_vector3(tip_force, 'tip_force')
             as_vector3(tip_torque, 'tip_torque')
@@ -916,13 +916,7 @@ def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: I
         ConfigError: a malformed argument or input value.
         DynamicsError: q0 is None and the initial equilibrium did not converge.
     """
-    duration, dt = float(duration), float(dt)
-    if not (duration > 0.0 and math.isfinite(duration)):
-        msg = f'`duration` must be a positive finite number of seconds, got {duration!r}'
-        raise ConfigError(msg)
-    if not (dt > 0.0 and math.isfinite(dt)):
-        msg = f'`dt` must be a positive finite number of seconds, got {dt!r}'
-        raise ConfigError(msg)
+    duration, dt = _positive_seconds(duration, 'duration'), _positive_seconds(dt, 'dt')
     dyn = RitzDynamics(robot, points_per_module, method, axial_law, damping=damping, shear=shear)
     p_of, f_of, m_of = (_as_function(pressures, 'pressures'), _as_function(tip_force, 'tip_force'),
                         _as_function(tip_torque, 'tip_torque'))
