@@ -31,7 +31,7 @@ setup(
     install_requires=['numpy>=1.26,<2.5', 'scipy>=1.11,<1.18', 'numba>=0.60,<0.69', 'matplotlib>=3.8'],
     extras_require={
         'ros': ROS_WHEELS,
-        'test': ['pytest>=8', 'pytest-timeout>=2.3', 'ruff>=0.6', 'mypy>=1.10'],
+        'test': ['pytest>=8', 'pytest-timeout>=2.3', 'hypothesis>=6.100', 'ruff>=0.6', 'mypy>=1.10'],
         'bench': ['pyelastica==1.0.0'],
     },
     zip_safe=True,
