@@ -15,6 +15,7 @@ MAX_ITERATIONS = 1
 SOFTENING_LIMIT = 2
 SINGULAR = 3
 NO_DESCENT = 4
+NON_FINITE = 5
 
 RITZ = 0
 GALERKIN = 1
@@ -175,6 +176,9 @@ def _residual(method, q, force, torque, gravity, mu_half, ptip_half, pgrav_half,
                     t = w * tangents[k, i, c]
                     for a in range(n_q):
                         out[a] -= psi_grid[k, i, c, a] * t
+    for a in range(out.shape[0]):
+        if not math.isfinite(out[a]):
+            return NON_FINITE
     return OK
 
 
@@ -209,7 +213,7 @@ def solve_newton(method, q0, force, torque, gravity, mu_half, ptip_half, pgrav_h
     have_jac = jac_valid
     fresh = False
     it = 0
-    while norm > tol:
+    while not norm <= tol:  # written so that a NaN norm can never pass
         if it >= max_iter:
             return q, MAX_ITERATIONS, it, norm
         it += 1
@@ -221,6 +225,10 @@ def solve_newton(method, q0, force, torque, gravity, mu_half, ptip_half, pgrav_h
                 return q, st, it, norm
             have_jac = True
             fresh = True
+        for a in range(n_q):
+            for c in range(n_q):
+                if not math.isfinite(jac[a, c]):
+                    return q, NON_FINITE, it, norm
         step = np.linalg.solve(jac, -r)
         if not np.all(np.isfinite(step)):
             return q, SINGULAR, it, norm

@@ -13,12 +13,14 @@ from scipy.optimize import root
 
 from flop_ros.model._kernels import strain_from_load
 from flop_ros.model.kinematics import exp_so3, skew
-from flop_ros.model.statics import Equilibrium, LoadCase
+from flop_ros.model.statics import Equilibrium, LoadCase, validated
 
 Array = NDArray[np.float64]
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
 SAMPLES_PER_MODULE = 32
+#: Residual evaluations of the hybrid Powell solve per unknown (MINPACK's default); bounds its time.
+EVALUATIONS_PER_UNKNOWN = 200
 
 
 def _arc_integral(u: Array, s: float) -> Array:
@@ -97,7 +99,8 @@ def solve_constant_curvature(lengths: Array, case: LoadCase, node_arc: Array,
     n_mod = len(lengths)
     x0 = np.zeros(6 * n_mod)
     x0[5::6] = 1.0
-    sol = root(_residual, x0, args=(lengths, case), method='hybr', tol=tol)
+    sol = root(_residual, x0, args=(lengths, case), method='hybr', tol=tol,
+               options={'maxfev': EVALUATIONS_PER_UNKNOWN * (len(x0) + 1)})
     res = _residual(sol.x, lengths, case)
     converged = bool(sol.success) and bool(np.all(np.isfinite(res)))
     arcs = _Arcs(lengths, sol.x)
@@ -116,4 +119,4 @@ def solve_constant_curvature(lengths: Array, case: LoadCase, node_arc: Array,
                      np.array(points), np.array(tangents), arcs.tip[1],
                      extras={'strains': arcs.strains.copy()})
     eq.q = eq.backbone_at(node_arc).ravel()
-    return eq
+    return validated(eq, lengths, case)

@@ -14,13 +14,19 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from flop_ros.model._kernels import strain_from_load
-from flop_ros.model.statics import Equilibrium, LoadCase
+from flop_ros.model.statics import Equilibrium, LoadCase, validated
 
 Array = NDArray[np.float64]
 
 RTOL = 1e-11
 ATOL = 1e-13
 SAMPLES_PER_MODULE = 64
+#: Rod-equation evaluations one solve may spend (all Newton iterations and continuation steps).
+#: A resolved solve takes 1e3-5e4 (about 10 us each); the cap bounds the worst case at a few seconds.
+MAX_EVALUATIONS = 300_000
+#: Evaluations one base-to-tip integration may spend. A resolved shape needs 100-500; a Newton trial
+#: moment that coils the rod into many turns would need far more, and is treated as a failed trial.
+MAX_EVALUATIONS_PER_INTEGRATION = 2_000
 
 
 @njit(cache=True)
@@ -49,16 +55,22 @@ def _rod_rhs(y, n, kv, ku, fp, tp, softening, out):  # type: ignore[no-untyped-d
     out[14] = -(dp[0] * n[1] - dp[1] * n[0])
 
 
-class _NoStretchRootError(Exception):
-    """The axial load exceeds E a/4 somewhere: stretch softening has no equilibrium stretch."""
+class _IntegrationError(Exception):
+    """One integration cannot go on: no stretch root, a non-finite state, or too many evaluations."""
+
+
+class _BudgetError(Exception):
+    """The solve spent its MAX_EVALUATIONS rod-equation evaluations."""
 
 
 class _Shooter:
-    """Integrates the rod for a given base moment and load scale."""
+    """Integrates the rod for a given base moment and load scale, within an evaluation budget."""
 
-    def __init__(self, lengths: Array, case: LoadCase) -> None:
+    def __init__(self, lengths: Array, case: LoadCase, max_evaluations: int) -> None:
         self.lengths = lengths
         self.case = case
+        self.evaluations_left = max_evaluations
+        self.failure = ''  #: why the last integration stopped early, '' when it reached the tip
         n_mod = len(lengths)
         # distal mass at the base of each module (caps of this and later modules, later bodies)
         self.distal = np.array([np.sum(case.cap_mass[k:]) + np.sum(case.line_mass[k + 1:] * lengths[k + 1:])
@@ -72,27 +84,45 @@ class _Shooter:
         return out
 
     def integrate(self, m0: Array, scale: float, samples: bool = False) -> tuple[Array, list[Array]]:
-        """State at the tip (and, if asked, samples per module: arc, points, tangents)."""
+        """State at the tip (and, if asked, samples per module: arc, points, tangents).
+
+        A NaN state means the integration stopped early; `failure` says why.
+        """
         case = self.case
         y = np.concatenate([np.zeros(3), np.eye(3).ravel(), m0])
         sampled: list[Array] = []
+        allowance = [MAX_EVALUATIONS_PER_INTEGRATION]
+        self.failure = ''
         for k, length in enumerate(self.lengths):
             fp, tp = scale * case.fp[k], scale * case.tp[k]
             buf = np.empty(15)
 
             def rhs(s: float, state: Array, k: int = k, fp: Array = fp, tp: Array = tp,
                     buf: Array = buf) -> Array:
-                _rod_rhs(state, self.force(k, s, scale), case.kv[k], case.ku[k], fp, tp, case.softening, buf)
+                self.evaluations_left -= 1
+                allowance[0] -= 1
+                if self.evaluations_left < 0:
+                    raise _BudgetError
+                if allowance[0] < 0:
+                    raise _IntegrationError(f'an integration needs more than {MAX_EVALUATIONS_PER_INTEGRATION} '
+                                            'evaluations (the rod coils too tightly to resolve)')
+                # the sampling pass hands rows of sol.y.T: strided views the kernel's reshape refuses
+                _rod_rhs(np.ascontiguousarray(state), self.force(k, s, scale), case.kv[k], case.ku[k], fp, tp,
+                         case.softening, buf)
                 if not np.isfinite(buf[0]):
-                    raise _NoStretchRootError  # solve_ivp would retry non-finite derivatives forever
+                    # solve_ivp would retry non-finite derivatives forever
+                    raise _IntegrationError('axial load exceeds E a/4 (no stretch root under softening) '
+                                            'or a non-finite state')
                 return buf.copy()
 
             t_eval = np.linspace(0.0, length, SAMPLES_PER_MODULE + 1) if samples else None
             try:
                 sol = solve_ivp(rhs, (0.0, length), y, method='DOP853', rtol=RTOL, atol=ATOL, t_eval=t_eval)
-            except _NoStretchRootError:
+            except _IntegrationError as err:
+                self.failure = str(err)
                 return np.full(15, np.nan), sampled
             if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
+                self.failure = f'the integration failed: {sol.message}'
                 return np.full(15, np.nan), sampled
             y = sol.y[:, -1].copy()
             if samples:
@@ -139,7 +169,7 @@ def _newton(shooter: _Shooter, m0: Array, scale: float, target: Array, moment_sc
 
 
 def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float = 1e-12,
-                   max_iter: int = 30) -> Equilibrium:
+                   max_iter: int = 30, max_evaluations: int = MAX_EVALUATIONS) -> Equilibrium:
     """Cosserat-rod equilibrium by shooting on the base moment.
 
     Args:
@@ -148,8 +178,9 @@ def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float =
         node_arc: reference arc lengths at which q samples the backbone, shape (n_q/3,) [m].
         tol: tolerance on the tip-moment residual, expressed as a tip deflection [m].
         max_iter: Newton iterations per continuation step.
+        max_evaluations: rod-equation evaluations the whole solve may spend (bounds its time).
     """
-    shooter = _Shooter(lengths, case)
+    shooter = _Shooter(lengths, case, max_evaluations)
     total = float(np.sum(lengths))
     bend = float(np.min(case.ku[:, 0]))
     moment_scale = bend / total  # a moment error of moment_scale bends the tip by about one length
@@ -157,25 +188,27 @@ def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float =
     weight = (np.sum(case.cap_mass) + np.sum(case.line_mass * lengths)) * case.gravity
     m_guess = case.torque + np.cross([0.0, 0.0, total], case.force) + np.cross([0.0, 0.0, 0.5 * total], weight)
     tol_rel = tol / total
-    m0, ok, iterations, res = _newton(shooter, m_guess, 1.0, case.torque, moment_scale, tol_rel, max_iter)
-    n_steps = 4
-    while not ok and n_steps <= 64:
-        m0 = np.zeros(3)
-        iterations = 0
-        for i in range(1, n_steps + 1):
-            scale = i / n_steps
-            m0, ok, its, res = _newton(shooter, m0, scale, scale * case.torque, moment_scale, tol_rel, max_iter)
-            iterations += its
-            if not ok:
-                break
-        n_steps *= 4
-    _, sampled = shooter.integrate(m0, 1.0, samples=True)
+    iterations = 0
+    try:
+        m0, ok, iterations, res = _newton(shooter, m_guess, 1.0, case.torque, moment_scale, tol_rel, max_iter)
+        n_steps = 4
+        while not ok and n_steps <= 64:
+            m0 = np.zeros(3)
+            iterations = 0
+            for i in range(1, n_steps + 1):
+                scale = i / n_steps
+                m0, ok, its, res = _newton(shooter, m0, scale, scale * case.torque, moment_scale, tol_rel,
+                                           max_iter)
+                iterations += its
+                if not ok:
+                    break
+            n_steps *= 4
+        _, sampled = shooter.integrate(m0, 1.0, samples=True)
+    except _BudgetError:
+        return _failed(node_arc, total, iterations,
+                       f'evaluation budget exhausted ({max_evaluations} rod-equation evaluations)')
     if len(sampled) < 2 * len(lengths):
-        nan = np.full((2, 3), np.nan)
-        return Equilibrium('cosserat', np.full(3 * len(node_arc), np.nan), False,
-                           'integration failed: axial load exceeds E a/4 (no stretch root under softening) '
-                           'or a non-finite state', np.inf, iterations,
-                           np.array([0.0, total]), nan, nan.copy(), np.full((3, 3), np.nan))
+        return _failed(node_arc, total, iterations, f'integration failed: {shooter.failure}')
     states = np.concatenate(sampled[0::2])
     derivs = np.concatenate(sampled[1::2])
     arc = np.concatenate([np.linspace(0.0, length, SAMPLES_PER_MODULE + 1) + np.sum(lengths[:k])
@@ -185,4 +218,11 @@ def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float =
                      arc, states[:, 0:3].copy(), derivs[:, 0:3].copy(), states[-1, 3:12].reshape(3, 3).copy(),
                      extras={'base_moment': m0})
     eq.q = eq.backbone_at(node_arc).ravel()
-    return eq
+    return validated(eq, lengths, case)
+
+
+def _failed(node_arc: Array, total: float, iterations: int, message: str) -> Equilibrium:
+    """A non-converged result without geometry (NaN), for a solve stopped before it had a backbone."""
+    nan = np.full((2, 3), np.nan)
+    return Equilibrium('cosserat', np.full(3 * len(node_arc), np.nan), False, message, np.inf, iterations,
+                       np.array([0.0, total]), nan, nan.copy(), np.full((3, 3), np.nan))

@@ -23,11 +23,18 @@ POINTS_PER_MODULE = (3, 4, 5)
 
 
 def as_float_array(value: ArrayLike, name: str) -> Array:
-    """np.asarray(value, dtype=float), raising ConfigError naming the argument when it is not numeric."""
-    if type(value) is np.ndarray and value.dtype == np.float64:
+    """A C-contiguous float64 array of `value`, raising ConfigError naming the argument when it is not numeric.
+
+    Numbers, sequences of numbers and numeric arrays (any integer or float dtype, any layout) are
+    accepted; strings, booleans, complex numbers and objects are refused.
+    """
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.flags.c_contiguous:
         return value  # the common case, without numpy's conversion machinery
     try:
-        return np.asarray(value, dtype=float)
+        raw = np.asarray(value)
+        if raw.dtype.kind not in 'iuf':
+            raise TypeError
+        return np.ascontiguousarray(raw, dtype=np.float64)
     except (TypeError, ValueError):
         msg = f'`{name}` must be an array of numbers, got {value!r}'
         raise ConfigError(msg) from None
@@ -98,12 +105,13 @@ class Manipulator:
 
     def series_grid(self, points_per_module: int = 3) -> SeriesGrid:
         """The (cached) series of Eq. 22 with `points_per_module` points per module."""
-        if points_per_module not in POINTS_PER_MODULE:
+        if not isinstance(points_per_module, (int, np.integer)) or isinstance(points_per_module, bool) \
+                or points_per_module not in POINTS_PER_MODULE:
             msg = f'`points_per_module` must be one of {POINTS_PER_MODULE}, got {points_per_module!r}'
             raise ConfigError(msg)
         if points_per_module not in self._grids:
             self._grids[points_per_module] = SeriesGrid(self.lengths, self.line_mass, self.cap_mass,
-                                                        points_per_module)
+                                                        int(points_per_module))
         return self._grids[points_per_module]
 
     def pressures_array(self, pressures: ArrayLike) -> Array:
@@ -149,7 +157,7 @@ class Manipulator:
             ConfigError: a malformed or non-finite input, or an unknown method.
         """
         case = self.load_case(pressures, tip_force, tip_torque)
-        if method not in STATIC_METHODS:
+        if not isinstance(method, str) or method not in STATIC_METHODS:
             msg = f'`method` must be one of {STATIC_METHODS}, got {method!r}'
             raise ConfigError(msg)
         grid = self.series_grid(points_per_module)

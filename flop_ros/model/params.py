@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Mapping
-from dataclasses import dataclass, fields, replace
+from dataclasses import MISSING, dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -16,17 +16,20 @@ from flop_ros.model.errors import ConfigError
 #: Angles of the three pressure inputs about local z, measured from local x (DESIGN.md section 2).
 INPUT_ANGLES = (0.0, 2.0 * math.pi / 3.0, -2.0 * math.pi / 3.0)
 
-# (lower, upper, lower inclusive) for every field; SI units.
+# (lower, upper, lower inclusive) for every field; SI units. The ranges are physical for a soft
+# continuum module (millimetre to metre scale, soft silicone to stiff polymer) and keep every quantity
+# the model forms (powers of the length in the series, stiffness ratios, pressure loads) well inside
+# floating point: a 1e-130 m module or a 1e12 Pa body is refused here, not found singular in a solve.
 _RANGES: dict[str, tuple[float, float, bool]] = {
-    'length': (0.0, 10.0, False),
-    'outer_radius': (0.0, 1.0, False),
-    'inner_radius': (0.0, 1.0, True),
-    'chamber_radius': (0.0, 1.0, True),
-    'chamber_offset': (0.0, 1.0, True),
-    'youngs_modulus': (0.0, 1e12, False),
-    'density': (0.0, 1e5, True),
-    'tip_mass': (0.0, 100.0, True),
-    'pressure_area': (0.0, 1.0, True),
+    'length': (1e-3, 1.0, True),
+    'outer_radius': (1e-4, 0.2, True),
+    'inner_radius': (0.0, 0.2, True),
+    'chamber_radius': (0.0, 0.2, True),
+    'chamber_offset': (0.0, 0.2, True),
+    'youngs_modulus': (1e3, 1e9, True),
+    'density': (0.0, 2e4, True),
+    'tip_mass': (0.0, 10.0, True),
+    'pressure_area': (0.0, 0.1, True),
     'damping_linear': (0.0, 1e6, True),
     'damping_angular': (0.0, 1e6, True),
 }
@@ -101,9 +104,21 @@ class ModuleParams:
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> ModuleParams:
-        """Build from a mapping such as a ROS parameter section; keys that are not fields are ignored."""
-        names = {f.name for f in fields(cls)}
-        return cls(**{k: v for k, v in values.items() if k in names})
+        """Build from a mapping such as a ROS parameter section; keys that are not fields are ignored.
+
+        Raises:
+            ConfigError: `values` is not a mapping, a required field is missing, or a value is out of range.
+        """
+        if not isinstance(values, Mapping):
+            msg = f'`values` must be a mapping of ModuleParams fields, got {type(values).__name__}'
+            raise ConfigError(msg)
+        names = [f.name for f in fields(cls)]
+        required = [f.name for f in fields(cls) if f.default is MISSING]
+        missing = [name for name in required if name not in values]
+        if missing:
+            msg = f'`values` lacks the required field(s) {missing}'
+            raise ConfigError(msg)
+        return cls(**{name: values[name] for name in names if name in values})
 
     @classmethod
     def stiff_flop_3d(cls, **overrides: Any) -> ModuleParams:

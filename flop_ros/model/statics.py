@@ -27,7 +27,15 @@ STATUS_MESSAGES = {
     _kernels.SOFTENING_LIMIT: 'axial load exceeds E a/4: stretch softening has no equilibrium stretch',
     _kernels.SINGULAR: 'singular Jacobian',
     _kernels.NO_DESCENT: 'line search found no step that reduces the residual',
+    _kernels.NON_FINITE: 'the residual or its Jacobian overflowed to a non-finite value',
 }
+
+#: Largest |R^T R - I| (max-norm) of a frame accepted as a rotation. RK4 on Eq. 2 leaves SO(3) by about
+#: N theta^6/144 over N steps that each turn the frame by theta, while its frame error is about
+#: N theta^5/120: a drift of 1e-4 keeps that error near 1e-4 rad, below the series' own error.
+ROTATION_TOL = 1e-4
+#: Relative slack on the reachability bound (rounding in the integrated arc length).
+REACH_RTOL = 1e-6
 
 #: Gauss-Legendre rule exact for the series polynomials (degree <= 2 N + 1 <= 11).
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
@@ -139,6 +147,59 @@ class LoadCase:
                        torque=alpha * self.torque, gravity=alpha * self.gravity)
 
 
+def max_stretch(lengths: Array, case: LoadCase) -> Array:
+    """Upper bound of |rho'| = |v| on each module under the loads of `case`, shape (n,) [-].
+
+    |R^T n + f_p| <= |F| + mu_max |g| + |f_p| for a proper rotation R; the constitutive law then bounds
+    |v| by 1 + f/min(K_v) without stretch softening and by 2 + 4 f/min(K_v) with it (lambda <= 2).
+    """
+    n_mod = len(lengths)
+    distal = np.array([np.sum(case.cap_mass[k:]) + np.sum(case.line_mass[k:] * lengths[k:]) for k in range(n_mod)])
+    load = (float(np.linalg.norm(case.force)) + distal * float(np.linalg.norm(case.gravity))
+            + np.linalg.norm(case.fp, axis=1))
+    kv_min = np.min(case.kv, axis=1)
+    out: Array = 2.0 + 4.0 * load / kv_min if case.softening else 1.0 + load / kv_min
+    return out
+
+
+def invalid_answer(eq: Equilibrium, lengths: Array, case: LoadCase, frames: Array | None = None) -> str:
+    """Why a solve's answer is not a valid equilibrium of the rod, or '' when it is.
+
+    Checks that everything reported is finite, that the tip frame (and `frames`, shape (..., 3, 3),
+    when given) is a proper rotation, and that each module's sampled backbone is no longer than the
+    longest rod its section loads can stretch it to (`max_stretch`).
+    """
+    arrays = {'residual': np.array([eq.residual]), 'q': eq.q, 'backbone': eq.points,
+              'tangents': eq.tangents, 'tip frame': eq.tip_frame}
+    for name, arr in arrays.items():
+        if not np.all(np.isfinite(arr)):
+            return f'the {name} is not finite'
+    rots = eq.tip_frame[None] if frames is None else np.concatenate([frames.reshape(-1, 3, 3), eq.tip_frame[None]])
+    defect = float(np.max(np.abs(np.einsum('nji,njk->nik', rots, rots) - np.eye(3))))
+    if not defect <= ROTATION_TOL or not np.all(np.linalg.det(rots) > 0.0):
+        return (f'the integrated frame is not a rotation (|R^T R - I| = {defect:.2g}): the curvature is '
+                'too high for the grid to resolve (more points_per_module, or method="cosserat")')
+    bounds = lengths * max_stretch(lengths, case) * (1.0 + REACH_RTOL)
+    n_mod = len(lengths)
+    per_module = len(eq.arc) // n_mod
+    chords = np.linalg.norm(np.diff(eq.points.reshape(n_mod, per_module, 3), axis=1), axis=2).sum(axis=1)
+    for k in range(n_mod):
+        if not chords[k] <= bounds[k]:
+            return (f'module {k} would be {chords[k]:.3g} m long, beyond the {bounds[k]:.3g} m its '
+                    'section loads can stretch it to: unreachable geometry')
+    return ''
+
+
+def validated(eq: Equilibrium, lengths: Array, case: LoadCase, frames: Array | None = None) -> Equilibrium:
+    """`eq`, marked not converged with the reason when `invalid_answer` finds one."""
+    if eq.converged:
+        reason = invalid_answer(eq, lengths, case, frames)
+        if reason:
+            eq.converged = False
+            eq.message = f'rejected: {reason}'
+    return eq
+
+
 class SeriesGrid:
     """The series sampled on the integration grid, with the linear load maps precomputed.
 
@@ -152,6 +213,7 @@ class SeriesGrid:
     def __init__(self, lengths: Array, line_mass: Array, cap_mass: Array, points_per_module: int,
                  segments_per_node: int = 4) -> None:
         n_nodes = points_per_module - 1
+        self.lengths = np.asarray(lengths, dtype=float)
         self.series = Series(tuple(float(x) for x in lengths), n_nodes)
         n_mod, n_q = self.series.n_modules, self.series.n_q
         self.n_q = n_q  #: number of generalised coordinates
@@ -227,10 +289,11 @@ class SeriesGrid:
             if eq.converged:
                 break
             q, iterations = self.straight_q(), eq.iterations
-            for alpha in np.linspace(1.0 / n_steps, 1.0, n_steps):
+            for step, alpha in enumerate(np.linspace(1.0 / n_steps, 1.0, n_steps), start=1):
                 eq = self._newton(method, case.scaled(float(alpha)), q, tol, max_iter, warm=False)
                 iterations += eq.iterations
                 if not eq.converged:
+                    eq.message = f'{eq.message} (load continuation, at step {step} of {n_steps})'
                     break
                 q = eq.q
             eq.iterations = iterations
@@ -245,17 +308,21 @@ class SeriesGrid:
         tangents = np.empty((n_mod, n_grid, 3))
         stored = self._jacobians.get(method)
         jac, jac_valid = stored if stored is not None else (np.empty((self.n_q, self.n_q)), False)
-        q, status, iterations, residual = _kernels.solve_newton(
-            code, start, case.force, case.torque, case.gravity, self.mu_half, self.ptip_half,
-            self.pgrav_half, self.psi_grid, self.weights, self.galerkin_matrix, self.node_grid,
-            case.kv, case.ku, case.fp, case.tp, self.steps, case.softening, tol, max_iter,
-            self.fd_step, jac, jac_valid and warm, points, frames, tangents)
+        try:
+            q, status, iterations, residual = _kernels.solve_newton(
+                code, start, case.force, case.torque, case.gravity, self.mu_half, self.ptip_half,
+                self.pgrav_half, self.psi_grid, self.weights, self.galerkin_matrix, self.node_grid,
+                case.kv, case.ku, case.fp, case.tp, self.steps, case.softening, tol, max_iter,
+                self.fd_step, jac, jac_valid and warm, points, frames, tangents)
+        except np.linalg.LinAlgError:  # LAPACK found the Jacobian singular to machine precision
+            q, status, iterations, residual = start, _kernels.SINGULAR, max_iter, np.inf
         # a warm start next time reuses this Jacobian
         self._jacobians[method] = (jac, status == _kernels.OK)
-        if status == _kernels.SOFTENING_LIMIT:
-            # the integration stopped part-way: there is no geometry to report
+        if status in (_kernels.SOFTENING_LIMIT, _kernels.NON_FINITE, _kernels.SINGULAR):
+            # the integration stopped part-way or overflowed: there is no geometry to report
             points[:], frames[:], tangents[:] = np.nan, np.nan, np.nan
-        return Equilibrium(
+        eq = Equilibrium(
             method=method, q=q, converged=status == _kernels.OK, message=STATUS_MESSAGES[status],
             residual=float(residual), iterations=int(iterations), arc=self.arc,
             points=points.reshape(-1, 3), tangents=tangents.reshape(-1, 3), tip_frame=frames[-1, -1])
+        return validated(eq, self.lengths, case, frames)
