@@ -117,7 +117,8 @@ class _Shooter:
 
             t_eval = np.linspace(0.0, length, SAMPLES_PER_MODULE + 1) if samples else None
             try:
-                sol = solve_ivp(rhs, (0.0, length), y, method='DOP853', rtol=RTOL, atol=ATOL, t_eval=t_eval)
+                with np.errstate(over='ignore', invalid='ignore'):  # an overflow is reported, not warned
+                    sol = solve_ivp(rhs, (0.0, length), y, method='DOP853', rtol=RTOL, atol=ATOL, t_eval=t_eval)
             except _IntegrationError as err:
                 self.failure = str(err)
                 return np.full(15, np.nan), sampled
@@ -205,10 +206,11 @@ def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float =
             n_steps *= 4
         _, sampled = shooter.integrate(m0, 1.0, samples=True)
     except _BudgetError:
-        return _failed(node_arc, total, iterations,
+        return _failed(node_arc, total, iterations, max_evaluations,
                        f'evaluation budget exhausted ({max_evaluations} rod-equation evaluations)')
+    evaluations = max_evaluations - shooter.evaluations_left
     if len(sampled) < 2 * len(lengths):
-        return _failed(node_arc, total, iterations, f'integration failed: {shooter.failure}')
+        return _failed(node_arc, total, iterations, evaluations, f'integration failed: {shooter.failure}')
     states = np.concatenate(sampled[0::2])
     derivs = np.concatenate(sampled[1::2])
     arc = np.concatenate([np.linspace(0.0, length, SAMPLES_PER_MODULE + 1) + np.sum(lengths[:k])
@@ -216,13 +218,14 @@ def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float =
     eq = Equilibrium('cosserat', np.zeros(3 * len(node_arc)), ok,
                      'converged' if ok else 'shooting did not converge', res * total, iterations,
                      arc, states[:, 0:3].copy(), derivs[:, 0:3].copy(), states[-1, 3:12].reshape(3, 3).copy(),
-                     extras={'base_moment': m0})
+                     extras={'base_moment': m0, 'evaluations': np.array(evaluations)})
     eq.q = eq.backbone_at(node_arc).ravel()
     return validated(eq, lengths, case)
 
 
-def _failed(node_arc: Array, total: float, iterations: int, message: str) -> Equilibrium:
+def _failed(node_arc: Array, total: float, iterations: int, evaluations: int, message: str) -> Equilibrium:
     """A non-converged result without geometry (NaN), for a solve stopped before it had a backbone."""
     nan = np.full((2, 3), np.nan)
     return Equilibrium('cosserat', np.full(3 * len(node_arc), np.nan), False, message, np.inf, iterations,
-                       np.array([0.0, total]), nan, nan.copy(), np.full((3, 3), np.nan))
+                       np.array([0.0, total]), nan, nan.copy(), np.full((3, 3), np.nan),
+                       extras={'evaluations': np.array(evaluations)})

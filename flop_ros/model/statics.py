@@ -37,6 +37,13 @@ ROTATION_TOL = 1e-4
 #: Relative slack on the reachability bound (rounding in the integrated arc length).
 REACH_RTOL = 1e-6
 
+#: Load-continuation step counts tried, in turn, when a direct series solve fails.
+CONTINUATION_STEPS = (4, 16)
+#: Newton iterations per series solve (and per continuation step).
+MAX_ITERATIONS = 50
+#: Newton iterations one series solve can spend at most, continuation included.
+MAX_TOTAL_ITERATIONS = MAX_ITERATIONS * (1 + sum(CONTINUATION_STEPS))
+
 #: Gauss-Legendre rule exact for the series polynomials (degree <= 2 N + 1 <= 11).
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
 
@@ -56,6 +63,7 @@ class Equilibrium:
         points: integrated backbone positions at `arc`, shape (n_s, 3) [m].
         tangents: d rho/ds at `arc`, shape (n_s, 3) [-].
         tip_frame: R(L), tip-to-base rotation, shape (3, 3).
+        extras: method-specific outputs (cosserat: base_moment, evaluations; constant_curvature: strains).
     """
 
     method: str
@@ -272,7 +280,7 @@ class SeriesGrid:
         return q
 
     def solve(self, method: str, case: LoadCase, q0: Array | None, tol: float = 1e-11,
-              max_iter: int = 50) -> Equilibrium:
+              max_iter: int = MAX_ITERATIONS) -> Equilibrium:
         """Solve the Ritz (`'ritz'`) or Ritz-Galerkin (`'ritz_galerkin'`) equations.
 
         Args:
@@ -285,7 +293,7 @@ class SeriesGrid:
         start = self.straight_q() if q0 is None else np.array(q0, dtype=float)
         eq = self._newton(method, case, start, tol, max_iter, warm=q0 is not None)
         # load continuation when a direct start fails (strongly bent or S-shaped equilibria)
-        for n_steps in (4, 16):
+        for n_steps in CONTINUATION_STEPS:
             if eq.converged:
                 break
             q, iterations = self.straight_q(), eq.iterations

@@ -125,3 +125,43 @@ def test_config_error_is_a_value_error():
 def test_invalid_values_raise_value_error_naming_the_field(overrides, field):
     with pytest.raises(ValueError, match=f'`{field}`'):
         ModuleParams.stiff_flop(**overrides)
+
+
+@pytest.mark.parametrize('overrides, field', [
+    ({'length': 1e-130}, 'length'),  # once accepted, then a singular matrix in the solve
+    ({'length': 10.0}, 'length'),  # once accepted, then a 136 s Cosserat solve
+    ({'youngs_modulus': 1e12}, 'youngs_modulus'),
+    ({'youngs_modulus': 1.0}, 'youngs_modulus'),
+    ({'outer_radius': 1e-6, 'inner_radius': 0.0, 'chamber_radius': 0.0, 'chamber_offset': 0.0}, 'outer_radius'),
+    ({'tip_mass': 50.0}, 'tip_mass'),
+    ({'density': 1e5}, 'density'),
+    ({'pressure_area': 0.5}, 'pressure_area'),
+    ({'length': True}, 'length'),
+])
+def test_values_the_model_cannot_compute_with_are_refused_with_their_range(overrides, field):
+    with pytest.raises(ConfigError, match=rf'`{field}` must (be in \[|be a real number)'):
+        ModuleParams.stiff_flop(**overrides)
+
+
+@pytest.mark.parametrize('field, edge', [('length', 1e-3), ('length', 1.0), ('youngs_modulus', 1e3),
+                                         ('youngs_modulus', 1e9), ('tip_mass', 0.0), ('density', 0.0)])
+def test_range_edges_are_accepted(field, edge):
+    assert getattr(ModuleParams.stiff_flop(**{field: edge}), field) == edge
+
+
+@pytest.mark.parametrize('values', [None, 3.0, 'length=0.044', [('length', 0.044)]])
+def test_from_mapping_refuses_what_is_not_a_mapping(values):
+    with pytest.raises(ConfigError, match='`values` must be a mapping'):
+        ModuleParams.from_mapping(values)
+
+
+def test_from_mapping_names_the_missing_fields():
+    values = dataclasses.asdict(ModuleParams.stiff_flop())
+    del values['density'], values['tip_mass']
+    with pytest.raises(ConfigError, match="density.*tip_mass"):
+        ModuleParams.from_mapping(values)
+
+
+def test_from_mapping_ignores_keys_that_are_not_fields():
+    values = {**dataclasses.asdict(ModuleParams.stiff_flop()), 'use_sim_time': True, 7: 'x'}
+    assert ModuleParams.from_mapping(values) == ModuleParams.stiff_flop()
