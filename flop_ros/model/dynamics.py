@@ -45,11 +45,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import solve_ivp
 
 from flop_ros.model import _dynamics_kernels as _k
 from flop_ros.model import _packed
@@ -57,8 +58,11 @@ from flop_ros.model import _shear_kernels as _s
 from flop_ros.model.errors import ConfigError, FlopError
 from flop_ros.model.integrators import compiled_stepper, sim_views, simulator_buffer
 from flop_ros.model.kinematics import quaternion_from_matrix
-from flop_ros.model.manipulator import POINTS_PER_MODULE, Manipulator, as_vector3
 from flop_ros.model.series import Series
+from flop_ros.model.validation import as_vector3, check_points_per_module, is_integer, positive_seconds
+
+if TYPE_CHECKING:
+    from flop_ros.model.manipulator import Manipulator
 
 Array = NDArray[np.float64]
 AxialLaw = Literal['linear', 'neo_hookean']
@@ -79,6 +83,8 @@ STATUS_MESSAGES = {
     _k.MASS_NOT_DEFINITE: 'the mass matrix is not positive definite',
 }
 _ZERO3 = (0.0, 0.0, 0.0)
+#: the longest run `simulate` takes (its trajectory is held in memory)
+MAX_SIMULATE_STEPS = 1_000_000
 _F64 = np.dtype(np.float64)
 _OK = _k.OK
 #: Gauss-Legendre points for the constant mass matrix and weight: exact for Psi^T Psi (degree <= 10)
@@ -116,27 +122,6 @@ def _force_and_inputs_kernel(model, n_mod, n_g, q, v, softening, law, m_out, q0_
         for i in range(n_q):
             b_out[i, j] = f_j[i] - q0_out[i]
     return _k.OK
-
-
-def _positive_seconds(value: object, name: str) -> float:
-    """A time span as a positive finite float [s], or ConfigError naming the argument."""
-    try:
-        seconds = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        msg = f'`{name}` must be a positive number of seconds, got {value!r}'
-        raise ConfigError(msg) from None
-    if not (seconds > 0.0 and math.isfinite(seconds)):
-        msg = f'`{name}` must be a positive finite number of seconds, got {value!r}'
-        raise ConfigError(msg)
-    return seconds
-
-
-def _set_vector3(out: Array, value: ArrayLike, name: str) -> None:
-    """Copy a 3-vector into `out`; a float64 array of shape (3,) without checks (the stepper checks finiteness)."""
-    if type(value) is np.ndarray and value.shape == (3,) and value.dtype is _F64:
-        out[...] = value
-    else:
-        out[...] = as_vector3(value, name)
 
 
 class DynamicsError(FlopError, RuntimeError):
@@ -301,15 +286,13 @@ class RitzSystem:
     def __init__(self, robot: Manipulator, points_per_module: int = 3, axial_law: AxialLaw = 'linear',
                  gauss_points: int | None = None, damping: Damping = 'lumped', shear: bool = False,
                  shear_nodes: int = 1, twist_degree: int = 2) -> None:
-        if points_per_module not in POINTS_PER_MODULE:
-            msg = f'`points_per_module` must be one of {POINTS_PER_MODULE}, got {points_per_module!r}'
-            raise ConfigError(msg)
+        points_per_module = check_points_per_module(points_per_module)
         if axial_law not in AXIAL_LAWS:
             msg = f'`axial_law` must be one of {tuple(AXIAL_LAWS)}, got {axial_law!r}'
             raise ConfigError(msg)
         if gauss_points is None:
             gauss_points = points_per_module + 1
-        if not (isinstance(gauss_points, int) and 2 <= gauss_points <= 20):
+        if not (is_integer(gauss_points) and 2 <= gauss_points <= 20):
             msg = f'`gauss_points` must be an integer in [2, 20], got {gauss_points!r}'
             raise ConfigError(msg)
         if damping not in DAMPINGS:
@@ -319,7 +302,7 @@ class RitzSystem:
             msg = f'`shear` must be True or False, got {shear!r}'
             raise ConfigError(msg)
         for name, value in (('shear_nodes', shear_nodes), ('twist_degree', twist_degree)):
-            if not (isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 4):
+            if not (is_integer(value) and 1 <= value <= 4):
                 msg = f'`{name}` must be an integer in [1, 4], got {value!r}'
                 raise ConfigError(msg)
         self.robot = robot
@@ -331,7 +314,8 @@ class RitzSystem:
         self.softening = robot.stretch_softening
         self.series = Series(tuple(float(x) for x in robot.lengths), points_per_module - 1, free_base_slope=shear)
         n_mod, n_series = self.series.n_modules, self.series.n_q
-        self.n_shear, self.n_twist = (shear_nodes, twist_degree) if shear else (0, 0)
+        gauss_points = int(gauss_points)
+        self.n_shear, self.n_twist = (int(shear_nodes), int(twist_degree)) if shear else (0, 0)
         self.extras_per_module = 2 * self.n_shear + self.n_twist
         n_q = n_series + self.extras_per_module * n_mod
         self.n_modules, self.n_q = n_mod, n_q
@@ -675,24 +659,27 @@ class RitzDynamics:
         if method not in METHODS:
             msg = f'`method` must be one of {METHODS}, got {method!r}'
             raise ConfigError(msg)
-        if not (isinstance(jacobian_every, int) and jacobian_every >= 1):
+        if not (is_integer(jacobian_every) and jacobian_every >= 1):
             msg = f'`jacobian_every` must be a positive integer, got {jacobian_every!r}'
             raise ConfigError(msg)
-        if not (isinstance(jacobian_move, (int, float)) and jacobian_move > 0.0):
+        if isinstance(jacobian_move, bool) or not (isinstance(jacobian_move, (int, float)) and jacobian_move > 0.0):
             msg = f'`jacobian_move` must be a positive length [m], got {jacobian_move!r}'
             raise ConfigError(msg)
         self.system = RitzSystem(robot, points_per_module, axial_law, gauss_points, damping, shear, shear_nodes,
                                  twist_degree)
         self.method = method
-        self.jacobian_every = jacobian_every
+        self.jacobian_every = int(jacobian_every)
         self.jacobian_move = float(jacobian_move)
         sys = self.system
         # state, tip load, Jacobian state, scratch and model in one buffer (numba's dispatch costs per
         # argument); the views below write into it
-        self._sim = simulator_buffer(sys.model, sys.n_q, 3 * sys.n_modules, jacobian_every, self.jacobian_move,
+        self._sim = simulator_buffer(sys.model, sys.n_q, 3 * sys.n_modules, self.jacobian_every, self.jacobian_move,
                                      sys.fd_step)
         self._y, self._force, self._torque, self._work, _, _ = sim_views(self._sim)
         self._stepper = compiled_stepper(method)
+        self._flat_shape, self._grid_shape = (3 * sys.n_modules,), (sys.n_modules, 3)
+        self._p_input = np.zeros(3 * sys.n_modules)  # pressures converted from another form (see _pressure_input)
+        self._p_grid = self._p_input.reshape(self._grid_shape)
         self._tip_load = False  # a nonzero tip force or torque is in the buffer
         self.t = 0.0
         self.status = 'running'
@@ -744,6 +731,10 @@ class RitzDynamics:
              tip_torque: ArrayLike = _ZERO3) -> None:
         """Advance by dt [s] with the inputs held constant.
 
+        Any numeric form is accepted (a float64 array, a list, a tuple, an int array, (n_modules, 3)
+        or flat); it is checked and converted in Python once, so the compiled stepper is always
+        called with the one signature it was compiled for and every form gives the same result.
+
         Args:
             dt: step [s], positive.
             pressures: gauge pressures, shape (n_modules, 3) or (3 n_modules,) [Pa].
@@ -757,6 +748,8 @@ class RitzDynamics:
         if self.status == 'failed':
             msg = f'step() on a failed simulation (t = {self.t:.6g} s): {self.message}'
             raise DynamicsError(msg)
+        h = dt if type(dt) is float else positive_seconds(dt, 'dt')
+        p = self._pressure_input(pressures)
         if tip_force is _ZERO3 and tip_torque is _ZERO3:
             if self._tip_load:
                 self._force[:] = 0.0
@@ -764,25 +757,91 @@ class RitzDynamics:
                 self._tip_load = False
         else:
             self._tip_load = True
-            _set_vector3(self._force, tip_force, 'tip_force')
-            _set_vector3(self._torque, tip_torque, 'tip_torque')
-        try:  # the driver's case: a float dt and a float64 array of shape (3 n_modules,), passed as they are
-            status = self._stepper(self._sim, dt, pressures)
-        except TypeError:  # any other form: validated (raises naming the argument) and converted
-            dt = _positive_seconds(dt, 'dt')
-            status = self._stepper(self._sim, dt, self.system.pressures_vector(pressures))
+            self._force[:] = self._vector3_input(tip_force, 'tip_force')
+            self._torque[:] = self._vector3_input(tip_torque, 'tip_torque')
+        status = self._stepper(self._sim, h, p)
         if status == _OK:
-            self.t += dt
-        elif status == _k.BAD_INPUT:  # the stepper checks the length and finiteness: name the argument
-            _positive_seconds(dt, 'dt')
+            self.t += h
+            return
+        if status == _k.BAD_INPUT:  # the stepper checks h and finiteness: name the argument
+            positive_seconds(h, 'dt')
             self.system.pressures_vector(pressures)
             as_vector3(tip_force, 'tip_force')
             as_vector3(tip_torque, 'tip_torque')
             msg = 'bad input to step()'  # not reached: one of the checks above raises
             raise ConfigError(msg)
-        else:
-            self.status = 'failed'
-            self.message = f'at t = {self.t:.6g} s: {STATUS_MESSAGES[status]}'
+        self._fail(status)
+
+    def _fail(self, status: int) -> None:
+        self.status = 'failed'
+        self.message = f'at t = {self.t:.6g} s: {STATUS_MESSAGES[status]}'
+
+    def _pressure_input(self, pressures: ArrayLike) -> Array:
+        """The pressures as the stepper takes them: a writable C-contiguous float64 array of shape (3 n_modules,).
+
+        A float64 array of that shape passes as it is; an array or sequence of numbers of shape
+        (3 n_modules,) or (n_modules, 3) is copied into a buffer; anything else goes through the full
+        check (`RitzSystem.pressures_vector`), which names the argument. Finiteness is checked by the stepper.
+        """
+        arr = pressures if type(pressures) is np.ndarray else None
+        if arr is None and isinstance(pressures, (list, tuple)):
+            try:
+                arr = np.asarray(pressures, dtype=np.float64)
+            except (TypeError, ValueError):
+                arr = None
+        if arr is not None:
+            shape, dtype = arr.shape, arr.dtype
+            if shape == self._flat_shape:
+                if dtype is _F64:
+                    flags = arr.flags
+                    if flags.c_contiguous and flags.writeable:
+                        return arr
+                if dtype.kind in 'iuf':
+                    self._p_input[...] = arr
+                    return self._p_input
+            elif shape == self._grid_shape and dtype.kind in 'iuf':
+                self._p_grid[...] = arr
+                return self._p_input
+        self._p_input[:] = self.system.pressures_vector(pressures)
+        return self._p_input
+
+    @staticmethod
+    def _vector3_input(value: ArrayLike, name: str) -> ArrayLike:
+        """A tip load for the buffer: as it is, converted, or fully checked (`as_vector3`).
+
+        A float64 (3,) array passes as it is and a list or tuple of 3 numbers is converted (the stepper
+        checks finiteness); anything else goes through `as_vector3`, which names the argument.
+        """
+        if type(value) is np.ndarray and value.shape == (3,) and value.dtype is _F64:
+            return value
+        if isinstance(value, (list, tuple)) and len(value) == 3:
+            try:
+                arr = np.asarray(value, dtype=np.float64)
+            except (TypeError, ValueError):
+                return as_vector3(value, name)
+            if arr.shape == (3,):
+                return arr
+        return as_vector3(value, name)
+
+    def _advance_held(self, spans: list[float], pressures: Array, tip_force: Array, tip_torque: Array,
+                      out: Array) -> int:
+        """Step through `spans` [s] with validated inputs held, the state before and after each step into `out`.
+
+        The loop of `simulate` for constant inputs: the compiled stepper straight away, nothing to check
+        or convert per step. Stops at a failure (status 'failed'); returns the number of steps done.
+        """
+        self._force[:], self._torque[:] = tip_force, tip_torque
+        self._tip_load = True
+        stepper, sim, y = self._stepper, self._sim, self._y
+        out[0] = y
+        for i, h in enumerate(spans):
+            status = stepper(sim, h, pressures)
+            if status != _OK:
+                self._fail(status)
+                return i
+            self.t += h
+            out[i + 1] = y
+        return len(spans)
 
     def equilibrium(self, pressures: ArrayLike, tip_force: ArrayLike = _ZERO3, tip_torque: ArrayLike = _ZERO3,
                     q0: ArrayLike | None = None, tol: float = 1e-9, max_iter: int = 50) -> RitzEquilibrium:
@@ -874,16 +933,6 @@ class RitzDynamics:
                                   self.system.loads(pressures, tip_force))
 
 
-def _as_function(value: Input, name: str) -> Callable[[float], ArrayLike]:
-    if callable(value):
-        return value
-    arr = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(arr)):
-        msg = f'`{name}` must be finite, got {arr.tolist()}'
-        raise ConfigError(msg)
-    return lambda t: arr
-
-
 def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: Input = _ZERO3,
              tip_torque: Input = _ZERO3, dt: float = 1e-3, q0: ArrayLike | None = None,
              v0: ArrayLike | None = None, method: Method = 'rosenbrock2', points_per_module: int = 3,
@@ -913,34 +962,87 @@ def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: I
         The trajectory at t = 0 and after every step; status 'failed' ends it at the last good state.
 
     Raises:
-        ConfigError: a malformed argument or input value.
+        ConfigError: a malformed argument or input value, or more than MAX_SIMULATE_STEPS steps.
         DynamicsError: q0 is None and the initial equilibrium did not converge.
     """
-    duration, dt = _positive_seconds(duration, 'duration'), _positive_seconds(dt, 'dt')
+    duration, dt = positive_seconds(duration, 'duration'), positive_seconds(dt, 'dt')
+    n_steps = max(1, math.ceil(duration / dt - 1e-9))
+    if n_steps > MAX_SIMULATE_STEPS:
+        msg = (f'`duration` / `dt` = {duration:g} s / {dt:g} s would take {n_steps} steps; simulate() takes at most '
+               f'{MAX_SIMULATE_STEPS} (step a RitzDynamics yourself for longer runs)')
+        raise ConfigError(msg)
     dyn = RitzDynamics(robot, points_per_module, method, axial_law, damping=damping, shear=shear)
-    p_of, f_of, m_of = (_as_function(pressures, 'pressures'), _as_function(tip_force, 'tip_force'),
-                        _as_function(tip_torque, 'tip_torque'))
+    system = dyn.system
+    inputs = (pressures, tip_force, tip_torque)
+    constant = not any(callable(value) for value in inputs)
+    # constants are checked and converted once here; functions at every sample, by step()
+    p_now, f_now, m_now = (value(0.0) if callable(value) else value for value in inputs)
+    p_vec = system.pressures_vector(p_now)
+    f_vec, m_vec = as_vector3(f_now, 'tip_force'), as_vector3(m_now, 'tip_torque')
     if q0 is None:
-        eq = dyn.equilibrium(p_of(0.0), f_of(0.0), m_of(0.0))
+        eq = dyn.equilibrium(p_vec, f_vec, m_vec)
         if not eq.converged:
             msg = f'no initial equilibrium for the inputs at t = 0: {eq.message} (residual {eq.residual:.3g} N)'
             raise DynamicsError(msg)
         q0 = eq.q
     dyn.reset(q0, v0)
-    n_steps = max(1, math.ceil(duration / dt - 1e-9))
     times = np.minimum(np.arange(n_steps + 1) * dt, duration)
     times[-1] = duration
-    ys = np.empty((n_steps + 1, 2 * dyn.system.n_q))
-    ys[0] = dyn._y
-    done = 0
-    for i in range(n_steps):
-        t = float(times[i])
-        dyn.step(float(times[i + 1]) - t, p_of(t), f_of(t), m_of(t))
-        if dyn.status == 'failed':
-            break
-        done = i + 1
-        ys[done] = dyn._y
-    n_q = dyn.system.n_q
+    spans = np.diff(times).tolist()
+    ys = np.empty((n_steps + 1, 2 * system.n_q))
+    if constant:
+        done = dyn._advance_held(spans, np.array(p_vec), f_vec, m_vec, ys)
+    else:
+        p_of, f_of, m_of = (_as_function(value) for value in inputs)
+        ys[0] = dyn._y
+        done = 0
+        for i, h in enumerate(spans):
+            t = float(times[i])
+            dyn.step(h, p_of(t), f_of(t), m_of(t))
+            if dyn.status == 'failed':
+                break
+            done = i + 1
+            ys[done] = dyn._y
+    n_q = system.n_q
     return Trajectory(t=times[:done + 1].copy(), q=ys[:done + 1, :n_q].copy(), v=ys[:done + 1, n_q:].copy(),
                       status='failed' if dyn.status == 'failed' else 'finished',
-                      message=dyn.message or 'finished', tip_slice=dyn.system.tip_slice)
+                      message=dyn.message or 'finished', tip_slice=system.tip_slice)
+
+
+def _as_function(value: Input) -> Callable[[float], ArrayLike]:
+    """A function of t [s]: the value itself if callable, else a constant."""
+    if callable(value):
+        return value
+    return lambda t: value
+
+
+def integrate_solve_ivp(system: RitzSystem, t_span: tuple[float, float], y0: Array,
+                        loads: Callable[[float], Array], method: str = 'Radau', rtol: float = 1e-8,
+                        atol: float = 1e-12, t_eval: Array | None = None) -> object:
+    """Reference integration with scipy.integrate.solve_ivp.
+
+    Args:
+        system: the Ritz EOM of an arm.
+        t_span: (t0, t1) [s].
+        y0: initial state (q, v), shape (2 n_q,) [m, m/s].
+        loads: t -> the loads vector of `RitzSystem.loads`, shape (6 + 3 n_modules,).
+        method: any solve_ivp method ('RK45', 'DOP853', 'Radau', 'BDF', 'LSODA'); the stiff ones
+            estimate their Jacobian by finite differences.
+        rtol, atol: solve_ivp tolerances.
+        t_eval: output times, shape (T,) [s]; None lets the solver choose.
+
+    Returns:
+        scipy's OdeResult (t, y of shape (2 n_q, T), status, message).
+
+    Raises:
+        DynamicsError: the EOM could not be evaluated at a state the solver tried.
+    """
+    n_q = system.n_q
+
+    def rhs(t: float, y: Array) -> Array:
+        terms = system.evaluate(y[:n_q], y[n_q:], loads(t))
+        return np.concatenate([y[n_q:], np.linalg.solve(terms.mass, terms.force)])
+
+    result: object = solve_ivp(rhs, t_span, np.asarray(y0, dtype=float), method=method, rtol=rtol, atol=atol,
+                               t_eval=t_eval)
+    return result

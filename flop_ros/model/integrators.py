@@ -20,7 +20,6 @@
   bench/dynamics.py).
 - `rk4_step`: classical fixed-step RK4, for reference (stable for dt <~ 2.7 ms at 3 points and
   lumped damping, 0.3 ms with distributed damping, one module; less with more points or modules).
-- `integrate_solve_ivp`: scipy.integrate.solve_ivp with any of its methods, for reference.
 
 The steppers take (sim, h, pressures): the simulator buffer (`simulator_buffer`, `sim_views`) holds
 the state, the tip load, the Jacobian state, scratch (no allocation per step) and the packed model.
@@ -32,12 +31,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 
 from flop_ros.model._dynamics_kernels import (
     BAD_INPUT,
@@ -64,9 +61,6 @@ from flop_ros.model._packed import (
     stiffness,
     stretch_ok,
 )
-
-if TYPE_CHECKING:
-    from flop_ros.model.dynamics import RitzSystem
 
 Array = NDArray[np.float64]
 
@@ -391,35 +385,3 @@ def compiled_stepper(method: str) -> Callable[..., int]:
         stepper.compile(STEP_SIGNATURE)
         stepper.disable_compile()
     return stepper
-
-
-def integrate_solve_ivp(system: RitzSystem, t_span: tuple[float, float], y0: Array,
-                        loads: Callable[[float], Array], method: str = 'Radau', rtol: float = 1e-8,
-                        atol: float = 1e-12, t_eval: Array | None = None) -> object:
-    """Reference integration with scipy.integrate.solve_ivp.
-
-    Args:
-        system: the Ritz EOM of an arm.
-        t_span: (t0, t1) [s].
-        y0: initial state (q, v), shape (2 n_q,) [m, m/s].
-        loads: t -> the loads vector of `RitzSystem.loads`, shape (6 + 3 n_modules,).
-        method: any solve_ivp method ('RK45', 'DOP853', 'Radau', 'BDF', 'LSODA'); the stiff ones
-            estimate their Jacobian by finite differences.
-        rtol, atol: solve_ivp tolerances.
-        t_eval: output times, shape (T,) [s]; None lets the solver choose.
-
-    Returns:
-        scipy's OdeResult (t, y of shape (2 n_q, T), status, message).
-
-    Raises:
-        DynamicsError: the EOM could not be evaluated at a state the solver tried.
-    """
-    n_q = system.n_q
-
-    def rhs(t: float, y: Array) -> Array:
-        terms = system.evaluate(y[:n_q], y[n_q:], loads(t))
-        return np.concatenate([y[n_q:], np.linalg.solve(terms.mass, terms.force)])
-
-    result: object = solve_ivp(rhs, t_span, np.asarray(y0, dtype=float), method=method, rtol=rtol, atol=atol,
-                               t_eval=t_eval)
-    return result

@@ -2,52 +2,22 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from flop_ros.model.dynamics import Trajectory, simulate
 from flop_ros.model.errors import ConfigError
 from flop_ros.model.params import ModuleParams
 from flop_ros.model.statics import Equilibrium, LoadCase, SeriesGrid
-
-if TYPE_CHECKING:
-    from flop_ros.model.dynamics import Trajectory
+from flop_ros.model.validation import POINTS_PER_MODULE, all_finite, as_float_array, as_vector3
 
 Array = NDArray[np.float64]
 StaticMethod = Literal['ritz', 'ritz_galerkin', 'cosserat', 'constant_curvature']
 STATIC_METHODS: tuple[str, ...] = ('ritz', 'ritz_galerkin', 'cosserat', 'constant_curvature')
-POINTS_PER_MODULE = (3, 4, 5)
-
-
-def as_float_array(value: ArrayLike, name: str) -> Array:
-    """np.asarray(value, dtype=float), raising ConfigError naming the argument when it is not numeric."""
-    if type(value) is np.ndarray and value.dtype == np.float64:
-        return value  # the common case, without numpy's conversion machinery
-    try:
-        return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        msg = f'`{name}` must be an array of numbers, got {value!r}'
-        raise ConfigError(msg) from None
-
-
-def _all_finite(arr: Array) -> bool:
-    """Whether every entry is finite (for the few entries of an input, cheaper than np.isfinite)."""
-    return all(map(math.isfinite, arr.ravel().tolist()))
-
-
-def as_vector3(value: ArrayLike, name: str) -> Array:
-    """Coerce a finite 3-vector, or raise ConfigError naming the argument."""
-    arr = as_float_array(value, name)
-    if arr.shape != (3,):
-        msg = f'`{name}` must have shape (3,), got {arr.shape}'
-        raise ConfigError(msg)
-    if not _all_finite(arr):
-        msg = f'`{name}` must be finite, got {arr.tolist()}'
-        raise ConfigError(msg)
-    return arr
+__all__ = ['POINTS_PER_MODULE', 'STATIC_METHODS', 'Manipulator', 'as_float_array', 'as_vector3']
 
 
 class Manipulator:
@@ -113,7 +83,7 @@ class Manipulator:
             msg = (f'`pressures` must have shape ({self.n_modules}, 3) or ({self.n_inputs},) for '
                    f'{self.n_modules} module(s), got {arr.shape}')
             raise ConfigError(msg)
-        if not _all_finite(arr):
+        if not all_finite(arr):
             msg = f'`pressures` must be finite, got {arr.ravel().tolist()}'
             raise ConfigError(msg)
         return arr.reshape(self.n_modules, 3)
@@ -156,7 +126,7 @@ class Manipulator:
         start = None
         if q0 is not None:
             start = as_float_array(q0, 'q0')
-            if start.shape != (grid.n_q,) or not _all_finite(start):
+            if start.shape != (grid.n_q,) or not all_finite(start):
                 msg = f'`q0` must be a finite array of shape ({grid.n_q},), got shape {start.shape}'
                 raise ConfigError(msg)
         if method in ('ritz', 'ritz_galerkin'):
@@ -183,5 +153,4 @@ class Manipulator:
         Returns:
             The trajectory: t (T,), q (T, n_states), tip_position (T, 3).
         """
-        from flop_ros.model.dynamics import simulate
         return simulate(self, duration, pressures, tip_force, tip_torque, dt=dt, q0=q0, **options)

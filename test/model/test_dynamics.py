@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from flop_ros.model import Manipulator, ModuleParams
-from flop_ros.model.dynamics import RitzDynamics, RitzSystem, simulate
-from flop_ros.model.integrators import integrate_solve_ivp
+from flop_ros.model.dynamics import RitzDynamics, RitzSystem, integrate_solve_ivp, simulate
 from flop_ros.model.series import Series
 from test.model.oracles import assert_forces_are_minus_energy_gradient, energy_history, near_state
 
@@ -372,15 +371,28 @@ def test_bad_step_inputs_raise_value_error(kwargs, name):
     np.testing.assert_array_equal(np.concatenate([dyn.q, dyn.v]), y0)
 
 
-def test_step_takes_every_form_of_the_pressures_alike():
-    """The float64 fast path and the converted forms (list, (n_modules, 3), int, strided) step identically."""
-    base = np.array([100e3, 0.0, 60e3, 0.0, 20e3, 0.0])
-    forms = [base, list(base), base.reshape(2, 3), base.astype(np.int64), np.repeat(base, 2)[::2]]
+def _input_forms(base):
+    """The forms a caller may pass for one input: float64 flat, (n_modules, 3), list, nested list, tuple, int,
+    float32 (exact values), read-only and strided arrays."""
+    read_only = base.copy()
+    read_only.flags.writeable = False
+    grid = base.reshape(-1, 3)
+    return [base, grid, list(base), grid.tolist(), tuple(base.tolist()), base.astype(np.int64),
+            base.astype(np.float32), read_only, np.repeat(base, 2)[::2]]
+
+
+@pytest.mark.parametrize(('n_modules', 'shear'), [(1, False), (2, False), (1, True), (2, True)])
+def test_every_input_form_steps_bit_identically(n_modules, shear):
+    """Every form of the pressures and the tip load (`_input_forms`) gives the float64 path's state exactly."""
+    robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)
+    base = np.tile([100e3, 0.0, 60e3], n_modules)
+    force = np.array([0.0, 0.25, -0.5])
+    force_forms = [force, list(force), tuple(force.tolist()), force.astype(np.float32)]
     states = []
-    for pressures in forms:
-        dyn = RitzDynamics(Manipulator([ModuleParams.stiff_flop()] * 2))
+    for i, pressures in enumerate(_input_forms(base)):
+        dyn = RitzDynamics(robot, shear=shear)
         for _ in range(3):
-            dyn.step(1e-3, pressures, tip_force=np.array([0.0, 0.1, 0.0]))
+            dyn.step(1e-3, pressures, tip_force=force_forms[i % len(force_forms)])
         states.append(np.concatenate([dyn.q, dyn.v]))
         assert dyn.t == pytest.approx(3e-3)
     for state in states[1:]:
@@ -388,14 +400,36 @@ def test_step_takes_every_form_of_the_pressures_alike():
     assert np.linalg.norm(states[0][:dyn.system.n_q] - dyn.system.straight_q()) > 1e-6
 
 
+@pytest.mark.parametrize('shear', [False, True])
+def test_simulate_takes_every_input_form_alike(shear):
+    """Constants of any form, and functions returning any form, give one trajectory bit for bit."""
+    robot = Manipulator([ModuleParams.stiff_flop()])
+    base = np.array([60e3, 0.0, 0.0])
+    runs = [robot.simulate(0.01, form, dt=1e-3, shear=shear) for form in _input_forms(base)[:5]]
+    runs.append(robot.simulate(0.01, lambda t: [[60e3, 0, 0]], tip_force=lambda t: (0, 0, 0), dt=1e-3, shear=shear))
+    runs.append(robot.simulate(0.01, base, tip_force=[0, 0, 0], tip_torque=np.zeros(3, dtype=np.int64), dt=1e-3,
+                               shear=shear))
+    for run in runs:
+        assert run.status == 'finished' and run.q.shape == runs[0].q.shape
+        np.testing.assert_array_equal(run.q, runs[0].q)
+        np.testing.assert_array_equal(run.v, runs[0].v)
+
+
 def test_bad_options_raise_value_error():
     robot = Manipulator([ModuleParams.stiff_flop()])
     for kwargs, name in [({'points_per_module': 6}, 'points_per_module'), ({'method': 'euler'}, 'method'),
                          ({'axial_law': 'mooney'}, 'axial_law'), ({'damping': 'none'}, 'damping'),
-                         ({'jacobian_every': 0}, 'jacobian_every')]:
+                         ({'jacobian_every': 0}, 'jacobian_every'), ({'points_per_module': 3.0}, 'points_per_module'),
+                         ({'points_per_module': True}, 'points_per_module'),
+                         ({'jacobian_every': True}, 'jacobian_every'), ({'gauss_points': 4.0}, 'gauss_points'),
+                         ({'jacobian_move': True}, 'jacobian_move')]:
         with pytest.raises(ValueError, match=name):
             RitzDynamics(robot, **kwargs)
     with pytest.raises(ValueError, match='duration'):
         simulate(robot, -1.0, np.zeros(3))
+    with pytest.raises(ValueError, match='duration'):  # a run beyond MAX_SIMULATE_STEPS is refused, not started
+        simulate(robot, 1e4, np.zeros(3), dt=1e-4)
+    with pytest.raises(ValueError, match='dt'):
+        simulate(robot, 1.0, np.zeros(3), dt=True)
     with pytest.raises(ValueError, match='q0'):
         RitzDynamics(robot).equilibrium(np.zeros(3), q0=np.zeros(5))
