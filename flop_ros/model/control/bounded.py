@@ -13,6 +13,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import lsq_linear
 
+from flop_ros.model.control import _kernels as _kn
+
 Array = NDArray[np.float64]
 
 
@@ -61,48 +63,31 @@ def bounded_lsq(A: ArrayLike, b: ArrayLike, lower: ArrayLike, upper: ArrayLike, 
         (x, iterations), x of shape (n,) inside the bounds.
     """
     a_mat, rhs = np.asarray(A, dtype=float), np.asarray(b, dtype=float)
-    lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    lo = np.ascontiguousarray(lower, dtype=float)
+    hi = np.ascontiguousarray(upper, dtype=float)
     n = a_mat.shape[1]
-    hess = a_mat.T @ a_mat
-    grad0 = a_mat.T @ rhs
-    x_free = np.linalg.solve(hess, grad0)
-    if np.all(x_free >= lo) and np.all(x_free <= hi):
-        return x_free, 0  # the unconstrained minimiser is inside: the common case
-    x = np.clip(x_free if x0 is None else np.asarray(x0, dtype=float), lo, hi)
-    width = np.maximum(hi - lo, 1e-300)
-    state = np.zeros(n, dtype=np.int8)  # -1 on the lower bound, +1 on the upper one, 0 free
-    state[x <= lo] = -1
-    state[x >= hi] = 1
-    scale = float(np.max(np.abs(np.diag(hess)))) * float(np.max(width)) + float(np.max(np.abs(grad0))) + 1e-300
-    for it in range(1, max_iter + 1):
-        free = state == 0
-        trial = np.where(state < 0, lo, np.where(state > 0, hi, x))
-        if np.any(free):
-            fixed = ~free
-            rhs_f = grad0[free] - hess[np.ix_(free, fixed)] @ trial[fixed]
-            trial[free] = np.linalg.solve(hess[np.ix_(free, free)], rhs_f)
-        inside = (trial >= lo - 1e-12 * width) & (trial <= hi + 1e-12 * width)
-        if np.all(inside):
-            x = np.clip(trial, lo, hi)
-            g = hess @ x - grad0  # gradient of |Ax - b|^2 / 2
-            # KKT: on the lower bound the gradient must be >= 0, on the upper one <= 0
-            wrong = np.where(state < 0, -g, np.where(state > 0, g, 0.0))
-            j = int(np.argmax(wrong))
-            if wrong[j] <= 1e-12 * scale:
-                return x, it
-            state[j] = 0
-        else:
-            d = trial - x
-            with np.errstate(divide='ignore', invalid='ignore'):
-                steps = np.where(d < 0, (lo - x) / d, np.where(d > 0, (hi - x) / d, np.inf))
-            steps = np.where(free, steps, np.inf)
-            j = int(np.argmin(steps))
-            alpha = float(min(1.0, max(0.0, steps[j])))
-            x = np.clip(x + alpha * d, lo, hi)
-            state[j] = -1 if d[j] < 0 else 1
-            x[j] = lo[j] if d[j] < 0 else hi[j]
+    start = np.zeros(n) if x0 is None else np.ascontiguousarray(x0, dtype=float)
+    x = np.empty(n)
+    iterations = _kn.active_set(np.ascontiguousarray(a_mat.T @ a_mat), np.ascontiguousarray(a_mat.T @ rhs), lo, hi,
+                                start, x0 is not None, max_iter, x)
+    if iterations >= 0:
+        return x, int(iterations)
     res = lsq_linear(a_mat, rhs, bounds=(lo, hi), method='bvls')
     return np.clip(np.asarray(res.x, dtype=float), lo, hi), max_iter
+
+
+def normal_equations_bvls(hess: Array, grad: Array, lower: Array, upper: Array) -> Array | None:
+    """The cycling fallback: min x^T H x / 2 - g^T x in the box by scipy BVLS on R x = R^-T g (H = R^T R).
+
+    Returns None when H is not positive definite.
+    """
+    try:
+        r_mat = np.linalg.cholesky(hess).T
+    except np.linalg.LinAlgError:
+        return None
+    res = lsq_linear(r_mat, np.linalg.solve(r_mat.T, grad), bounds=(lower, upper), method='bvls')
+    out: Array = np.clip(np.asarray(res.x, dtype=float), lower, upper)
+    return out
 
 
 def bounded_task_solve(M: ArrayLike, h: ArrayLike, B_inputs: ArrayLike, A1: ArrayLike, b: ArrayLike,
@@ -137,38 +122,47 @@ def bounded_task_solve(M: ArrayLike, h: ArrayLike, B_inputs: ArrayLike, A1: Arra
 
     Returns:
         The solution; an unreachable task is reported (feasible False, the residual) and never raises.
+
+    Raises:
+        numpy.linalg.LinAlgError: M or the regularised normal equations are not positive definite.
     """
-    m_arr, h_arr = np.asarray(M, dtype=float), np.asarray(h, dtype=float)
-    b_in, a1, rhs = np.asarray(B_inputs, dtype=float), np.atleast_2d(np.asarray(A1, dtype=float)), \
-        np.atleast_1d(np.asarray(b, dtype=float))
-    lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-    n_u = b_in.shape[1]
-    sol = np.linalg.solve(m_arr, np.column_stack([b_in, h_arr]))
-    gain = a1 @ sol[:, :n_u]  # G = A1 M^-1 B
-    drift = a1 @ sol[:, n_u]  # A1 M^-1 h
-    target = rhs - drift
-    norms = np.linalg.norm(gain, axis=1)
-    norms = np.where(norms > 0.0, norms, 1.0)
-    rows, rhs_rows = [gain / norms[:, None]], [target / norms]
+    m_arr, h_arr = np.ascontiguousarray(M, dtype=float), np.ascontiguousarray(h, dtype=float)
+    b_in = np.ascontiguousarray(B_inputs, dtype=float)
+    a1 = np.ascontiguousarray(np.atleast_2d(np.asarray(A1, dtype=float)))
+    rhs = np.ascontiguousarray(np.atleast_1d(np.asarray(b, dtype=float)))
+    lo, hi = np.ascontiguousarray(lower, dtype=float), np.ascontiguousarray(upper, dtype=float)
+    n_q, n_u = b_in.shape
+    n_t = a1.shape[0]
     if extra_rows is not None:
-        e_rows = np.atleast_2d(np.asarray(extra_rows, dtype=float))
-        e_rhs = np.atleast_1d(np.asarray(extra_rhs, dtype=float))
-        w = np.ones(e_rows.shape[0]) if extra_weights is None else np.broadcast_to(
+        e_rows = np.ascontiguousarray(np.atleast_2d(np.asarray(extra_rows, dtype=float)))
+        e_rhs = np.ascontiguousarray(np.atleast_1d(np.asarray(extra_rhs, dtype=float)))
+        weights = np.ones(e_rows.shape[0]) if extra_weights is None else np.broadcast_to(
             np.asarray(extra_weights, dtype=float), (e_rows.shape[0],))
-        rows.append(w[:, None] * e_rows)
-        rhs_rows.append(w * e_rhs)
+        w_rows, w_rhs = weights[:, None] * e_rows, weights * e_rhs  # the weights folded into the rows
     else:
         e_rows, e_rhs = np.zeros((0, n_u)), np.zeros(0)
-    ref = 0.5 * (lo + hi) if u_ref is None else np.asarray(u_ref, dtype=float)
-    rows.append(tikhonov * np.eye(n_u))
-    rhs_rows.append(tikhonov * ref)
-    u, iterations = bounded_lsq(np.vstack(rows), np.concatenate(rhs_rows), lo, hi, u0)
-    task_res = gain @ u - target
+        w_rows, w_rhs = e_rows, e_rhs
+    ref = 0.5 * (lo + hi) if u_ref is None else np.ascontiguousarray(u_ref, dtype=float)
+    start = np.zeros(n_u) if u0 is None else np.ascontiguousarray(u0, dtype=float)
+    u, qdd, task_res = np.empty(n_u), np.empty(n_q), np.empty(n_t)
+    hess, grad = np.empty((n_u, n_u)), np.empty(n_u)
+    sol, gain, target = np.empty((n_q, n_u + 1)), np.empty((n_t, n_u + 1)), np.empty(n_t)
+    iterations = _kn.task_solve(m_arr, h_arr, b_in, a1, rhs, lo, hi, np.ascontiguousarray(w_rows),
+                                np.ascontiguousarray(w_rhs), 1.0, float(tikhonov), ref, start, u0 is not None, u, qdd,
+                                task_res, hess, grad, sol, gain, target)
+    if iterations == _kn.NOT_CONVERGED:
+        fallback = normal_equations_bvls(hess, grad, lo, hi)
+        if fallback is not None:
+            u = fallback
+            _kn.finish_task(sol, gain, target, u, qdd, task_res)
+            iterations = 100
+    if iterations < 0:
+        raise np.linalg.LinAlgError('bounded_task_solve: the mass matrix or the task normal equations are not '
+                                    'positive definite')
     residual = float(np.linalg.norm(task_res))
     span = np.maximum(hi - lo, 1e-300)
     at_lo, at_hi = u <= lo + 1e-9 * span, u >= hi - 1e-9 * span
-    qdd = sol[:, n_u] + sol[:, :n_u] @ u
     return BoundedSolution(inputs=u, acceleration=qdd, task_residual=task_res, residual=residual,
                            extra_residual=e_rows @ u - e_rhs, at_lower=at_lo, at_upper=at_hi,
                            saturated=bool(np.any(at_lo | at_hi)), feasible=residual <= feasibility_tol,
-                           iterations=iterations)
+                           iterations=int(iterations))

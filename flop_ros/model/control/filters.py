@@ -14,25 +14,27 @@ Array = NDArray[np.float64]
 
 
 def prefilter(state: Array | None, dt: float, setpoint: Array, velocity: Array | None, acceleration: Array | None,
-               tau: float) -> tuple[Array | None, Array, Array, Array]:
+              tau: float) -> tuple[Array | None, Array, Array, Array]:
     """The reference (state, x, v, a) of a setpoint.
 
-    Its own derivatives when given (or tau = 0), else a critically damped 2nd-order prefilter with
-    time constant tau [s]; state = the prefilter's (x, v), None = unset.
+    Its own derivatives when given (or tau = 0), else the critically damped 2nd-order prefilter
+    x'' = w^2 (s - x) - 2 w x' (w = 1/tau [1/s]) with the setpoint held over dt, discretised exactly
+    (`_kernels.prefilter_step`: stable at any tick interval); state = the prefilter's (x, v), None = unset.
     """
     if velocity is not None or tau <= 0.0:
         v = np.zeros_like(setpoint) if velocity is None else velocity
         a = np.zeros_like(setpoint) if acceleration is None else acceleration
         return None, setpoint, v, a
     if state is None:
-        state = np.array([setpoint, np.zeros_like(setpoint)])
+        return np.array([setpoint, np.zeros_like(setpoint)]), setpoint, np.zeros_like(setpoint), np.zeros_like(setpoint)
     w = 1.0 / tau
     x_r, v_r = state
-    # critically damped 2nd order, semi-implicit Euler (stable for dt w < 2)
-    a_r = w * w * (setpoint - x_r) - 2.0 * w * v_r
-    v_new = v_r + dt * a_r
-    x_new = x_r + dt * v_new
-    return np.array([x_new, v_new]), x_new, v_new, a_r
+    y = x_r - setpoint
+    c = v_r + w * y
+    decay = math.exp(-w * dt)
+    y_new, v_new = (y + c * dt) * decay, (v_r - w * c * dt) * decay
+    x_new = setpoint + y_new
+    return np.array([x_new, v_new]), x_new, v_new, -w * w * y_new - 2.0 * w * v_new
 
 
 class StateVariableFilter:

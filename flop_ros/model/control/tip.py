@@ -26,10 +26,18 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from flop_ros.model.control._validation import axes_indices, check_positive, vec3
+from flop_ros.model.control import _kernels as _kn
+from flop_ros.model.control._validation import (
+    axes_indices,
+    check_node,
+    check_positive,
+    finite_time,
+    node_pairs,
+    tick_failure,
+    vec3,
+)
 from flop_ros.model.control.augmented import ModelTerms
-from flop_ros.model.control.bounded import bounded_task_solve
-from flop_ros.model.control.filters import prefilter
+from flop_ros.model.control.bounded import normal_equations_bvls
 from flop_ros.model.control.linearisation import TaskLinearisation, transmission_zeros
 from flop_ros.model.dynamics import RitzDynamics, RitzSystem
 from flop_ros.model.errors import ConfigError
@@ -145,6 +153,14 @@ class ControllerParams:
         if not self.p_min < self.p_max:
             msg = f'`p_min` ({self.p_min}) must be below `p_max` ({self.p_max})'
             raise ConfigError(msg)
+        if self.common_mode is not None:
+            values = self.common_mode if isinstance(self.common_mode, tuple) else (self.common_mode,)
+            if not values or not all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+                                     and self.p_min <= c <= self.p_max for c in values):
+                msg = (f'`common_mode` must be a pressure [Pa] in [p_min, p_max] or a tuple of them (one per '
+                       f'module), got {self.common_mode!r}')
+                raise ConfigError(msg)
+        check_node(self.node, 'node')
         axes_indices(self.axes, 'axes')
         if self.anti_windup not in ('freeze', 'back_calculation', 'none'):
             msg = f"`anti_windup` must be 'freeze', 'back_calculation' or 'none', got {self.anti_windup!r}"
@@ -173,6 +189,9 @@ class ControlOutput:
         integral: the error integral, shape (n_nodes n_axes,) [m s].
         force_command: tip force used by the model ('force' mode: setpoint + PI), shape (3,) [N].
         common_mode_error: mean(p_k) - c_k per module, shape (n_modules,) [Pa] (empty without the rows).
+        held: the tick could not be computed (the model undefined at the measured state, a solve
+            breakdown): `pressures` are the previous tick's, the controller state is unchanged.
+        message: why the tick was held ('' otherwise).
     """
 
     pressures: Array
@@ -184,6 +203,8 @@ class ControlOutput:
     integral: Array
     force_command: Array
     common_mode_error: Array
+    held: bool = False
+    message: str = ''
 
 
 class TipController:
@@ -213,28 +234,17 @@ class TipController:
     """
 
     def __init__(self, robot: Manipulator, params: ControllerParams | None = None, points_per_module: int = 3,
-                 damping: Literal['lumped', 'distributed'] = 'lumped') -> None:
+                 damping: Literal['lumped', 'distributed'] = 'lumped', shear: bool = False) -> None:
         self.params = ControllerParams() if params is None else params
         scale = self.params.model_youngs_scale
         model = robot if scale == 1.0 else Manipulator(
             [replace(m, youngs_modulus=m.youngs_modulus * scale) for m in robot.modules], gravity=robot.gravity,
             stretch_softening=robot.stretch_softening)
-        self.system = RitzSystem(model, points_per_module, damping=damping)
+        self.system = RitzSystem(model, points_per_module, damping=damping, shear=shear)
         self.terms = ModelTerms(self.system)
         par, system = self.params, self.system
         n_mod = system.n_modules
-        pairs: list[tuple[int, int]]
-        if par.node is None:
-            pairs = [(n_mod - 1, points_per_module - 1)]
-        elif len(par.node) == 2 and all(isinstance(x, (int, np.integer)) for x in par.node):
-            pairs = [(int(par.node[0]), int(par.node[1]))]  # type: ignore[arg-type]
-        else:
-            pairs = [(int(m), int(n)) for m, n in par.node]  # type: ignore[misc]
-        for module, node in pairs:
-            if not (0 <= module < n_mod and 1 <= node <= points_per_module - 1):
-                msg = (f'`node` must be (module in [0, {n_mod - 1}], node in [1, {points_per_module - 1}]) or a '
-                       f'tuple of such pairs, got {par.node}')
-                raise ConfigError(msg)
+        pairs = node_pairs(par.node, n_mod, points_per_module)
         self.nodes = [system.series.node_index(m, n) for m, n in pairs]
         self._axes = axes_indices(par.axes, 'axes')
         if par.mode == 'force' and self.nodes != [self.terms.tip]:
@@ -244,7 +254,8 @@ class TipController:
             np.zeros(0, dtype=np.intp)
         self._is_force_axis = np.tile(np.isin(self._axes, self._force_axes), len(self.nodes))
         n_in = 3 * n_mod
-        task_index = np.array([sl.start + a for sl in self.nodes for a in self._axes], dtype=np.intp)
+        task_index = np.array([sl.start + a for sl in self.nodes for a in self._axes], dtype=np.int64)
+        self._task_index = task_index
         self._task_rows = np.zeros((len(task_index), system.n_q))
         self._task_rows[np.arange(len(task_index)), task_index] = 1.0
         self._lower, self._upper = np.full(n_in, par.p_min), np.full(n_in, par.p_max)
@@ -252,10 +263,11 @@ class TipController:
             self._cm_rows, self._cm = None, None
             self._p_ref = 0.5 * (self._lower + self._upper)
         else:
-            cm = np.broadcast_to(np.asarray(par.common_mode, dtype=float), (n_mod,)).copy()
-            if np.any(cm < par.p_min) or np.any(cm > par.p_max):
-                msg = f'`common_mode` {cm.tolist()} must lie in [p_min, p_max]'
+            cm = np.asarray(par.common_mode, dtype=float).reshape(-1)
+            if cm.shape[0] not in (1, n_mod):
+                msg = f'`common_mode` must be one pressure or one per module ({n_mod}), got {par.common_mode!r}'
                 raise ConfigError(msg)
+            cm = np.broadcast_to(cm, (n_mod,)).copy()
             self._cm = cm
             self._cm_rows = np.kron(np.eye(n_mod), np.full((1, 3), 1.0 / 3.0))
             self._p_ref = np.repeat(cm, 3)
@@ -293,7 +305,7 @@ class TipController:
         first order.
         """
         system = self.system
-        dyn = RitzDynamics(system.robot, system.points_per_module, damping=system.damping)
+        dyn = RitzDynamics(system.robot, system.points_per_module, damping=system.damping, shear=system.shear)
         eq = dyn.equilibrium(self._p_ref)
         if not eq.converged:
             return None
@@ -316,21 +328,61 @@ class TipController:
                                  damping=-system.evaluate(eq.q, zero, loads).damping, pressure=terms.pressure,
                                  directions=directions)
 
+    def _compile_task(self) -> None:
+        """The constant arrays of the compiled tick (`_kernels.tip_tick`) and its state and output buffers."""
+        par, system = self.params, self.system
+        n_t, n_in, n_q = self._task_rows.shape[0], self._lower.shape[0], system.n_q
+        self._task_q = self._task_index
+        self._ref_index = np.array([3 * (r // len(self._axes)) + self._axes[r % len(self._axes)] for r in range(n_t)],
+                                   dtype=np.intp)
+        force_components = np.isin(np.arange(3), self._force_axes)
+        self._is_force = np.concatenate([self._is_force_axis, force_components]).astype(np.int64)
+        terms = self.terms
+        self._p_cols = np.ascontiguousarray(np.flatnonzero(np.any(terms.per_pressure != 0.0, axis=1)), dtype=np.int64)
+        self._per_p = np.ascontiguousarray(terms.per_pressure[self._p_cols])
+        self._load_map = np.ascontiguousarray(np.column_stack([terms.per_force, terms.per_torque]))
+        cfg = np.zeros(_kn.N_CFG)
+        cfg[[_kn.KP, _kn.KD, _kn.KI]] = par.kp, par.kd, par.ki
+        cfg[_kn.VELOCITY_FILTER], cfg[_kn.REFERENCE_FILTER] = par.velocity_filter, par.reference_filter
+        cfg[_kn.ANTI_WINDUP] = {'freeze': _kn.FREEZE, 'back_calculation': _kn.BACK_CALCULATION,
+                                'none': _kn.NO_ANTI_WINDUP}[par.anti_windup]
+        cfg[_kn.TRACKING_TIME], cfg[_kn.INTEGRAL_LIMIT] = par.tracking_time, par.integral_limit
+        cfg[_kn.FEASIBILITY_TOL], cfg[_kn.EXTRA_WEIGHT] = par.feasibility_tol, par.common_mode_weight
+        cfg[_kn.TIKHONOV], cfg[_kn.FORCE_MODE] = par.regularization, float(par.mode == 'force')
+        cfg[[_kn.FORCE_KP, _kn.FORCE_KI, _kn.CONTACT_KP, _kn.CONTACT_KD]] = par.force_kp, par.force_ki, \
+            par.contact_kp, par.contact_kd
+        self._cfg = cfg
+        self._extra = np.zeros((0, n_in)) if self._extra_rows is None else np.ascontiguousarray(self._extra_rows)
+        self._extra_e = np.zeros(0) if self._extra_rhs is None else np.ascontiguousarray(self._extra_rhs)
+        offsets = _kn.tip_offsets(n_t, n_in, n_q)
+        self._offsets = offsets
+        self._state = np.zeros(offsets[7])
+        self._out = np.zeros(offsets[-1])
+        self._forces = np.zeros(13)
+        self._no_derivative = np.zeros(n_t)
+
     def reset(self, pressures: ArrayLike | None = None) -> None:
         """Clear the integrals, filters and the warm start (optionally seeding it with `pressures` [Pa])."""
-        self._integral = np.zeros(self._task_rows.shape[0])
-        self._force_integral = np.zeros(3)
+        p_prev = self._p_ref.copy() if pressures is None else self.system.pressures_vector(pressures)
+        if not hasattr(self, '_state'):
+            self._compile_task()
+        self._state[:] = 0.0
+        s_pp = self._offsets[5]
+        self._state[s_pp:s_pp + p_prev.shape[0]] = np.clip(p_prev, self._lower, self._upper)
         self._t: float | None = None
-        self._v_filt: Array | None = None
-        self._ref_state: Array | None = None  # (x, v) of the reference prefilter, shape (2, n_nodes, 3)
-        self._p_prev = self._p_ref.copy() if pressures is None else self.system.pressures_vector(pressures)
+        self._last: ControlOutput | None = None
 
-    def _reference(self, dt: float, setpoint: Array, velocity: Array | None,
-                   acceleration: Array | None) -> tuple[Array, Array, Array]:
-        """Reference position, velocity, acceleration of the node (prefiltered when derivatives are absent)."""
-        self._ref_state, x, v, a = prefilter(self._ref_state, dt, setpoint, velocity, acceleration,
-                                              self.params.reference_filter)
-        return x, v, a
+    @property
+    def _integral(self) -> Array:
+        """The error integral per task row [m s] (a view of the compiled tick's state)."""
+        n_t = self._task_q.shape[0]
+        return self._state[:n_t]
+
+    @property
+    def _p_prev(self) -> Array:
+        """The previous tick's pressures [Pa] (the warm start and the held output of a rejected tick)."""
+        s_pp = self._offsets[5]
+        return self._state[s_pp:s_pp + self._lower.shape[0]]
 
     def update(self, t: float, q: ArrayLike, v: ArrayLike, setpoint: ArrayLike,
                setpoint_velocity: ArrayLike | None = None, setpoint_acceleration: ArrayLike | None = None, *,
@@ -339,98 +391,112 @@ class TipController:
         """One control tick at time t [s] with the measured state.
 
         Args:
-            t: time [s] (the integrals use the difference to the previous call).
+            t: time [s] (the integrals use the difference to the previous call; a step back counts as 0).
             q, v: measured state, shape (n_q,) [m], [m/s].
             setpoint: desired position of the controlled node in `flop_base`, shape (3,) [m], or
                 (n_nodes, 3) for several nodes (components not in `axes` are ignored).
             setpoint_velocity, setpoint_acceleration: its derivatives, same shape [m/s], [m/s^2];
-                without them the reference prefilter makes them.
+                without them the reference prefilter makes them (both or neither).
             tip_force: known (or estimated) external tip force the model compensates, shape (3,) [N].
             tip_torque: known external tip torque, shape (3,) [N m].
             force_setpoint: desired external tip force on the arm in `flop_base` ('force' mode), shape (3,) [N].
             measured_force: measured (or observed) external tip force ('force' mode), shape (3,) [N].
 
         Returns:
-            The pressures and the solve's status.
+            The pressures and the solve's status. A tick the model cannot compute (the EOM undefined
+            at the measured q, a solve breakdown) returns the previous pressures with `held` set and
+            its `message`, and leaves the state unchanged: the next good tick continues as if the
+            held one had not happened.
 
         Raises:
-            ConfigError: a malformed argument (the controller state is unchanged).
-            DynamicsError: the model is undefined at q.
+            ConfigError: a malformed or non-finite argument (named; the controller state is unchanged).
         """
-        par, system = self.params, self.system
+        system = self.system
+        t = finite_time(t)
         q_arr, v_arr = system.validated_state(q, 'q'), system.validated_state(v, 'v')
-        sp = self._node_array(setpoint, 'setpoint')
-        sp_v = None if setpoint_velocity is None else self._node_array(setpoint_velocity, 'setpoint_velocity')
-        sp_a = None if setpoint_acceleration is None else self._node_array(setpoint_acceleration,
-                                                                             'setpoint_acceleration')
-        f_known = np.zeros(3) if tip_force is None else vec3(tip_force, 'tip_force')
-        tau = np.zeros(3) if tip_torque is None else vec3(tip_torque, 'tip_torque')
-        f_sp = np.zeros(3) if force_setpoint is None else vec3(force_setpoint, 'force_setpoint')
-        f_meas = None if measured_force is None else vec3(measured_force, 'measured_force')
-        t = float(t)
-        dt = 0.0 if self._t is None else max(0.0, t - self._t)
-        self._t = t
-
-        x_node = np.array([q_arr[sl] for sl in self.nodes])
-        v_node = np.array([v_arr[sl] for sl in self.nodes])
-        if par.velocity_filter > 0.0 and self._v_filt is not None and dt > 0.0:
-            alpha = 1.0 - math.exp(-dt / par.velocity_filter)
-            self._v_filt = self._v_filt + alpha * (v_node - self._v_filt)
+        ref_index = self._ref_index
+        sp = self._node_array(setpoint, 'setpoint')[ref_index]
+        has_derivatives = setpoint_velocity is not None or setpoint_acceleration is not None
+        if has_derivatives:
+            zero = np.zeros(len(self.nodes) * 3)
+            sp_v = zero if setpoint_velocity is None else self._node_array(setpoint_velocity, 'setpoint_velocity')
+            sp_a = zero if setpoint_acceleration is None else self._node_array(setpoint_acceleration,
+                                                                                 'setpoint_acceleration')
+            sp_v, sp_a = sp_v[ref_index], sp_a[ref_index]
         else:
-            self._v_filt = v_node.copy()
-        x_ref, v_ref, a_ref = self._reference(dt, sp, sp_v, sp_a)
-        ax = self._axes
-        e, e_dot = (x_ref - x_node)[:, ax].ravel(), (v_ref - self._v_filt)[:, ax].ravel()
-        a_task = a_ref[:, ax].ravel()
-        pid = par.kp * e + par.kd * e_dot + par.ki * self._integral
-        demand = a_task + pid
-        f_cmd = f_known.copy()
-        if par.mode == 'force':
-            fa, contact = self._force_axes, self._is_force_axis
-            demand[contact] = (a_task + par.contact_kp * e + par.contact_kd * e_dot)[contact]
-            f_err = np.zeros(3) if f_meas is None else (f_sp - f_meas)
-            f_cmd[fa] = (f_sp + par.force_kp * f_err + par.force_ki * self._force_integral)[fa]
+            sp_v = sp_a = self._no_derivative
+        forces = self._forces
+        forces[:] = 0.0
+        for offset, value, name in ((0, tip_force, 'tip_force'), (3, tip_torque, 'tip_torque'),
+                                    (6, force_setpoint, 'force_setpoint'), (9, measured_force, 'measured_force')):
+            if value is not None:
+                forces[offset:offset + 3] = vec3(value, name)
+        forces[12] = float(measured_force is not None)
+        dt = 0.0 if self._t is None else max(0.0, t - self._t)
+        out = self._out
+        status = _kn.tip_tick(system.model, self._cfg, self._task_q, self._is_force, self._p_cols, self._load_map,
+                              self._per_p, self._lower, self._upper, self._p_ref, self._extra, self._extra_e, q_arr,
+                              v_arr, sp, sp_v, sp_a, has_derivatives, forces, dt, self._state, out)
+        if status == _kn.NOT_CONVERGED:
+            status = self._fallback_solve(dt)
+        if status < 0:
+            return self._held(status)
+        self._t = t
+        n_in, n_t = self._lower.shape[0], self._task_q.shape[0]
+        o_err, o_dem, o_fc, o_res = self._offsets[8:12]
+        p = out[:n_in].copy()
+        span = self._upper - self._lower
+        saturated = bool(np.any((p <= self._lower + 1e-9 * span) | (p >= self._upper - 1e-9 * span)))
+        residual = float(out[o_res])
+        cm_err = np.zeros(0) if self._cm_rows is None or self._cm is None else self._cm_rows @ p - self._cm
+        result = ControlOutput(pressures=p, saturated=saturated, feasible=residual <= self.params.feasibility_tol,
+                               residual=residual, error=out[o_err:o_err + n_t].copy(),
+                               demand=out[o_dem:o_dem + n_t].copy(), integral=self._integral.copy(),
+                               force_command=out[o_fc:o_fc + 3].copy(), common_mode_error=cm_err)
+        self._last = result
+        return result
 
-        terms = self.terms.at(q_arr, v_arr, None, f_cmd, tau, want_pressure=True)
-        assert terms.pressure is not None
-        cm_rows = self._cm_rows
-        sol = bounded_task_solve(terms.mass, terms.h, terms.pressure, self._task_rows, demand, self._lower,
-                                 self._upper, self._extra_rows, self._extra_rhs, par.common_mode_weight,
-                                 par.regularization, self._p_ref, self._p_prev, par.feasibility_tol)
-        p = sol.inputs
-        self._p_prev = p.copy()
+    def _fallback_solve(self, dt: float) -> int:
+        """The active set cycled: solve the tick's normal equations by scipy's BVLS, then commit the tick."""
+        n_in, n_t, n_q = self._lower.shape[0], self._task_q.shape[0], self.system.n_q
+        (_, _, _, _, _, _, _, _, _, _, _, o_res, o_qdd, o_tr, o_h, o_g, o_sol, o_gain, o_tg, o_new,
+         _) = self._offsets
+        out = self._out
+        hess = out[o_h:o_g].reshape(n_in, n_in)
+        u = normal_equations_bvls(hess, out[o_g:o_sol], self._lower, self._upper)
+        if u is None:
+            return _kn.NOT_DEFINITE
+        out[:n_in] = u
+        _kn.finish_task(out[o_sol:o_gain].reshape(n_q, n_in + 1), out[o_gain:o_tg].reshape(n_t, n_in + 1),
+                        out[o_tg:o_new], out[:n_in], out[o_qdd:o_tr], out[o_tr:o_h])
+        out[o_res + 1] = 100
+        _kn.tip_commit(self._cfg, self._is_force, dt, n_q, self._state, out, self._forces)
+        return 100
 
-        # anti-windup: integrate only while the task is met; back-calculation also bleeds off the unmet part
-        if dt > 0.0:
-            if sol.feasible or par.anti_windup == 'none':
-                self._integral = self._integral + dt * e
-            elif par.anti_windup == 'back_calculation' and par.ki > 0.0:
-                achieved = self._task_rows @ sol.acceleration
-                self._integral = self._integral + dt * (achieved - demand) / (par.ki * par.tracking_time)
-            if par.mode == 'force' and f_meas is not None and sol.feasible:
-                self._force_integral = self._force_integral + dt * (f_sp - f_meas)
-            if par.ki > 0.0:
-                lim = par.integral_limit / par.ki
-                self._integral = np.clip(self._integral, -lim, lim)
-            if par.mode == 'force':
-                self._integral[self._is_force_axis] = 0.0
-        cm_err = np.zeros(0) if cm_rows is None or self._cm is None else cm_rows @ p - self._cm
-        return ControlOutput(pressures=p.copy(), saturated=sol.saturated, feasible=sol.feasible,
-                             residual=sol.residual, error=e, demand=demand, integral=self._integral.copy(),
-                             force_command=f_cmd, common_mode_error=cm_err)
-
+    def _held(self, status: int) -> ControlOutput:
+        """The output of a tick the model could not compute: the previous pressures, flagged."""
+        n_t = self._task_q.shape[0]
+        message = tick_failure(status)
+        cm_err = np.zeros(0) if self._cm_rows is None or self._cm is None else self._cm_rows @ self._p_prev - self._cm
+        last = self._last
+        return ControlOutput(pressures=self._p_prev.copy(), saturated=False if last is None else last.saturated,
+                             feasible=False, residual=math.inf, error=np.zeros(n_t) if last is None else last.error,
+                             demand=np.zeros(n_t), integral=self._integral.copy(),
+                             force_command=self._forces[:3].copy(), common_mode_error=cm_err, held=True,
+                             message=message)
 
     def _node_array(self, value: ArrayLike, name: str) -> Array:
-        """A per-node array of shape (n_nodes, 3) from (3,) (one node) or (n_nodes, 3), or ConfigError."""
+        """A per-node array flattened to (3 n_nodes,) from (3,) (one node) or (n_nodes, 3), or ConfigError."""
         n_nodes = len(self.nodes)
         try:
             arr = np.asarray(value, dtype=float)
         except (TypeError, ValueError):
             msg = f'`{name}` must be an array of numbers, got {value!r}'
             raise ConfigError(msg) from None
-        if arr.shape == (3,) and n_nodes == 1:
-            arr = arr[None, :]
-        if arr.shape != (n_nodes, 3) or not np.all(np.isfinite(arr)):
+        if arr.shape != (3,) and arr.shape != (n_nodes, 3):
             msg = f'`{name}` must be a finite array of shape (3,) or ({n_nodes}, 3), got shape {arr.shape}'
             raise ConfigError(msg)
-        return arr
+        if arr.size != 3 * n_nodes or not math.isfinite(float(arr.sum())):
+            msg = f'`{name}` must be a finite array of shape (3,) or ({n_nodes}, 3), got {arr.tolist()}'
+            raise ConfigError(msg)
+        return arr.reshape(-1)
