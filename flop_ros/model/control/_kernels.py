@@ -21,6 +21,7 @@ from numba import njit
 from flop_ros.model import _dynamics_kernels as _k
 from flop_ros.model import _packed
 
+OK = _k.OK
 NOT_CONVERGED = -1
 NOT_DEFINITE = -2
 
@@ -544,3 +545,142 @@ def observer_step(model, q, v, loads, columns, combine, gravity, tip_q, b_tip, s
         if not (math.isfinite(q_new[i]) and math.isfinite(v_new[i])):
             return _k.NON_FINITE
     return _k.OK
+
+
+#: `cfg` entries of `observer_tick`
+(OBS_KP, OBS_KD, OBS_CUTOFF, OBS_ZETA, OBS_ACCEL_FILTER, OBS_FORCE_FILTER, OBS_INERTIAL_FILTER, OBS_AXIAL_FILTER,
+ OBS_AXIAL_LIMIT, OBS_AXIAL_PRIOR, OBS_AXIAL_DAMPING, OBS_MODE, OBS_SCALE_FILTER, OBS_SCALE_PRIOR, OBS_UNCERTAINTY,
+ OBS_SCALE_LO, OBS_SCALE_HI, OBS_MAX_STEP) = range(18)
+N_OBS_CFG = 18
+#: observer modes (`cfg[OBS_MODE]`)
+STIFFNESS, INTERNAL, DECOUPLED, COUPLED = 0, 1, 2, 3
+#: `observer_tick` state: filtered tip x, v, a; low-passed a; static and inertial force; then scalars
+(S_XF, S_VF, S_AF, S_AFILT, S_FSTAT, S_FINER) = (0, 3, 6, 9, 12, 15)
+S_FAXIAL, S_DBAR, S_SCALE, S_KAX, S_FILTER_SET, S_AFILT_SET, S_FSTAT_SET, S_FAXIAL_SET, S_DBAR_SET = range(18, 27)
+S_Q = 27  #: then q_hat (n_q) and v_hat (n_q)
+#: `observer_tick` out: force, raw force, stiffness sensitivity (3 each), then the model step's scratch
+O_FORCE, O_RAW, O_SENS, O_CORE = 0, 3, 6, 9
+
+
+@njit(cache=True)
+def _low_pass_gain(dt, tau):  # type: ignore[no-untyped-def]
+    """The exact first-order low-pass gain 1 - exp(-dt / tau) (1 for tau = 0)."""
+    return 1.0 - math.exp(-dt / tau) if tau > 0.0 else 1.0
+
+
+@njit(cache=True)
+def observer_tick(model, cfg, columns, combine, gravity, tip_q, load_map, x_m, p, tau, dt, restart, phi,  # type: ignore[no-untyped-def]
+                  state, out):
+    """One `ForceObserver` tick: the tip filter, Eq. 23 with the tip force unknown, the model step, the outputs.
+
+    tip_q: q indices of the tip's x, y, z; the first n_u (= combine's columns) are the task rows.
+    phi: exp(A dt) of the tip filter (`filters.second_order_transition`). Layouts: the S_* and O_*
+    offsets. The state is written only when the tick succeeds (returns OK); else it is unchanged.
+    """
+    n_q = (state.shape[0] - S_Q) // 2
+    n_ax = combine.shape[1]
+    new = state.copy()
+    mode = cfg[OBS_MODE]
+    decoupled, identify = mode == DECOUPLED, mode == STIFFNESS
+    w, z = cfg[OBS_CUTOFF], cfg[OBS_ZETA]
+    q_hat, v_hat = state[S_Q:S_Q + n_q], state[S_Q + n_q:S_Q + 2 * n_q]
+    for c in range(3):
+        if state[S_FILTER_SET] == 0.0 or restart:
+            new[S_XF + c], new[S_VF + c] = x_m[c], 0.0
+        elif dt > 0.0:
+            y = state[S_XF + c] - x_m[c]
+            new[S_XF + c] = x_m[c] + phi[0] * y + phi[1] * state[S_VF + c]
+            new[S_VF + c] = phi[2] * y + phi[3] * state[S_VF + c]
+        a_f = 0.0 if (state[S_FILTER_SET] == 0.0 or restart) else \
+            w * w * (x_m[c] - new[S_XF + c]) - 2.0 * z * w * new[S_VF + c]
+        new[S_AF + c] = a_f
+        if state[S_AFILT_SET] == 0.0 or cfg[OBS_ACCEL_FILTER] <= 0.0 or dt <= 0.0 or restart:
+            new[S_AFILT + c] = a_f
+        else:
+            new[S_AFILT + c] += _low_pass_gain(dt, cfg[OBS_ACCEL_FILTER]) * (a_f - state[S_AFILT + c])
+    new[S_FILTER_SET], new[S_AFILT_SET] = 1.0, 1.0
+    known = np.zeros(load_map.shape[1])  # [p, f_known, tau]
+    n_in = p.shape[0]
+    for i in range(n_in):
+        known[i] = p[i]
+    if decoupled:
+        known[n_in + 2] = cfg[OBS_AXIAL_PRIOR] + cfg[OBS_AXIAL_DAMPING] * (new[S_VF + 2] - v_hat[tip_q[2]])
+    elif identify:
+        known[n_in + 2] = cfg[OBS_AXIAL_PRIOR]
+    for c in range(3):
+        known[n_in + 3 + c] = tau[c]
+    loads = load_map @ known
+    b_tip = np.empty(n_ax)
+    for r in range(n_ax):
+        b_tip[r] = new[S_AFILT + r] + cfg[OBS_KD] * (new[S_VF + r] - v_hat[tip_q[r]]) + \
+            cfg[OBS_KP] * (new[S_XF + r] - q_hat[tip_q[r]])
+    core = out[O_CORE:O_CORE + 3 * n_ax]
+    step = min(dt, cfg[OBS_MAX_STEP])
+    status = observer_step(model, q_hat, v_hat, loads, columns, combine, gravity, tip_q[:n_ax], b_tip,
+                           state[S_SCALE] - 1.0 if identify else 0.0, step, new[S_Q:S_Q + n_q],
+                           new[S_Q + n_q:S_Q + 2 * n_q], core)
+    if status != _k.OK:
+        return status
+    f_raw, lam_b, sens = np.zeros(3), np.zeros(3), np.zeros(3)
+    for r in range(n_ax):
+        f_raw[r], lam_b[r] = core[r], core[n_ax + r]
+        sens[r] = cfg[OBS_UNCERTAINTY] * abs(core[2 * n_ax + r])
+    if identify:
+        _identify_scale(cfg, dt, core[2] - core[n_ax + 2], core[2 * n_ax + 2], new)
+        f_raw[2] += cfg[OBS_AXIAL_PRIOR]
+    if not decoupled:
+        lam_b[2] = 0.0  # the axial reading is slow-filtered as a whole below
+    if decoupled:
+        f_raw[2] = cfg[OBS_AXIAL_PRIOR] + state[S_KAX] * (new[S_XF + 2] - new[S_Q + tip_q[2]])
+    first = state[S_FSTAT_SET] == 0.0 or dt <= 0.0
+    a_s, a_i = _low_pass_gain(dt, cfg[OBS_FORCE_FILTER]), _low_pass_gain(dt, cfg[OBS_INERTIAL_FILTER])
+    for c in range(3):
+        f_stat = f_raw[c] - lam_b[c]
+        if first:
+            new[S_FSTAT + c], new[S_FINER + c] = f_stat, 0.0
+        else:
+            new[S_FSTAT + c] += a_s * (f_stat - state[S_FSTAT + c])
+            new[S_FINER + c] += a_i * (lam_b[c] - state[S_FINER + c])
+        out[O_FORCE + c] = new[S_FSTAT + c] + new[S_FINER + c]
+        out[O_RAW + c], out[O_SENS + c] = f_raw[c], sens[c]
+    new[S_FSTAT_SET] = 1.0
+    if state[S_FAXIAL_SET] == 0.0 or dt <= 0.0:
+        new[S_FAXIAL] = f_raw[2]
+    else:
+        new[S_FAXIAL] += _low_pass_gain(dt, cfg[OBS_AXIAL_FILTER]) * (f_raw[2] - state[S_FAXIAL])
+    new[S_FAXIAL_SET] = 1.0
+    out[O_FORCE + 2] = min(max(new[S_FAXIAL], -cfg[OBS_AXIAL_LIMIT]), cfg[OBS_AXIAL_LIMIT])
+    if dt <= 0.0:  # no model step on a repeated time: the state stays where it was
+        for i in range(2 * n_q):
+            new[S_Q + i] = state[S_Q + i]
+    for i in range(new.shape[0]):
+        if i != S_KAX and not math.isfinite(new[i]):  # k_ax is nan outside 'decoupled' mode
+            return _k.NON_FINITE
+    state[:] = new
+    return _k.OK
+
+
+@njit(cache=True)
+def _identify_scale(cfg, dt, n_static, d_n, new):  # type: ignore[no-untyped-def]
+    """Move s = E_plant / E_model toward the scale that zeroes the quasi-static internal axial force.
+
+    N_s is linear in s at the current state with slope d (the model's axial elastic force read at
+    the tip), so s - N_s / d zeroes it (a Newton step). The step is blended with the nominal s = 1
+    by w = d_bar^2 / (d_bar^2 + scale_prior_force^2) (d_bar: d low-passed), which weighs the
+    stretch reading against the prior by its conditioning, and s follows the blend through a
+    first-order low-pass (`scale_filter`); clamped to [scale_lo, scale_hi].
+    """
+    sf = cfg[OBS_SCALE_FILTER]
+    a = 1.0 - math.exp(-dt / sf) if (sf > 0.0 and dt > 0.0) else 1.0
+    if new[S_DBAR_SET] == 0.0:
+        new[S_DBAR] = d_n
+    else:
+        new[S_DBAR] += a * (d_n - new[S_DBAR])
+    new[S_DBAR_SET] = 1.0
+    if dt <= 0.0:
+        return
+    d_bar = new[S_DBAR]
+    w = d_bar * d_bar / (d_bar * d_bar + cfg[OBS_SCALE_PRIOR] ** 2) if d_bar != 0.0 else 0.0
+    s = new[S_SCALE]
+    target = w * (s - n_static / d_bar) + (1.0 - w) if w > 0.0 else 1.0
+    new[S_SCALE] = min(max(s + a * (target - s), cfg[OBS_SCALE_LO]), cfg[OBS_SCALE_HI])

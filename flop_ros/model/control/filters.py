@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import expm
 
 from flop_ros.model.control._validation import check_positive
 
@@ -37,11 +36,29 @@ def prefilter(state: Array | None, dt: float, setpoint: Array, velocity: Array |
     return np.array([x_new, v_new]), x_new, v_new, -w * w * y_new - 2.0 * w * v_new
 
 
+def second_order_transition(w: float, zeta: float, dt: float) -> tuple[float, float, float, float]:
+    """exp(A dt) of A = [[0, 1], [-w^2, -2 zeta w]] in closed form (under-, critically or over-damped)."""
+    sigma = zeta * w
+    decay = math.exp(-sigma * dt)
+    disc = zeta * zeta - 1.0
+    if abs(disc) < 1e-12:
+        c, s_over = 1.0, dt  # the limits cos -> 1, sin(w_d t)/w_d -> t
+    elif disc < 0.0:
+        w_d = w * math.sqrt(-disc)
+        c, s_over = math.cos(w_d * dt), math.sin(w_d * dt) / w_d
+    else:
+        w_d = w * math.sqrt(disc)
+        c, s_over = math.cosh(w_d * dt), math.sinh(w_d * dt) / w_d
+    return (decay * (c + sigma * s_over), decay * s_over, -decay * w * w * s_over, decay * (c - sigma * s_over))
+
+
 class StateVariableFilter:
     """Critically damped / Butterworth 2nd-order low-pass with its derivatives, per component.
 
-    x_f'' = w^2 (x - x_f) - 2 zeta w x_f', discretised exactly for a zero-order-held input. It gives a
-    consistent filtered position, velocity and acceleration of a measured signal.
+    x_f'' = w^2 (x - x_f) - 2 zeta w x_f', discretised exactly for a zero-order-held input
+    (`second_order_transition`): stable and exact at any step. It gives a consistent filtered
+    position, velocity and acceleration of a measured signal. `update` advances; `preview` computes
+    the step without keeping it, `commit` keeps the last preview (a caller that may reject the tick).
 
     Args:
         cutoff: natural frequency w [rad/s].
@@ -54,35 +71,51 @@ class StateVariableFilter:
         check_positive('damping', damping, allow_zero=False)
         self.cutoff, self.damping, self.size = float(cutoff), float(damping), size
         self._dt = -1.0
-        self._phi = np.eye(2)
-        self._gam = np.zeros(2)
+        self._phi = (1.0, 0.0, 0.0, 1.0)
         self.x = np.zeros(size)
         self.v = np.zeros(size)
         self.a = np.zeros(size)
         self._init = False
+        self._pending: tuple[Array, Array, Array] | None = None
 
     def reset(self, x: Array) -> None:
         """Start at rest at x."""
         self.x, self.v, self.a = x.astype(float).copy(), np.zeros(self.size), np.zeros(self.size)
         self._init = True
 
+    def preview(self, dt: float, x: Array, restart: bool = False) -> tuple[Array, Array, Array]:
+        """(x_f, v_f, a_f) after dt [s] with input x held over the step (restart: at rest at x), not kept."""
+        if not self._init or restart:
+            zero = np.zeros(self.size)
+            self._pending = (np.array(x, dtype=float), zero, zero.copy())
+            return self._pending
+        w, z = self.cutoff, self.damping
+        xs, vs = self.x, self.v
+        if dt > 0.0:
+            if dt != self._dt:
+                self._phi, self._dt = second_order_transition(w, z, dt), dt
+            p11, p12, p21, p22 = self._phi
+            y = self.x - x
+            xs = p11 * y
+            xs += x
+            xs += p12 * self.v
+            vs = p21 * y
+            vs += p22 * self.v
+        acc = x - xs
+        acc *= w * w
+        acc -= (2.0 * z * w) * vs
+        self._pending = (xs, vs, acc)
+        return self._pending
+
+    def commit(self) -> None:
+        """Keep the last `preview`."""
+        if self._pending is not None:
+            self.x, self.v, self.a = self._pending
+            self._init = True
+            self._pending = None
+
     def update(self, dt: float, x: Array) -> tuple[Array, Array, Array]:
         """Advance by dt [s] with input x (held over the step); returns (x_f, v_f, a_f)."""
-        if not self._init:
-            self.reset(x)
-            return self.x, self.v, self.a
-        if dt != self._dt:
-            w, z = self.cutoff, self.damping
-            a_mat = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
-            big = np.zeros((3, 3))
-            big[:2, :2] = a_mat * dt
-            big[1, 2] = w * w * dt
-            e = expm(big)
-            self._phi, self._gam, self._dt = e[:2, :2], e[:2, 2], dt
-        if dt > 0.0:
-            xs = self._phi[0, 0] * self.x + self._phi[0, 1] * self.v + self._gam[0] * x
-            vs = self._phi[1, 0] * self.x + self._phi[1, 1] * self.v + self._gam[1] * x
-            self.x, self.v = xs, vs
-        w, z = self.cutoff, self.damping
-        self.a = w * w * (x - self.x) - 2.0 * z * w * self.v
-        return self.x, self.v, self.a
+        out = self.preview(dt, x)
+        self.commit()
+        return out

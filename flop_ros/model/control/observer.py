@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from flop_ros.model.control._validation import check_positive, vec3
-from flop_ros.model.control.augmented import ModelTerms, augmented_solve
-from flop_ros.model.control.filters import StateVariableFilter
+from flop_ros.model.control import _kernels as _kn
+from flop_ros.model.control._validation import check_positive, finite_time, tick_failure, vec3
+from flop_ros.model.control.augmented import ModelTerms
+from flop_ros.model.control.filters import second_order_transition
 from flop_ros.model.dynamics import RitzDynamics, RitzSystem
 from flop_ros.model.errors import ConfigError
 from flop_ros.model.manipulator import Manipulator
@@ -55,6 +56,13 @@ class ObserverParams:
             force [N]: the model's axial elastic force at which the stretch reading and the nominal
             E count equally (the axial force uncertainty over the prior uncertainty of s, e.g.
             0.05 N / 0.1); see `ForceObserver`.
+        max_step: largest model step per tick [s]: a longer tick interval (a gap) advances the model
+            by max_step only (the explicit model step is stable at 1 ms, not at a 0.2 s gap); the
+            stabilisation then pulls the model onto the filtered tip.
+        outlier_distance, outlier_speed: a measurement farther than outlier_distance [m] +
+            outlier_speed [m/s] * dt from the filtered tip is rejected as an outlier (the tick is
+            held), up to `outlier_ticks` ticks in a row; a jump that persists longer is accepted as
+            the arm's position and restarts the tip filter there.
     """
 
     cutoff: float = 30.0
@@ -72,6 +80,10 @@ class ObserverParams:
     stiffness_uncertainty: float = 0.1
     scale_filter: float = 0.1
     scale_prior_force: float = 0.5
+    max_step: float = 1e-3
+    outlier_distance: float = 0.01
+    outlier_speed: float = 1.0
+    outlier_ticks: int = 3
 
     def __post_init__(self) -> None:
         check_positive('cutoff', self.cutoff, allow_zero=False)
@@ -84,6 +96,12 @@ class ObserverParams:
             raise ConfigError(msg)
         if self.axial not in ('stiffness', 'internal', 'decoupled', 'coupled'):
             msg = f"`axial` must be 'stiffness', 'internal', 'decoupled' or 'coupled', got {self.axial!r}"
+            raise ConfigError(msg)
+        check_positive('max_step', self.max_step, allow_zero=False)
+        check_positive('outlier_distance', self.outlier_distance, allow_zero=False)
+        check_positive('outlier_speed', self.outlier_speed)
+        if not (isinstance(self.outlier_ticks, int) and self.outlier_ticks >= 0):
+            msg = f'`outlier_ticks` must be a non-negative integer, got {self.outlier_ticks!r}'
             raise ConfigError(msg)
         if not (isinstance(self.stiffness_every, int) and self.stiffness_every >= 1):
             msg = f'`stiffness_every` must be a positive integer, got {self.stiffness_every!r}'
@@ -104,6 +122,9 @@ class ObserverOutput:
             error of `stiffness_uncertainty` at the current configuration [N], shape (3,): the
             conditioning per axis (before the 'stiffness' mode's correction).
         youngs_scale: identified E_plant / E_model ('stiffness' mode; 1 in the other modes).
+        held: the tick was rejected (an outlier, a measurement beyond the arm's reach, a model step
+            that failed): the previous estimate is returned and the observer state is unchanged.
+        message: why the tick was held ('' otherwise).
     """
 
     force: Array
@@ -112,6 +133,8 @@ class ObserverOutput:
     tip_model: Array
     stiffness_sensitivity: Array
     youngs_scale: float = 1.0
+    held: bool = False
+    message: str = ''
 
 
 class ForceObserver:
@@ -199,53 +222,102 @@ class ForceObserver:
     """
 
     def __init__(self, robot: Manipulator, params: ObserverParams | None = None, points_per_module: int = 3,
-                 damping: Literal['lumped', 'distributed'] = 'lumped') -> None:
+                 damping: Literal['lumped', 'distributed'] = 'lumped', shear: bool = False) -> None:
         self.params = ObserverParams() if params is None else params
-        self.system = RitzSystem(robot, points_per_module, damping=damping)
+        self.system = RitzSystem(robot, points_per_module, damping=damping, shear=shear)
         self.terms = ModelTerms(self.system)
-        self._dyn = RitzDynamics(robot, points_per_module, damping=damping)
+        self._dyn = RitzDynamics(robot, points_per_module, damping=damping, shear=shear)
         self.tip = self.terms.tip
         n_q = self.system.n_q
-        self._rows3 = np.zeros((3, n_q))
-        self._rows3[:, self.tip] = np.eye(3)
         self._axes = np.arange(2) if self.params.axial == 'decoupled' else np.arange(3)
-        self._rows = self._rows3[self._axes]
-        self.q_hat = self.system.straight_q()
-        self.v_hat = np.zeros(n_q)
-        self.axial_stiffness = math.nan
+        # the compiled model step: the loads columns of the unknowns and how they combine into C_u
+        terms = self.terms
+        force_cols = [int(np.flatnonzero(terms.per_force[:, c])[0]) for c in range(3)]
+        if self.params.axial in ('internal', 'stiffness'):  # lateral tip force, a uniform internal axial force
+            cols = force_cols[:2] + [int(r) for r in terms.axial_load_rows]
+            combine = np.zeros((len(cols), 3))
+            combine[0, 0] = combine[1, 1] = 1.0
+            combine[2:, 2] = 1.0
+        else:
+            cols = [force_cols[int(a)] for a in self._axes]
+            combine = np.eye(len(cols))
+        if not np.all([terms.per_force[force_cols[c], c] == 1.0 for c in range(3)]):
+            msg = 'the tip force does not enter RitzSystem.loads as a unit entry'
+            raise ConfigError(msg)
+        self._columns = np.array(cols, dtype=np.int64)
+        self._combine = combine
+        self._reach = 2.0 * float(sum(robot.lengths))
+        self._tip_q = np.array([self.tip.start + c for c in range(3)], dtype=np.int64)
+        self._load_map = np.ascontiguousarray(np.column_stack([terms.per_pressure, terms.per_force, terms.per_torque]))
+        par = self.params
+        cfg = np.zeros(_kn.N_OBS_CFG)
+        cfg[_kn.OBS_KP], cfg[_kn.OBS_KD] = par.kp, par.kd
+        cfg[_kn.OBS_CUTOFF], cfg[_kn.OBS_ZETA] = 2.0 * math.pi * par.cutoff, 1.0 / math.sqrt(2.0)
+        cfg[_kn.OBS_ACCEL_FILTER], cfg[_kn.OBS_FORCE_FILTER] = par.acceleration_filter, par.force_filter
+        cfg[_kn.OBS_INERTIAL_FILTER], cfg[_kn.OBS_AXIAL_FILTER] = par.inertial_filter, par.axial_filter
+        cfg[_kn.OBS_AXIAL_LIMIT], cfg[_kn.OBS_AXIAL_PRIOR] = par.axial_limit, par.axial_prior
+        cfg[_kn.OBS_AXIAL_DAMPING] = par.axial_damping
+        cfg[_kn.OBS_MODE] = {'stiffness': _kn.STIFFNESS, 'internal': _kn.INTERNAL, 'decoupled': _kn.DECOUPLED,
+                             'coupled': _kn.COUPLED}[par.axial]
+        cfg[_kn.OBS_SCALE_FILTER], cfg[_kn.OBS_SCALE_PRIOR] = par.scale_filter, par.scale_prior_force
+        cfg[_kn.OBS_UNCERTAINTY], cfg[_kn.OBS_MAX_STEP] = par.stiffness_uncertainty, par.max_step
+        cfg[_kn.OBS_SCALE_LO], cfg[_kn.OBS_SCALE_HI] = SCALE_RANGE
+        self._cfg = cfg
+        self._state = np.zeros(_kn.S_Q + 2 * n_q)
+        self._out = np.zeros(_kn.O_CORE + 3 * len(self._axes))
+        self._phi = np.array([1.0, 0.0, 0.0, 1.0])
+        self._phi_dt = -1.0
         self.reset()
+
+    @property
+    def q_hat(self) -> Array:
+        """The model's coordinates, shape (n_q,) [m] (a view of the observer state)."""
+        n_q = self.system.n_q
+        return self._state[_kn.S_Q:_kn.S_Q + n_q]
+
+    @property
+    def v_hat(self) -> Array:
+        """The model's rates, shape (n_q,) [m/s] (a view of the observer state)."""
+        n_q = self.system.n_q
+        return self._state[_kn.S_Q + n_q:_kn.S_Q + 2 * n_q]
+
+    @property
+    def youngs_scale(self) -> float:
+        """Identified s = E_plant / E_model ('stiffness' mode; 1 otherwise)."""
+        return float(self._state[_kn.S_SCALE])
+
+    @property
+    def axial_stiffness(self) -> float:
+        """k_ax [N/m] of the model's tip ('decoupled' mode; nan otherwise)."""
+        return float(self._state[_kn.S_KAX])
 
     def reset(self, q0: ArrayLike | None = None, v0: ArrayLike | None = None,
               pressures: ArrayLike | None = None, tip_torque: ArrayLike | None = None) -> None:
         """Restart the model (default: at rest in the equilibrium for `pressures` and the axial prior) and the filters.
 
         Raises:
-            ConfigError: a malformed argument.
+            ConfigError: a malformed argument (the observer is unchanged).
         """
         system, par = self.system, self.params
         p = np.zeros(3 * system.n_modules) if pressures is None else system.pressures_vector(pressures)
         tau = np.zeros(3) if tip_torque is None else vec3(tip_torque, 'tip_torque')
         prior = np.array([0.0, 0.0, par.axial_prior if par.axial in ('stiffness', 'decoupled') else 0.0])
-        if q0 is None:
+        q_start = None if q0 is None else system.validated_state(q0, 'q0')
+        v_start = np.zeros(system.n_q) if v0 is None else system.validated_state(v0, 'v0')
+        if q_start is None:
             eq = self._dyn.equilibrium(p, prior, tau)
-            self.q_hat = eq.q.copy() if eq.converged else system.straight_q()
-        else:
-            self.q_hat = system.validated_state(q0, 'q0').copy()
-        self.v_hat = np.zeros(system.n_q) if v0 is None else system.validated_state(v0, 'v0').copy()
-        self.filter = StateVariableFilter(2.0 * math.pi * par.cutoff)
-        self._a_filt: Array | None = None
-        self._f_static: Array | None = None
-        self._f_inertial = np.zeros(3)
-        self._f_axial: float | None = None
-        self._d_bar: float | None = None  # low-passed d = dN_s/ds, 'stiffness' mode
-        self.youngs_scale = 1.0
+            q_start = eq.q if eq.converged else system.straight_q()
+        self._state[:] = 0.0
+        self.q_hat[:], self.v_hat[:] = q_start, v_start
+        self._state[_kn.S_SCALE] = 1.0
+        self._state[_kn.S_KAX] = math.nan
         self._t: float | None = None
         self._ticks = 0
-        self._p_last, self._tau_last = p, tau
-        self.axial_stiffness = math.nan
         if par.axial == 'decoupled':
             self._refresh_axial_stiffness(p, prior, tau)
         self.force = np.zeros(3)
+        self._rejected = 0
+        self._last: ObserverOutput | None = None
 
     def _refresh_axial_stiffness(self, p: Array, f: Array, tau: Array) -> None:
         """k_ax = 1 / (K^-1)_zz at the tip, K = -dQ/dq at (q_hat, 0) with the current inputs."""
@@ -257,7 +329,7 @@ class ForceObserver:
         except np.linalg.LinAlgError:
             return
         if compliance > 0.0 and math.isfinite(compliance):
-            self.axial_stiffness = 1.0 / compliance
+            self._state[_kn.S_KAX] = 1.0 / compliance
 
     def update(self, t: float, tip_measured: ArrayLike, pressures: ArrayLike,
                tip_torque: ArrayLike | None = None) -> ObserverOutput:
@@ -277,103 +349,49 @@ class ForceObserver:
             DynamicsError: the model became undefined (q_hat degenerate).
         """
         par, system = self.params, self.system
+        t = finite_time(t)
         x_m = vec3(tip_measured, 'tip_measured')
         p = system.pressures_vector(pressures)
         tau = np.zeros(3) if tip_torque is None else vec3(tip_torque, 'tip_torque')
-        t = float(t)
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
+        if max(abs(x_m[0]), abs(x_m[1]), abs(x_m[2])) > self._reach:
+            return self._held(f'measurement {x_m.tolist()} m lies beyond the reach of the arm: rejected')
+        jump = float(np.abs(x_m - self._state[_kn.S_XF:_kn.S_XF + 3]).max()) if self._t is not None else 0.0
+        if jump > par.outlier_distance + par.outlier_speed * dt and self._rejected < par.outlier_ticks:
+            self._rejected += 1
+            return self._held(f'measurement {x_m.tolist()} m is {jump:.3g} m from the filtered tip: rejected as an '
+                              'outlier')
+        # a jump that persisted past the outlier ticks is the arm, not a glitch: restart the filter there
+        restart = 0 < par.outlier_ticks <= self._rejected and jump > par.outlier_distance + par.outlier_speed * dt
+        if dt > 0.0 and dt != self._phi_dt:
+            self._phi[:] = second_order_transition(self._cfg[_kn.OBS_CUTOFF], self._cfg[_kn.OBS_ZETA], dt)
+            self._phi_dt = dt
+        if par.axial == 'decoupled' and dt > 0.0 and (
+                (self._ticks + 1) % par.stiffness_every == 0 or not math.isfinite(self.axial_stiffness)):
+            self._refresh_axial_stiffness(p, np.array([0.0, 0.0, par.axial_prior]), tau)
+        out = self._out
+        status = _kn.observer_tick(system.model, self._cfg, self._columns, self._combine, system.gravity_force,
+                                   self._tip_q, self._load_map, x_m, p, tau, dt, restart, self._phi, self._state, out)
+        if status != _kn.OK:
+            return self._held(tick_failure(-100 - status if status > 0 else status))
         self._t = t
-        x_f, v_f, a_f = self.filter.update(dt, x_m)
-        if self._a_filt is None or par.acceleration_filter <= 0.0 or dt <= 0.0:
-            self._a_filt = a_f.copy()
-        else:
-            self._a_filt = self._a_filt + (1.0 - math.exp(-dt / par.acceleration_filter)) * (a_f - self._a_filt)
-        tip = self.tip
-        ax, n_ax = self._axes, len(self._axes)
-        decoupled, identify = par.axial == 'decoupled', par.axial == 'stiffness'
-        f_known = np.zeros(3)
-        if decoupled:
-            f_known[2] = par.axial_prior + par.axial_damping * (v_f[2] - self.v_hat[tip.start + 2])
-        elif identify:
-            f_known[2] = par.axial_prior
-        terms = self.terms.at(self.q_hat, self.v_hat, p, f_known, tau, want_force=True)
-        assert terms.force is not None
-        h = terms.h + terms.force @ f_known  # the known axial load, not estimated
-        if par.axial in ('internal', 'stiffness'):  # lateral tip force and a uniform internal axial force
-            assert terms.inputs is not None
-            c_u = np.column_stack([terms.force[:, :2], terms.inputs[:, self.terms.axial_load_rows].sum(axis=1)])
-        else:
-            c_u = terms.force[:, ax]
-        # -(elastic force): Q(q, 0, 0) = gravity + elastic, the elastic part proportional to E (Eq. 11, 13)
-        zero = np.zeros(system.n_q)
-        internal = system.gravity_force - system.evaluate(self.q_hat, zero, self.terms.loads(
-            np.zeros_like(p), np.zeros(3), np.zeros(3))).force
-        if identify:
-            h = h - (self.youngs_scale - 1.0) * internal  # the model's elastic forces scaled by s
-        b_tip = (self._a_filt + par.kd * (v_f - self.v_hat[tip]) + par.kp * (x_f - self.q_hat[tip]))[ax]
-        qdd, u = augmented_solve(terms.mass, h, c_u, self._rows, np.zeros((n_ax, n_ax)), b_tip)
-        # the split u = Lambda b + u_s (u is linear in b) and d = du/ds (u is linear in h)
-        sol = np.linalg.solve(terms.mass, np.column_stack([c_u, internal]))
-        lam = np.linalg.inv(self._rows @ sol[:, :n_ax])
-        lam_b = np.zeros(3)
-        lam_b[ax] = lam @ b_tip
-        f_raw = np.zeros(3)
-        f_raw[ax] = u
-        d_scale = lam @ (self._rows @ sol[:, n_ax])
-        if identify:
-            self._identify_scale(dt, float(u[2] - (lam @ b_tip)[2]), float(d_scale[2]))
-            f_raw[2] += par.axial_prior
-        sens = np.zeros(3)
-        sens[ax] = d_scale
-        if not decoupled:
-            lam_b[2] = 0.0  # the axial reading is slow-filtered as a whole below
-        sens = par.stiffness_uncertainty * np.abs(sens)
-        # integrate the model (semi-implicit Euler)
+        self._rejected = 0
         if dt > 0.0:
-            self.v_hat = self.v_hat + dt * qdd
-            self.q_hat = self.q_hat + dt * self.v_hat
-        if decoupled:
             self._ticks += 1
-            if self._ticks % par.stiffness_every == 0 or not math.isfinite(self.axial_stiffness):
-                self._refresh_axial_stiffness(p, np.array([0.0, 0.0, par.axial_prior]), tau)
-            f_raw[2] = par.axial_prior + self.axial_stiffness * (x_f[2] - self.q_hat[tip.start + 2])
-        f_stat = f_raw - lam_b
-        # output filters
-        if self._f_static is None or dt <= 0.0:
-            self._f_static, self._f_inertial = f_stat.copy(), np.zeros(3)
-        else:
-            a_s = 1.0 - math.exp(-dt / par.force_filter) if par.force_filter > 0.0 else 1.0
-            a_i = 1.0 - math.exp(-dt / par.inertial_filter) if par.inertial_filter > 0.0 else 1.0
-            self._f_static = self._f_static + a_s * (f_stat - self._f_static)
-            self._f_inertial = self._f_inertial + a_i * (lam_b - self._f_inertial)
-        est = self._f_static + self._f_inertial
-        if self._f_axial is None or dt <= 0.0:
-            self._f_axial = float(f_raw[2])
-        else:
-            a_z = 1.0 - math.exp(-dt / par.axial_filter) if par.axial_filter > 0.0 else 1.0
-            self._f_axial += a_z * (float(f_raw[2]) - self._f_axial)
-        est[2] = float(np.clip(self._f_axial, -par.axial_limit, par.axial_limit))
-        self.force = est
-        return ObserverOutput(force=est.copy(), raw_force=f_raw, tip_filtered=x_f.copy(),
-                              tip_model=self.q_hat[tip].copy(), stiffness_sensitivity=sens,
-                              youngs_scale=self.youngs_scale)
+        tip = self.tip
+        self.force = out[_kn.O_FORCE:_kn.O_FORCE + 3].copy()
+        self._last = ObserverOutput(force=self.force.copy(), raw_force=out[_kn.O_RAW:_kn.O_RAW + 3].copy(),
+                                    tip_filtered=self._state[_kn.S_XF:_kn.S_XF + 3].copy(),
+                                    tip_model=self.q_hat[tip].copy(),
+                                    stiffness_sensitivity=out[_kn.O_SENS:_kn.O_SENS + 3].copy(),
+                                    youngs_scale=self.youngs_scale)
+        return self._last
 
-    def _identify_scale(self, dt: float, n_static: float, d_n: float) -> None:
-        """Move s = E_plant / E_model toward the scale that zeroes the quasi-static internal axial force.
-
-        N_s is linear in s at the current state with slope d (the model's axial elastic force read at
-        the tip), so s - N_s / d zeroes it (a Newton step). The step is blended with the nominal s = 1
-        by w = d_bar^2 / (d_bar^2 + scale_prior_force^2) (d_bar: d low-passed), which weighs the
-        stretch reading against the prior by its conditioning, and s follows the blend through a
-        first-order low-pass (`scale_filter`); clamped to `SCALE_RANGE`.
-        """
-        par = self.params
-        a = 1.0 - math.exp(-dt / par.scale_filter) if (par.scale_filter > 0.0 and dt > 0.0) else 1.0
-        self._d_bar = d_n if self._d_bar is None else self._d_bar + a * (d_n - self._d_bar)
-        if dt <= 0.0:
-            return
-        d_bar = self._d_bar
-        w = d_bar * d_bar / (d_bar * d_bar + par.scale_prior_force**2) if d_bar != 0.0 else 0.0
-        target = w * (self.youngs_scale - n_static / d_bar) + (1.0 - w) if w > 0.0 else 1.0
-        lo, hi = SCALE_RANGE
-        self.youngs_scale = float(np.clip(self.youngs_scale + a * (target - self.youngs_scale), lo, hi))
+    def _held(self, message: str) -> ObserverOutput:
+        """The output of a rejected tick: the previous estimate flagged (zeros before the first good tick)."""
+        if self._last is None:
+            zero = np.zeros(3)
+            return ObserverOutput(force=zero, raw_force=zero.copy(), tip_filtered=self.q_hat[self.tip].copy(),
+                                  tip_model=self.q_hat[self.tip].copy(), stiffness_sensitivity=zero.copy(),
+                                  youngs_scale=self.youngs_scale, held=True, message=message)
+        return replace(self._last, held=True, message=message)
