@@ -488,14 +488,17 @@ def _small_inverse(a, inv):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def observer_step(model, q, v, loads, columns, combine, gravity, tip_q, b_tip, scale_offset, dt,  # type: ignore[no-untyped-def]
-                  q_new, v_new, out):
+def observer_step(model, q, v, loads, columns, combine, gravity, tip_q, b_tip, scale_offset, dt, a_q, a_v,  # type: ignore[no-untyped-def]
+                  implicit, q_new, v_new, out):
     """Eq. 23 with the tip force unknown at the observer's state, then one semi-implicit Euler step.
 
     The unknowns u = (b_cols @ combine) columns (b_cols = dQ/dloads[columns]); h = Q(q, v, loads)
     minus scale_offset times the internal force (gravity - Q(q, 0, 0), the elastic part); A1 picks
     q[tip_q]. With Lambda = (A1 M^-1 C_u)^-1: u = Lambda (b - A1 M^-1 h), q_ddot = M^-1 (h + C_u u),
-    then v_new = v + dt q_ddot, q_new = q + dt v_new. out = [u, Lambda b, Lambda A1 M^-1 internal]
+    then v_new = v + dt q_ddot, q_new = q + dt v_new (semi-implicit Euler), or with `implicit` the
+    linearly implicit step (I - dt A_v - dt^2 A_q) dv = dt q_ddot + dt^2 A_q v, v_new = v + dv, with
+    the constrained model's Jacobians A_q, A_v (`ForceObserver._constrained_jacobians`: stable on the
+    sheared model's fast shear modes). out = [u, Lambda b, Lambda A1 M^-1 internal]
     (n_u each). Returns the EOM status, or NOT_DEFINITE for a singular mass or tip matrix; q_new and
     v_new are written only on success.
     """
@@ -536,22 +539,67 @@ def observer_step(model, q, v, loads, columns, combine, gravity, tip_q, b_tip, s
             lam_b += lam[r, j] * b_tip[j]
             d_s += lam[r, j] * sol[tip_q[j], n_u]
         out[r], out[n_u + r], out[2 * n_u + r] = u, lam_b, d_s
+    rhs = np.empty((n_q, 1))
     for i in range(n_q):
         qdd = sol[i, n_u + 1]
         for j in range(n_u):
             qdd += sol[i, j] * out[j]
-        v_new[i] = v[i] + dt * qdd
+        rhs[i, 0] = dt * qdd
+    if implicit:
+        w_mat = np.empty((n_q, n_q))
+        for i in range(n_q):
+            acc = 0.0
+            for j in range(n_q):
+                w_mat[i, j] = (1.0 if i == j else 0.0) - dt * a_v[i, j] - dt * dt * a_q[i, j]
+                acc += a_q[i, j] * v[j]
+            rhs[i, 0] += dt * dt * acc
+        if not _solve_in_place(w_mat, rhs):
+            return NOT_DEFINITE
+    for i in range(n_q):
+        v_new[i] = v[i] + rhs[i, 0]
         q_new[i] = q[i] + dt * v_new[i]
         if not (math.isfinite(q_new[i]) and math.isfinite(v_new[i])):
             return _k.NON_FINITE
     return _k.OK
 
 
+@njit(cache=True)
+def _solve_in_place(a, b):  # type: ignore[no-untyped-def]
+    """Solve a x = b (b of shape (n, k)) into b by Gaussian elimination with partial pivoting (a is overwritten)."""
+    n = a.shape[0]
+    for c in range(n):
+        piv, best = c, abs(a[c, c])
+        for r in range(c + 1, n):
+            if abs(a[r, c]) > best:
+                piv, best = r, abs(a[r, c])
+        if not best > 0.0:
+            return False
+        if piv != c:
+            for j in range(n):
+                a[c, j], a[piv, j] = a[piv, j], a[c, j]
+            for j in range(b.shape[1]):
+                b[c, j], b[piv, j] = b[piv, j], b[c, j]
+        for r in range(c + 1, n):
+            f = a[r, c] / a[c, c]
+            if f != 0.0:
+                for j in range(c, n):
+                    a[r, j] -= f * a[c, j]
+                for j in range(b.shape[1]):
+                    b[r, j] -= f * b[c, j]
+    for c in range(b.shape[1]):
+        for i in range(n - 1, -1, -1):
+            acc = b[i, c]
+            for j in range(i + 1, n):
+                acc -= a[i, j] * b[j, c]
+            b[i, c] = acc / a[i, i]
+    return True
+
+
 #: `cfg` entries of `observer_tick`
 (OBS_KP, OBS_KD, OBS_CUTOFF, OBS_ZETA, OBS_ACCEL_FILTER, OBS_FORCE_FILTER, OBS_INERTIAL_FILTER, OBS_AXIAL_FILTER,
  OBS_AXIAL_LIMIT, OBS_AXIAL_PRIOR, OBS_AXIAL_DAMPING, OBS_MODE, OBS_SCALE_FILTER, OBS_SCALE_PRIOR, OBS_UNCERTAINTY,
- OBS_SCALE_LO, OBS_SCALE_HI, OBS_MAX_STEP) = range(18)
-N_OBS_CFG = 18
+ OBS_SCALE_LO, OBS_SCALE_HI, OBS_MAX_STEP, OBS_IMPLICIT) = range(19)
+N_OBS_CFG = 19
 #: observer modes (`cfg[OBS_MODE]`)
 STIFFNESS, INTERNAL, DECOUPLED, COUPLED = 0, 1, 2, 3
 #: `observer_tick` state: filtered tip x, v, a; low-passed a; static and inertial force; then scalars
@@ -570,7 +618,7 @@ def _low_pass_gain(dt, tau):  # type: ignore[no-untyped-def]
 
 @njit(cache=True)
 def observer_tick(model, cfg, columns, combine, gravity, tip_q, load_map, x_m, p, tau, dt, restart, phi,  # type: ignore[no-untyped-def]
-                  state, out):
+                  a_q, a_v, state, out):
     """One `ForceObserver` tick: the tip filter, Eq. 23 with the tip force unknown, the model step, the outputs.
 
     tip_q: q indices of the tip's x, y, z; the first n_u (= combine's columns) are the task rows.
@@ -615,10 +663,9 @@ def observer_tick(model, cfg, columns, combine, gravity, tip_q, load_map, x_m, p
         b_tip[r] = new[S_AFILT + r] + cfg[OBS_KD] * (new[S_VF + r] - v_hat[tip_q[r]]) + \
             cfg[OBS_KP] * (new[S_XF + r] - q_hat[tip_q[r]])
     core = out[O_CORE:O_CORE + 3 * n_ax]
-    step = min(dt, cfg[OBS_MAX_STEP])
     status = observer_step(model, q_hat, v_hat, loads, columns, combine, gravity, tip_q[:n_ax], b_tip,
-                           state[S_SCALE] - 1.0 if identify else 0.0, step, new[S_Q:S_Q + n_q],
-                           new[S_Q + n_q:S_Q + 2 * n_q], core)
+                           state[S_SCALE] - 1.0 if identify else 0.0, min(dt, cfg[OBS_MAX_STEP]), a_q, a_v,
+                           cfg[OBS_IMPLICIT] != 0.0, new[S_Q:S_Q + n_q], new[S_Q + n_q:S_Q + 2 * n_q], core)
     if status != _k.OK:
         return status
     f_raw, lam_b, sens = np.zeros(3), np.zeros(3), np.zeros(3)

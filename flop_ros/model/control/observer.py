@@ -21,6 +21,8 @@ Array = NDArray[np.float64]
 AxialMode = Literal['stiffness', 'internal', 'decoupled', 'coupled']
 #: bounds of the identified Young's modulus scale E_plant / E_model (`ForceObserver`, 'stiffness' mode)
 SCALE_RANGE = (0.5, 2.0)
+#: ticks between refreshes of the model Jacobians of the linearly implicit model step (sheared model)
+_JACOBIAN_EVERY = 100
 
 
 @dataclass(frozen=True)
@@ -57,8 +59,11 @@ class ObserverParams:
             E count equally (the axial force uncertainty over the prior uncertainty of s, e.g.
             0.05 N / 0.1); see `ForceObserver`.
         max_step: largest model step per tick [s]: a longer tick interval (a gap) advances the model
-            by max_step only (the explicit model step is stable at 1 ms, not at a 0.2 s gap); the
-            stabilisation then pulls the model onto the filtered tip.
+            by max_step only (a 0.2 s gap in one explicit step would diverge); the stabilisation
+            then pulls the model onto the filtered tip. The step is semi-implicit Euler when that is
+            stable at max_step (with 25 % margin; positions-only, 3 points, at 1 ms), else linearly
+            implicit with the model's Jacobians refreshed every 100 ticks (the sheared model's
+            shear modes reach ~5100 rad/s).
         outlier_distance, outlier_speed: a measurement farther than outlier_distance [m] +
             outlier_speed [m/s] * dt from the filtered tip is rejected as an outlier (the tick is
             held), up to `outlier_ticks` ticks in a row; a jump that persists longer is accepted as
@@ -267,7 +272,36 @@ class ForceObserver:
         self._out = np.zeros(_kn.O_CORE + 3 * len(self._axes))
         self._phi = np.array([1.0, 0.0, 0.0, 1.0])
         self._phi_dt = -1.0
+        self._a_q = self._a_v = np.zeros((n_q, n_q))
         self.reset()
+        a_q, a_v = self._constrained_jacobians()
+        cfg[_kn.OBS_IMPLICIT] = float(not _explicit_step_stable(a_q, a_v, 1.25 * par.max_step))
+        if cfg[_kn.OBS_IMPLICIT]:
+            self._a_q, self._a_v = a_q, a_v
+
+    def _constrained_jacobians(self) -> tuple[Array, Array]:
+        """The observer model's linearised acceleration A_q dq + A_v dv at q_hat (the filtered tip at rest).
+
+        The model follows the filtered tip through the constraint rows (Eq. 23 with the tip force
+        unknown and the kp, kd stabilisation); with K = dQ/dq, D = dQ/dq_dot, G = M^-1 C_u Lambda A1:
+        A_q = (I - G) M^-1 K - kp M^-1 C_u Lambda A1, A_v = (I - G) M^-1 D - kd M^-1 C_u Lambda A1.
+        """
+        system, par = self.system, self.params
+        n_q = system.n_q
+        zero = np.zeros(n_q)
+        loads = system.loads(np.zeros(3 * system.n_modules))
+        stiff = system.stiffness(self.q_hat, zero, loads)
+        terms = system.evaluate(self.q_hat, zero, loads)
+        _, _, b_loads = system.force_and_inputs(self.q_hat, zero)
+        c_u = b_loads[:, self._columns] @ self._combine
+        rows = np.zeros((len(self._axes), n_q))
+        rows[np.arange(len(self._axes)), self.tip.start + self._axes] = 1.0
+        m_inv = np.linalg.inv(terms.mass)
+        pull = m_inv @ c_u @ np.linalg.inv(rows @ m_inv @ c_u) @ rows
+        proj = np.eye(n_q) - pull
+        a_q: Array = proj @ m_inv @ stiff - par.kp * pull
+        a_v: Array = proj @ m_inv @ (-terms.damping) - par.kd * pull
+        return a_q, a_v
 
     @property
     def q_hat(self) -> Array:
@@ -370,8 +404,11 @@ class ForceObserver:
                 (self._ticks + 1) % par.stiffness_every == 0 or not math.isfinite(self.axial_stiffness)):
             self._refresh_axial_stiffness(p, np.array([0.0, 0.0, par.axial_prior]), tau)
         out = self._out
+        if self._cfg[_kn.OBS_IMPLICIT] and dt > 0.0 and (self._ticks + 1) % _JACOBIAN_EVERY == 0:
+            self._a_q, self._a_v = self._constrained_jacobians()
         status = _kn.observer_tick(system.model, self._cfg, self._columns, self._combine, system.gravity_force,
-                                   self._tip_q, self._load_map, x_m, p, tau, dt, restart, self._phi, self._state, out)
+                                   self._tip_q, self._load_map, x_m, p, tau, dt, restart, self._phi, self._a_q,
+                                   self._a_v, self._state, out)
         if status != _kn.OK:
             return self._held(tick_failure(-100 - status if status > 0 else status))
         self._t = t
@@ -395,3 +432,15 @@ class ForceObserver:
                                   tip_model=self.q_hat[self.tip].copy(), stiffness_sensitivity=zero.copy(),
                                   youngs_scale=self.youngs_scale, held=True, message=message)
         return replace(self._last, held=True, message=message)
+
+
+def _explicit_step_stable(a_q: Array, a_v: Array, h: float) -> bool:
+    """Whether semi-implicit Euler with step h is stable on dq_dd = A_q dq + A_v dv (spectral radius <= 1).
+
+    One step maps (dq, dv) by [[I + h^2 A_q, h (I + h A_v)], [h A_q, I + h A_v]]. Positions-only
+    with 3 points it is at 1 ms (fastest mode ~930 rad/s); the sheared model with 5 points (shear
+    modes up to ~5100 rad/s) is not, and the observer then takes the linearly implicit step.
+    """
+    eye = np.eye(a_q.shape[0])
+    step = np.block([[eye + h * h * a_q, h * (eye + h * a_v)], [h * a_q, eye + h * a_v]])
+    return bool(np.max(np.abs(np.linalg.eigvals(step))) <= 1.0 + 1e-9)

@@ -14,7 +14,8 @@ from flop_ros.model.control._validation import check_positive
 from flop_ros.model.control.configuration import ConfigurationController
 from flop_ros.model.control.tip import TipController
 from flop_ros.model.dynamics import DynamicsError, RitzDynamics
-from flop_ros.model.manipulator import Manipulator
+from flop_ros.model.errors import ConfigError
+from flop_ros.model.manipulator import Manipulator, as_vector3
 from flop_ros.model.params import ModuleParams
 
 Array = NDArray[np.float64]
@@ -29,19 +30,21 @@ class LaggedPlant:
         robot: the plant's arm (possibly off-nominal, see `make_plant`).
         pressure_lag: time constant of the pressure lag [s].
         points_per_module: series points per module.
+        shear: the sheared model (`RitzDynamics` shear=True), e.g. with 5 points per module.
 
     Attributes:
         dynamics: the `RitzDynamics` stepper.
         applied: pressures applied to the arm now, shape (3 n_modules,) [Pa].
     """
 
-    def __init__(self, robot: Manipulator, pressure_lag: float = 0.0, points_per_module: int = 3) -> None:
+    def __init__(self, robot: Manipulator, pressure_lag: float = 0.0, points_per_module: int = 3,
+                 shear: bool = False) -> None:
         check_positive('pressure_lag', pressure_lag)
         self.robot = robot
         self.pressure_lag = float(pressure_lag)
-        self.dynamics = RitzDynamics(robot, points_per_module)
+        self.dynamics = RitzDynamics(robot, points_per_module, shear=shear)
         system = self.dynamics.system
-        self._tip = system.series.node_index(system.n_modules - 1, system.points_per_module - 1)
+        self._tip = system.tip_slice
         self.applied = np.zeros(3 * system.n_modules)
 
     @property
@@ -80,13 +83,23 @@ class LaggedPlant:
 
     def step(self, dt: float, pressures: ArrayLike, tip_force: ArrayLike = (0.0, 0.0, 0.0),
              tip_torque: ArrayLike = (0.0, 0.0, 0.0)) -> None:
-        """Advance by dt [s]: the lag moves the applied pressures toward the command, then the arm steps."""
+        """Advance by dt [s]: the lag moves the applied pressures toward the command, then the arm steps.
+
+        Raises:
+            ConfigError: a malformed or non-finite argument (named); nothing is changed.
+        """
+        if isinstance(dt, bool) or not isinstance(dt, (int, float, np.integer, np.floating)) or \
+                not (math.isfinite(dt) and dt > 0.0):
+            msg = f'`dt` must be a finite positive time [s], got {dt!r}'
+            raise ConfigError(msg)
         cmd = self.dynamics.system.pressures_vector(pressures)
+        force, torque = as_vector3(tip_force, 'tip_force'), as_vector3(tip_torque, 'tip_torque')
         if self.pressure_lag > 0.0:
-            self.applied = self.applied + (1.0 - math.exp(-dt / self.pressure_lag)) * (cmd - self.applied)
+            applied = self.applied + (1.0 - math.exp(-dt / self.pressure_lag)) * (cmd - self.applied)
         else:
-            self.applied = cmd.copy()
-        self.dynamics.step(dt, self.applied, tip_force, tip_torque)
+            applied = cmd.copy()
+        self.dynamics.step(dt, applied, force, torque)
+        self.applied = applied
 
 
 def off_nominal_robot(module: ModuleParams | None = None, n_modules: int = 1, youngs_scale: float = 1.0,
@@ -98,9 +111,11 @@ def off_nominal_robot(module: ModuleParams | None = None, n_modules: int = 1, yo
 
 
 def make_plant(youngs_scale: float = 1.0, tip_mass_scale: float = 1.0, pressure_lag: float = 0.0,
-               module: ModuleParams | None = None, n_modules: int = 1) -> LaggedPlant:
-    """A test plant: E * youngs_scale, tip_mass * tip_mass_scale and a pressure lag [s]."""
-    return LaggedPlant(off_nominal_robot(module, n_modules, youngs_scale, tip_mass_scale), pressure_lag)
+               module: ModuleParams | None = None, n_modules: int = 1, points_per_module: int = 3,
+               shear: bool = False) -> LaggedPlant:
+    """A test plant: E * youngs_scale, tip_mass * tip_mass_scale, a pressure lag [s], either kinematic form."""
+    return LaggedPlant(off_nominal_robot(module, n_modules, youngs_scale, tip_mass_scale), pressure_lag,
+                       points_per_module, shear)
 
 
 @dataclass(frozen=True)
