@@ -12,7 +12,13 @@ from flop_ros.model.dynamics import Trajectory, simulate
 from flop_ros.model.errors import ConfigError
 from flop_ros.model.params import ModuleParams
 from flop_ros.model.statics import Equilibrium, LoadCase, SeriesGrid
-from flop_ros.model.validation import POINTS_PER_MODULE, all_finite, as_float_array, as_vector3
+from flop_ros.model.validation import (
+    POINTS_PER_MODULE,
+    all_finite,
+    as_float_array,
+    as_vector3,
+    check_points_per_module,
+)
 
 Array = NDArray[np.float64]
 StaticMethod = Literal['ritz', 'ritz_galerkin', 'cosserat', 'constant_curvature']
@@ -68,13 +74,10 @@ class Manipulator:
 
     def series_grid(self, points_per_module: int = 3) -> SeriesGrid:
         """The (cached) series of Eq. 22 with `points_per_module` points per module."""
-        if not isinstance(points_per_module, (int, np.integer)) or isinstance(points_per_module, bool) \
-                or points_per_module not in POINTS_PER_MODULE:
-            msg = f'`points_per_module` must be one of {POINTS_PER_MODULE}, got {points_per_module!r}'
-            raise ConfigError(msg)
+        points_per_module = check_points_per_module(points_per_module)
         if points_per_module not in self._grids:
             self._grids[points_per_module] = SeriesGrid(self.lengths, self.line_mass, self.cap_mass,
-                                                        int(points_per_module))
+                                                        points_per_module)
         return self._grids[points_per_module]
 
     def pressures_array(self, pressures: ArrayLike) -> Array:
