@@ -1,0 +1,503 @@
+"""Infrastructure every node of the suite shares.
+
+- `Param`, `declare_parameters`, `ParameterGuard`: parameters declared with descriptors (description,
+  units, range, read-only), ints accepted for doubles at run time, bad values refused with a reason.
+- `declare_model_parameters(node) -> ModelConfig`: the one model of the suite (config/stiff_flop.yaml,
+  `/**:`), so the driver integrates, and the controller, observer and static solver invert, one form.
+- `Health`: counters of rejected inputs and throttled warnings, for the diagnostics.
+- `RollingStats`: percentiles of the last N samples (step times, latencies).
+- `run_node(factory, args)`: the main() of every node (own SIGINT/SIGTERM handling, one
+  SingleThreadedExecutor, clean finalisation, exit code).
+- `find_config(name)`: a shipped config file (ament index, sys.prefix/share/flop_ros, source tree).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+
+from flop_ros.model import ConfigError, Manipulator, ModuleParams, RitzDynamics, RitzSystem
+from flop_ros.model.dynamics import METHODS
+from flop_ros.model.manipulator import POINTS_PER_MODULE
+from flop_ros.model.params import _RANGES as MODULE_RANGES
+
+PACKAGE = 'flop_ros'
+ParamValue = bool | int | float | str | list[float] | list[str] | list[bool] | list[int]
+
+#: Default model form of the suite: the sheared form, whose equilibrium agrees with the static solver
+#: (README "Model form"); `shear: false` is the paper's faster positions-only form.
+DEFAULT_SHEAR = True
+DEFAULT_POINTS_PER_MODULE = 3
+DEFAULT_STEPPER = 'rosenbrock2'
+
+
+# --- parameters ---------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Param:
+    """One declared parameter.
+
+    Attributes:
+        name: parameter name.
+        default: default value; its Python type is the ROS type (write doubles as 1.0, arrays of doubles
+            as [0.0, ...]).
+        description: what it is.
+        units: SI units, '' when dimensionless.
+        low, high: inclusive bounds (numbers, or every entry of a number array); None = unbounded.
+        read_only: structural (fixed at start).
+        choices: the allowed strings of a string parameter.
+        length: the required length of an array parameter.
+        positive: a number (or every entry) must be > 0 (a strict lower bound of 0).
+    """
+
+    name: str
+    default: ParamValue
+    description: str
+    units: str = ''
+    low: float | None = None
+    high: float | None = None
+    read_only: bool = False
+    choices: tuple[str, ...] = ()
+    length: int | None = None
+    positive: bool = False
+
+    def descriptor(self) -> ParameterDescriptor:
+        """The ROS descriptor: description with units, range (both bounds given), read-only, constraints."""
+        units = f' [{self.units}]' if self.units else ''
+        desc = ParameterDescriptor(name=self.name, description=f'{self.description}{units}', read_only=self.read_only)
+        constraints = []
+        if self.choices:
+            constraints.append(f'one of {", ".join(self.choices)}')
+        if self.length is not None:
+            constraints.append(f'exactly {self.length} entries')
+        if self.positive:
+            constraints.append('> 0')
+        if self.low is not None or self.high is not None:
+            constraints.append(f'in [{_bound(self.low, "-inf")}, {_bound(self.high, "inf")}]')
+        desc.additional_constraints = '; '.join(constraints)
+        if self.low is not None and self.high is not None:
+            if isinstance(self.default, bool):
+                pass
+            elif isinstance(self.default, int):
+                desc.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high), step=0)]
+            elif isinstance(self.default, float):
+                desc.floating_point_range = [FloatingPointRange(from_value=float(self.low),
+                                                                to_value=float(self.high), step=0.0)]
+        return desc
+
+    def problem(self, value: Any) -> str | None:
+        """Why value is not acceptable, or None."""
+        if self.choices and value not in self.choices:
+            return f'`{self.name}` must be one of {list(self.choices)}, got {value!r}'
+        if isinstance(self.default, list):
+            entries = list(value)
+            if self.length is not None and len(entries) != self.length:
+                return f'`{self.name}` must have {self.length} entries, got {len(entries)}'
+        elif isinstance(self.default, (int, float)) and not isinstance(self.default, bool):
+            entries = [value]
+        else:
+            return None
+        for entry in entries:
+            if isinstance(entry, float) and not math.isfinite(entry):
+                return f'`{self.name}` must be finite, got {value!r}'
+            if self.positive and not entry > 0:
+                return f'`{self.name}` must be > 0, got {value!r}'
+            if (self.low is not None and entry < self.low) or (self.high is not None and entry > self.high):
+                units = f' {self.units}' if self.units else ''
+                interval = f'[{_bound(self.low, "-inf")}, {_bound(self.high, "inf")}]'
+                return f'`{self.name}` must be in {interval}{units}, got {value!r}'
+        return None
+
+
+def _bound(value: float | None, none: str) -> str:
+    return none if value is None else f'{value:g}'
+
+
+def declare_parameters(node: Node, specs: Sequence[Param]) -> dict[str, Any]:
+    """Declare every spec with its descriptor and return the values (overrides from params files applied).
+
+    Raises:
+        ConfigError: a value of the wrong type (e.g. an int for a double: write 250.0, not 250) or out of range.
+    """
+    values: dict[str, Any] = {}
+    for spec in specs:
+        try:
+            value = node.declare_parameter(spec.name, spec.default, spec.descriptor()).value
+        except InvalidParameterTypeException as err:
+            hint = ' (write doubles with a decimal point, e.g. 250.0)' if isinstance(spec.default, float) else ''
+            msg = f'parameter `{spec.name}` has the wrong type{hint}: {err}'
+            raise ConfigError(msg) from None
+        except InvalidParameterValueException as err:
+            msg = f'parameter `{spec.name}`: {err}'
+            raise ConfigError(msg) from None
+        if isinstance(spec.default, list):
+            value = list(value)
+        problem = spec.problem(value)
+        if problem is not None:
+            raise ConfigError(problem)
+        values[spec.name] = value
+    return values
+
+
+class ParameterGuard:
+    """Run-time parameter changes: ints coerced for doubles, values checked, accepted ones applied.
+
+    Args:
+        node: the node whose parameters `specs` declared.
+        specs: the parameters (their `problem` checks run on every set).
+        check: called with the proposed values of all specs (current merged with the change); returns
+            a reason to refuse, or None. For constraints between parameters.
+        apply: called with {name: value} of the accepted change, after it is set.
+    """
+
+    def __init__(self, node: Node, specs: Sequence[Param], check: Callable[[dict[str, Any]], str | None] | None = None,
+                 apply: Callable[[dict[str, Any]], None] | None = None) -> None:
+        self._node = node
+        self._specs = {s.name: s for s in specs}
+        self._check = check
+        self._apply = apply
+        node.add_pre_set_parameters_callback(self._coerce)
+        node.add_on_set_parameters_callback(self._validate)
+        node.add_post_set_parameters_callback(self._applied)
+
+    def _coerce(self, parameters: list[Parameter]) -> list[Parameter]:
+        out = []
+        for p in parameters:
+            spec = self._specs.get(p.name)
+            if spec is not None and isinstance(spec.default, float) and p.type_ == Parameter.Type.INTEGER:
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            elif (spec is not None and isinstance(spec.default, list) and spec.default
+                  and isinstance(spec.default[0], float) and p.type_ == Parameter.Type.INTEGER_ARRAY):
+                p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in p.value])
+            out.append(p)
+        return out
+
+    def _validate(self, parameters: list[Parameter]) -> SetParametersResult:
+        proposed = {name: self._node.get_parameter(name).value for name in self._specs}
+        for p in parameters:
+            spec = self._specs.get(p.name)
+            if spec is None:
+                continue
+            value = list(p.value) if isinstance(spec.default, list) else p.value
+            problem = spec.problem(value)
+            if problem is not None:
+                return SetParametersResult(successful=False, reason=problem)
+            proposed[p.name] = value
+        if self._check is not None:
+            reason = self._check(proposed)
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _applied(self, parameters: list[Parameter]) -> None:
+        changed = {p.name: (list(p.value) if isinstance(p.value, (list, tuple)) or hasattr(p.value, 'tolist')
+                            else p.value) for p in parameters if p.name in self._specs}
+        if changed and self._apply is not None:
+            self._apply(changed)
+
+
+# --- the model --------------------------------------------------------------------------------
+
+_MODULE_TEXT = {
+    'length': ('undeformed length of one module l', 'm'),
+    'outer_radius': ('outer radius of the body r_c2', 'm'),
+    'inner_radius': ('radius of the central channel r_c1', 'm'),
+    'chamber_radius': ('radius of each pressure chamber r_p1', 'm'),
+    'chamber_offset': ('distance of the chamber centres from the axis r_o', 'm'),
+    'youngs_modulus': ("Young's modulus E (G = E/3)", 'Pa'),
+    'density': ('material density sigma', 'kg/m^3'),
+    'tip_mass': ('end-cap mass at the distal end of every module m_e', 'kg'),
+    'pressure_area': ('area A_p each chamber pressure acts on; 0 means pi r_p1^2', 'm^2'),
+    'damping_linear': ('viscous damping mu_v', 'N s/m'),
+    'damping_angular': ('viscous damping mu_u', 'N m s/rad'),
+}
+
+
+def model_params() -> list[Param]:
+    """The model's parameters (config/stiff_flop.yaml), all read-only, defaults Table I (planar tests)."""
+    table_one = ModuleParams.stiff_flop()
+    specs = []
+    for name, (text, units) in _MODULE_TEXT.items():
+        low, high, _ = MODULE_RANGES[name]
+        default = 0.0 if name == 'pressure_area' else float(getattr(table_one, name))
+        specs.append(Param(name, default, f'{text} (Table I), every module', units, low, high, read_only=True))
+    return specs + [
+        Param('n_modules', 1, 'number of stacked modules', '', 1, 10, read_only=True),
+        Param('gravity', [0.0, 0.0, 9.81], 'gravity in the base frame', 'm/s^2', -100.0, 100.0, read_only=True,
+              length=3),
+        Param('stretch_softening', True, 'stretch softening of the section (Sec. II)', read_only=True),
+        Param('shear', DEFAULT_SHEAR, 'kinematic form: true = sheared (agrees with the statics), '
+              'false = the paper\'s positions-only form (faster, ~2 mm/N off under tip loads)', read_only=True),
+        Param('points_per_module', DEFAULT_POINTS_PER_MODULE, 'series points per module, base included', '',
+              min(POINTS_PER_MODULE), max(POINTS_PER_MODULE), read_only=True),
+        Param('stepper', DEFAULT_STEPPER, 'time stepper of the dynamics', read_only=True, choices=METHODS),
+    ]
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """The suite's one model: module parameters, arm and kinematic form.
+
+    Build it from a node (`declare_model_parameters`) or from a mapping such as the `/**:` section of
+    config/stiff_flop.yaml (`from_mapping`, no ROS needed).
+    """
+
+    module: ModuleParams
+    n_modules: int = 1
+    gravity: tuple[float, float, float] = (0.0, 0.0, 9.81)
+    stretch_softening: bool = True
+    shear: bool = DEFAULT_SHEAR
+    points_per_module: int = DEFAULT_POINTS_PER_MODULE
+    stepper: str = DEFAULT_STEPPER
+    _cache: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> ModelConfig:
+        """From parameter values by name; missing names take the defaults.
+
+        Raises:
+            ConfigError: a bad value (named).
+        """
+        merged = {p.name: p.default for p in model_params()}
+        merged.update(values)
+        module_values = dict(merged)
+        if not module_values.get('pressure_area'):
+            module_values['pressure_area'] = None
+        points, stepper = merged['points_per_module'], merged['stepper']
+        if points not in POINTS_PER_MODULE:
+            msg = f'`points_per_module` must be one of {POINTS_PER_MODULE}, got {points!r}'
+            raise ConfigError(msg)
+        if stepper not in METHODS:
+            msg = f'`stepper` must be one of {METHODS}, got {stepper!r}'
+            raise ConfigError(msg)
+        n_modules = merged['n_modules']
+        if not (isinstance(n_modules, int) and n_modules >= 1):
+            msg = f'`n_modules` must be a positive integer, got {n_modules!r}'
+            raise ConfigError(msg)
+        gravity = tuple(float(g) for g in merged['gravity'])
+        if len(gravity) != 3:
+            msg = f'`gravity` must have 3 entries, got {len(gravity)}'
+            raise ConfigError(msg)
+        return cls(module=ModuleParams.from_mapping(module_values), n_modules=n_modules,
+                   gravity=(gravity[0], gravity[1], gravity[2]), stretch_softening=bool(merged['stretch_softening']),
+                   shear=bool(merged['shear']), points_per_module=int(points), stepper=str(stepper))
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of pressure inputs, 3 per module."""
+        return 3 * self.n_modules
+
+    def manipulator(self) -> Manipulator:
+        """The arm (one Manipulator per config, built once)."""
+        if 'robot' not in self._cache:
+            self._cache['robot'] = Manipulator([self.module] * self.n_modules, gravity=self.gravity,
+                                               stretch_softening=self.stretch_softening)
+        robot: Manipulator = self._cache['robot']
+        return robot
+
+    def dynamics(self) -> RitzDynamics:
+        """A new stepping simulator of this form (the driver's; the controller and observer invert its system)."""
+        return RitzDynamics(self.manipulator(), points_per_module=self.points_per_module, method=self.stepper,
+                            shear=self.shear)
+
+    def system(self) -> RitzSystem:
+        """The EOM of this form (built once)."""
+        if 'system' not in self._cache:
+            self._cache['system'] = RitzSystem(self.manipulator(), points_per_module=self.points_per_module,
+                                               shear=self.shear)
+        system: RitzSystem = self._cache['system']
+        return system
+
+    def state_names(self) -> list[str]:
+        """Names of the entries of q, as the `state` topic carries them."""
+        return self.system().state_names()
+
+    def node_names(self) -> list[str]:
+        """Names of the node positions only (the first 3 (points - 1) n_modules entries of q)."""
+        n_nodes = 3 * (self.points_per_module - 1) * self.n_modules
+        return self.state_names()[:n_nodes]
+
+
+def declare_model_parameters(node: Node) -> ModelConfig:
+    """Declare the model's read-only parameters on node and build its ModelConfig.
+
+    Raises:
+        ConfigError: a bad value (the node should not start; `run_node` reports it and exits 2).
+    """
+    return ModelConfig.from_mapping(declare_parameters(node, model_params()))
+
+
+BASE_FRAME = Param('base_frame', 'flop_base', 'frame of every pose, point and wrench (DESIGN.md section 2)',
+                   read_only=True)
+
+
+# --- health: rejected inputs and throttled warnings -------------------------------------------------
+
+class Health:
+    """Counters of rejected inputs and throttled warnings of one node.
+
+    Args:
+        node: the node whose logger warns.
+        warn_period: at most one warning per key per this many seconds [s, wall clock]; the next one says
+            how many were suppressed.
+    """
+
+    def __init__(self, node: Node, warn_period: float = 2.0) -> None:
+        self._logger = node.get_logger()
+        self.warn_period = warn_period
+        self.counts: dict[str, int] = {}
+        self._last_warning: dict[str, float] = {}
+        self._suppressed: dict[str, int] = {}
+
+    def count(self, counter: str, n: int = 1) -> None:
+        """Add n to a counter."""
+        self.counts[counter] = self.counts.get(counter, 0) + n
+
+    def reject(self, counter: str, reason: str) -> None:
+        """Count a rejected input under `counter` (e.g. 'rejected_commands') and warn, throttled."""
+        self.count(counter)
+        self.warn(counter, f'{counter.replace("_", " ")} #{self.counts[counter]}: {reason}')
+
+    def warn(self, key: str, text: str) -> None:
+        """Log a warning unless one with the same key was logged less than warn_period ago."""
+        now = time.monotonic()
+        last = self._last_warning.get(key)
+        if last is not None and now - last < self.warn_period:
+            self._suppressed[key] = self._suppressed.get(key, 0) + 1
+            return
+        suppressed = self._suppressed.pop(key, 0)
+        self._last_warning[key] = now
+        more = f' ({suppressed} similar suppressed)' if suppressed else ''
+        self._logger.warning(text + more)
+
+    def values(self, *counters: str) -> dict[str, int]:
+        """The named counters (0 when never counted), for the diagnostics."""
+        return {c: self.counts.get(c, 0) for c in counters}
+
+
+class RollingStats:
+    """The last `size` samples of a quantity (a ring buffer) and their percentiles."""
+
+    def __init__(self, size: int = 1000) -> None:
+        self._buf = np.zeros(size)
+        self._n = 0
+
+    def add(self, value: float) -> None:
+        """Record one sample."""
+        self._buf[self._n % self._buf.size] = value
+        self._n += 1
+
+    def clear(self) -> None:
+        """Forget every sample."""
+        self._n = 0
+
+    def percentile(self, q: float) -> float:
+        """The q-th percentile of the samples held (nan when empty)."""
+        if self._n == 0:
+            return math.nan
+        return float(np.percentile(self._buf[:min(self._n, self._buf.size)], q))
+
+
+# --- running a node -------------------------------------------------------------------------------
+
+class Finishing(Protocol):
+    """A node that can end its process: `exit_code()` returns None while it should keep running."""
+
+    def exit_code(self) -> int | None:
+        """None while running; the process's exit code once the node is done."""
+
+
+def find_config(name: str) -> Path:
+    """A shipped config file (e.g. 'stiff_flop.yaml', 'scenarios/circle.yaml').
+
+    Looked up through the ament index (AMENT_PREFIX_PATH, a colcon or ROS install), then
+    sys.prefix/share/flop_ros/config (pip install), then the source tree's config/, in that order.
+
+    Raises:
+        FileNotFoundError: in none of them (the message lists where it looked).
+    """
+    places = []
+    for prefix in filter(None, os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)):
+        if (Path(prefix) / 'share' / 'ament_index' / 'resource_index' / 'packages' / PACKAGE).is_file():
+            places.append(Path(prefix) / 'share' / PACKAGE / 'config')
+    places.append(Path(sys.prefix) / 'share' / PACKAGE / 'config')
+    places.append(Path(__file__).resolve().parents[2] / 'config')
+    for place in places:
+        if (place / name).is_file():
+            return place / name
+    msg = f"config file '{name}' not found in: {', '.join(str(p) for p in places)}"
+    raise FileNotFoundError(msg)
+
+
+FASTDDS_PROFILE = 'fastdds_localhost.xml'
+
+
+def use_fast_discovery() -> None:
+    """Point Fast DDS at the shipped profile (faster discovery, DESIGN.md section 7) unless the user set one."""
+    if 'FASTRTPS_DEFAULT_PROFILES_FILE' not in os.environ:
+        try:
+            os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(find_config(FASTDDS_PROFILE))
+        except FileNotFoundError:
+            pass
+
+
+def run_node(factory: Callable[[], Node | Sequence[Node]], args: Sequence[str] | None = None) -> int:
+    """The main() of a node: init, build, spin on one SingleThreadedExecutor until stopped, finalise.
+
+    SIGINT and SIGTERM set a flag that ends spinning (rclpy's own handler is off, so nothing shuts the
+    context down under the executor); then every node is destroyed (override `destroy_node` to
+    finalise) and the context shut down. A node with `exit_code()` (see `Finishing`) ends the run when
+    that returns a code.
+
+    Returns:
+        0 on a clean stop; 2 when the node refused its configuration (ConfigError/ValueError at build,
+        logged); a node's own exit_code() otherwise.
+    """
+    use_fast_discovery()
+    rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    executor = SingleThreadedExecutor()
+    nodes: list[Node] = []
+    code: int | None = None
+    try:
+        try:
+            built = factory()
+        except (ConfigError, ValueError) as err:
+            rclpy.logging.get_logger(PACKAGE).error(f'bad configuration: {err}')
+            return 2
+        nodes = [built] if isinstance(built, Node) else list(built)
+        for node in nodes:
+            executor.add_node(node)
+        finishing = [n for n in nodes if callable(getattr(n, 'exit_code', None))]
+        while code is None and not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+            for node in finishing:
+                code = node.exit_code()  # type: ignore[attr-defined]
+                if code is not None:
+                    break
+        return 0 if code is None else code
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -1,0 +1,36 @@
+"""`markers` (visualization_msgs/MarkerArray): the backbone as a line strip and the tip as a sphere."""
+
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from msg_bridges.validation import Array
+
+BACKBONE_ID = 0
+TIP_ID = 1
+
+
+def backbone_markers(points: Array, header: Header, namespace: str = 'stiff_flop',
+                     radius: float = 0.0125) -> MarkerArray:
+    """Markers of backbone points [m], shape (n, 3): a LINE_STRIP of width 2 radius and a SPHERE at the last point.
+
+    Args:
+        points: backbone points in the header's frame [m].
+        header: stamp and frame of both markers.
+        namespace: marker namespace (two arms in one viewer use two namespaces).
+        radius: body radius drawn [m].
+    """
+    pts = np.asarray(points, dtype=np.float64).tolist()
+    identity = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+    strip = Marker(header=header, ns=namespace, id=BACKBONE_ID, type=Marker.LINE_STRIP, action=Marker.ADD,
+                   pose=Pose(orientation=identity), scale=Vector3(x=2.0 * radius, y=0.0, z=0.0),
+                   color=ColorRGBA(r=0.9, g=0.5, b=0.1, a=0.8),
+                   points=[Point(x=x, y=y, z=z) for x, y, z in pts])
+    tip_x, tip_y, tip_z = pts[-1]
+    tip = Marker(header=header, ns=namespace, id=TIP_ID, type=Marker.SPHERE, action=Marker.ADD,
+                 pose=Pose(position=Point(x=tip_x, y=tip_y, z=tip_z), orientation=identity),
+                 scale=Vector3(x=radius, y=radius, z=radius), color=ColorRGBA(r=0.1, g=0.4, b=0.9, a=1.0))
+    return MarkerArray(markers=[strip, tip])

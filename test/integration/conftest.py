@@ -1,0 +1,51 @@
+"""Fixtures for tests against real nodes (see ros_helpers.py).
+
+The session runs on the environment's ROS_DOMAIN_ID (`make` sets one; without it a per-run domain is
+picked from the process id) with discovery on loopback and the shipped Fast DDS profile.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from test.integration.ros_helpers import BIN, Launcher, RosSession
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
+
+
+@pytest.fixture(scope='session', autouse=True)
+def ros_environment() -> Iterator[None]:
+    """Loopback discovery, an isolated domain, the fast-discovery profile; stale shared memory cleaned once."""
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 90))
+    os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(CONFIG / 'fastdds_localhost.xml'))
+    fastdds = shutil.which('fastdds', path=str(BIN))
+    if fastdds is not None:  # killed processes leave /dev/shm segments; `clean` removes only unused ones
+        subprocess.run([fastdds, 'shm', 'clean'], capture_output=True, timeout=30, check=False)
+    yield
+
+
+@pytest.fixture
+def ros() -> Iterator[RosSession]:
+    """A fresh rclpy context with a spinning SingleThreadedExecutor; closed (nodes destroyed) after the test."""
+    session = RosSession()
+    try:
+        yield session
+    finally:
+        session.close()
+
+
+@pytest.fixture
+def launcher(tmp_path: Path) -> Iterator[Launcher]:
+    """Starts console scripts; anything still running at the end is stopped (SIGINT, SIGKILL after 5 s)."""
+    launch = Launcher(tmp_path)
+    try:
+        yield launch
+    finally:
+        launch.stop_all()
