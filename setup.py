@@ -42,6 +42,7 @@ setup(
     entry_points={
         'console_scripts': [
             'flop_demo = flop_ros.demo:main',
+            'stiff_flop_driver = flop_ros.nodes.driver:main',
         ],
     },
 )

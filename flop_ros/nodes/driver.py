@@ -1,0 +1,615 @@
+"""`stiff_flop_driver`: the simulated STIFF-FLOP arm as a managed (lifecycle) node.
+
+It integrates the suite's model (`ModelConfig.dynamics()`) at `dt` behind a first-order pressure lag
+and publishes what a real arm's drivers would: `tip_pose`, `state`, `applied_pressure`,
+`applied_wrench` every control period (1/`rate_hz`), `backbone` and `markers` at `visual_rate_hz`,
+`diagnostics` at 1 Hz (wall clock), and `/clock` when it owns time.
+
+Time (one integer step counter k, sim time k dt; stamps are exact nanoseconds):
+- real time (default): a steady-clock timer at rate_hz; each tick steps the model to the wall-clock
+  target k = k_anchor + floor((now - anchor) / dt) in whole steps, then publishes once. Timer jitter
+  never accumulates (the target comes from the clock, not from counting ticks); a backlog above
+  MAX_CATCH_UP [s] is dropped (re-anchored) and counted as `dropped_steps`. Stamps follow the system clock.
+- sim time (`publish_clock`): sim time starts at 0 and is published on /clock once per control period,
+  before that period's outputs; `realtime_factor` r > 0 paces it at r x wall clock, r = 0 runs as fast
+  as it computes (one control period per executor turn). Consumers' sim-time timers should not be
+  faster than rate_hz (timers skip missed periods).
+- lockstep (`lockstep`, with `publish_clock`): after publishing the outputs of period k (stamp t_k)
+  the driver waits for the command of that period: a `pressure_command` tagged `lockstep:<t_k ns>`
+  (msg_bridges.lockstep_label), or the next untagged command. That command is applied and the model
+  advances one control period at once, inside the command's callback. Commands tagged with another
+  stamp are stale: ignored and counted (`stale_commands`). With no command within `lockstep_timeout`
+  [s, wall] the period advances on the last command and counts in `missed_periods`. Until the first
+  command arrives the driver re-publishes period 0 every lockstep_timeout without advancing (so a
+  controller that is still discovering the topics misses nothing and runs stay bit-identical).
+
+Inputs are validated at the edge (msg_bridges): a command with NaN/inf, the wrong length or a pressure
+outside [0, pressure_max] is rejected, not clamped; a wrench with NaN/inf, in a frame other than
+base_frame (an empty frame means base_frame) or above force_max/torque_max is rejected. Each is counted
+(`rejected_commands`, `rejected_wrenches`), warned about (throttled) and leaves the node's state unchanged.
+A model failure (dynamics status 'failed') is logged and reported as ERROR in diagnostics; tip_pose
+and state stop (nothing wrong is published as an answer) until `~/reset`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Path
+from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, Header
+from std_srvs.srv import SetBool, Trigger
+from visualization_msgs.msg import MarkerArray
+
+from flop_ros.model import ConfigError, DynamicsError, RitzDynamics
+from flop_ros.nodes.common import (
+    BASE_FRAME,
+    Health,
+    Param,
+    ParameterGuard,
+    RollingStats,
+    declare_model_parameters,
+    declare_parameters,
+    run_node,
+)
+from msg_bridges import (
+    BridgeError,
+    backbone_markers,
+    diagnostic_array,
+    diagnostic_status,
+    fill_joint_state,
+    fill_pose,
+    fill_pressure_msg,
+    fill_wrench,
+    joint_state,
+    lockstep_stamp,
+    path_from_points,
+    pose_from_tip,
+    pressure_msg,
+    pressures_from_msg,
+    set_stamp,
+    wrench_from_msg,
+    wrench_msg,
+)
+from msg_bridges.diagnostics import ERROR, OK, WARN
+
+NODE_NAME = 'stiff_flop_driver'
+MAX_CATCH_UP = 0.1  # [s] of backlog a real-time tick still steps through; more is dropped (re-anchored)
+MAX_PERIODS_PER_TICK = 50  # sim time with realtime_factor > 0: control periods one tick may advance
+DEPTH = 10
+
+PARAMS = [
+    BASE_FRAME,
+    Param('dt', 0.001, 'internal integration step of the dynamics', 's', 1e-5, 0.01, read_only=True),
+    Param('rate_hz', 250.0, 'rate of tip_pose, state, applied_pressure, applied_wrench (and /clock); '
+          '1/(rate_hz dt) must be a whole number', 'Hz', 1.0, 2000.0, read_only=True),
+    Param('visual_rate_hz', 30.0, 'rate of backbone and markers (sim time); 0 = off', 'Hz', 0.0, 200.0,
+          read_only=True),
+    Param('backbone_points', 21, 'points of the published backbone', '', 2, 200, read_only=True),
+    Param('autostart', True, 'configure and activate at start (false: wait for lifecycle transitions)',
+          read_only=True),
+    Param('publish_clock', False, 'own time: publish /clock from sim time 0 (others use use_sim_time)',
+          read_only=True),
+    Param('realtime_factor', 1.0, 'sim time pace against the wall clock with publish_clock; 0 = as fast as it '
+          'computes', '', 0.0, 1000.0),
+    Param('lockstep', False, 'advance one control period per command of that period (needs publish_clock)',
+          read_only=True),
+    Param('lockstep_timeout', 1.0, 'lockstep: wall time to wait for a period\'s command before advancing on the '
+          'last one (counted in missed_periods)', 's', 0.001, 60.0),
+    Param('actuator_time_constant', 0.01, 'first-order lag of every chamber pressure; 0 = none', 's', 0.0, 10.0),
+    Param('pressure_max', 150000.0, 'upper pressure bound: commands above are rejected, applied ones clipped',
+          'Pa', 1.0, 1e6),
+    Param('force_max', 5.0, 'largest accepted external_wrench force', 'N', 0.0, 100.0),
+    Param('torque_max', 0.5, 'largest accepted external_wrench torque', 'N m', 0.0, 10.0),
+    Param('noise_std', 0.0, 'standard deviation of the Gaussian noise on each tip_pose position component',
+          'm', 0.0, 0.01),
+    Param('seed', 0, 'seed of the noise and message-drop random numbers', '', 0, 2**31 - 1, read_only=True),
+    Param('fault_stuck_input', -1, 'fault: this input (index into the flattened pressures, 0 = m0_p1) holds '
+          'the pressure it had when the fault was set; -1 = none', '', -1, 29),
+    Param('fault_leak_input', -1, 'fault: this input leaks, reaching only (1 - fault_leak_fraction) of its '
+          'command; -1 = none', '', -1, 29),
+    Param('fault_leak_fraction', 0.5, 'fault: fraction of the command the leaking input loses at steady state',
+          '', 0.0, 1.0),
+    Param('fault_freeze_output', False, 'fault: tip_pose, state and backbone repeat the values they had when '
+          'set (stamps go on)'),
+    Param('fault_drop_rate', 0.0, 'fault: probability that a control period\'s outputs are not published', '',
+          0.0, 1.0),
+]
+
+
+class StiffFlopDriver(LifecycleNode):
+    """The simulated arm (module docstring). kwargs go to rclpy's Node (context, namespace, overrides...)."""
+
+    def __init__(self, node_name: str = NODE_NAME, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.model_config = declare_model_parameters(self)
+        self.p = declare_parameters(self, PARAMS)
+        reason = self._check_parameters(self.p)
+        if reason is not None:
+            raise ConfigError(reason)
+        ParameterGuard(self, PARAMS, check=self._check_parameters, apply=self._apply_parameters)
+        self.health = Health(self)
+        self.dt_ns = round(self.p['dt'] * 1e9)
+        self.steps_per_period = round(1.0 / (self.p['rate_hz'] * self.p['dt']))
+        self.step_time = RollingStats(1000)
+        self.dyn: RitzDynamics | None = None
+        self._own_timers: list[Any] = []
+        self._own_subscriptions: list[Any] = []
+        self._own_services: list[Any] = []
+        self._pump: Any = None
+        self.active = False
+        if self.p['autostart']:
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                msg = 'the driver could not configure its model (see the log)'
+                raise ConfigError(msg)
+            self.trigger_activate()
+
+    # --- parameters ------------------------------------------------------------------------------
+    def _check_parameters(self, v: dict[str, Any]) -> str | None:
+        ratio = 1.0 / (v['rate_hz'] * v['dt'])
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            return (f'`rate_hz` ({v["rate_hz"]:g} Hz) must divide 1/dt ({1.0 / v["dt"]:g} Hz) into a whole number '
+                    'of steps per control period')
+        if abs(v['dt'] * 1e9 - round(v['dt'] * 1e9)) > 1e-6:
+            return f'`dt` ({v["dt"]!r} s) must be a whole number of nanoseconds'
+        if v['lockstep'] and not v['publish_clock']:
+            return '`lockstep: true` needs `publish_clock: true` (the driver owns time in lockstep)'
+        if v['realtime_factor'] != 1.0 and not v['publish_clock']:
+            return '`realtime_factor` other than 1.0 needs `publish_clock: true` (in real time stamps follow the wall)'
+        n_inputs = self.model_config.n_inputs
+        for name in ('fault_stuck_input', 'fault_leak_input'):
+            if v[name] >= n_inputs:
+                return f'`{name}` must be -1 (none) or an input index in [0, {n_inputs - 1}], got {v[name]}'
+        return None
+
+    def _apply_parameters(self, changed: dict[str, Any]) -> None:
+        self.p.update(changed)
+        if not hasattr(self, 'applied'):
+            return  # not configured yet: on_configure reads self.p
+        if 'actuator_time_constant' in changed:
+            self._update_lag()
+        if 'pressure_max' in changed:
+            np.clip(self.applied, 0.0, self.p['pressure_max'], out=self.applied)
+            np.clip(self.command, 0.0, self.p['pressure_max'], out=self.command)
+        if 'fault_stuck_input' in changed and changed['fault_stuck_input'] >= 0:
+            self._stuck_value = float(self.applied[changed['fault_stuck_input']])
+        if 'fault_freeze_output' in changed:
+            self._frozen = None
+        if ('realtime_factor' in changed or 'lockstep_timeout' in changed) and self.active:
+            self._start_pump()
+
+    def _update_lag(self) -> None:
+        tau = self.p['actuator_time_constant']
+        self._lag = 1.0 if tau == 0.0 else -math.expm1(-self.p['dt'] / tau)
+
+    # --- lifecycle -------------------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Build the model at rest (gravity, no pressure), the messages, publishers, subscriptions and services."""
+        try:
+            self.dyn = self.model_config.dynamics()
+            rest = self.dyn.equilibrium(np.zeros(self.model_config.n_inputs))
+        except (ConfigError, DynamicsError) as err:
+            self.get_logger().error(f'cannot build the model: {err}')
+            return TransitionCallbackReturn.FAILURE
+        if not rest.converged:
+            self.get_logger().error(f'no rest state of the model: {rest.message}')
+            return TransitionCallbackReturn.FAILURE
+        self.rest_q = rest.q
+        self.state_names = self.model_config.state_names()
+        self.rng = np.random.default_rng(self.p['seed'])
+        n = self.model_config.n_inputs
+        self.command = np.zeros(n)
+        self.applied = np.zeros(n)
+        self._target = np.zeros(n)
+        self.force = np.zeros(3)
+        self.torque = np.zeros(3)
+        self._stuck_value = 0.0
+        self._update_lag()
+        self.k = 0
+        self.t0_ns = 0
+        self._reset_counters()
+        self.failed = ''
+        self.paused = False
+        self._frozen: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.dyn.reset(self.rest_q)
+
+        frame = self.p['base_frame']
+        self.header = Header(frame_id=frame)
+        self.msg_pose = pose_from_tip(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), self.header)
+        self.msg_state = joint_state(self.state_names, np.zeros(len(self.state_names)),
+                                     np.zeros(len(self.state_names)), self.header)
+        self.msg_pressure = pressure_msg(np.zeros(n))
+        self.msg_wrench = wrench_msg(self.force, self.torque, self.header)
+        self.msg_clock = ClockMsg()
+        for msg in (self.msg_pose, self.msg_state, self.msg_wrench):
+            msg.header = self.header  # one header object: one stamp write per period
+
+        pub = self.create_lifecycle_publisher
+        self.pub_pose = pub(PoseStamped, 'tip_pose', DEPTH)
+        self.pub_state = pub(JointState, 'state', DEPTH)
+        self.pub_pressure = pub(Float64MultiArray, 'applied_pressure', DEPTH)
+        self.pub_wrench = pub(WrenchStamped, 'applied_wrench', DEPTH)
+        self.pub_backbone = pub(Path, 'backbone', DEPTH)
+        self.pub_markers = pub(MarkerArray, 'markers', DEPTH)
+        self.pub_diagnostics = pub(DiagnosticArray, 'diagnostics', DEPTH)
+        self.pub_clock = pub(ClockMsg, '/clock', DEPTH) if self.p['publish_clock'] else None
+        self.awaiting_ns = self.sim_time_ns
+        self._own_subscriptions = [
+            self.create_subscription(Float64MultiArray, 'pressure_command', self.command_callback, DEPTH),
+            self.create_subscription(WrenchStamped, 'external_wrench', self.wrench_callback, DEPTH),
+        ]
+        self._own_services = [
+            self.create_service(Trigger, '~/reset', self.reset_callback),
+            self.create_service(SetBool, '~/pause', self.pause_callback),
+        ]
+        form = 'sheared' if self.model_config.shear else 'positions-only'
+        self.get_logger().info(
+            f'model: {self.model_config.n_modules} module(s), {form} form, '
+            f'{self.model_config.points_per_module} points, {len(self.state_names)} states; '
+            f'{self._mode()} at {self.p["rate_hz"]:g} Hz, dt {self.p["dt"] * 1e3:g} ms')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Enable the publishers and start the clock (time resumes where it stopped)."""
+        result = super().on_activate(state)
+        self.active = True
+        self._start_pump()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._own_timers.append(self.create_timer(1.0, self.diagnostics_callback, clock=steady))
+        return result
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop the clock and the publishers (the model state is kept)."""
+        self.active = False
+        self._stop_timers()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Drop the model, publishers, subscriptions and services."""
+        self._destroy_entities()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop everything."""
+        self.active = False
+        self._stop_timers()
+        self._destroy_entities()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _destroy_entities(self) -> None:
+        for subscription in self._own_subscriptions:
+            self.destroy_subscription(subscription)
+        for service in self._own_services:
+            self.destroy_service(service)
+        self._own_subscriptions, self._own_services = [], []
+        for name in ('pub_pose', 'pub_state', 'pub_pressure', 'pub_wrench', 'pub_backbone', 'pub_markers',
+                     'pub_diagnostics', 'pub_clock'):
+            publisher = getattr(self, name, None)
+            if publisher is not None:
+                self.destroy_lifecycle_publisher(publisher)
+                setattr(self, name, None)
+        self.dyn = None
+
+    def _stop_timers(self) -> None:
+        for timer in self._own_timers:
+            self.destroy_timer(timer)
+        self._own_timers = []
+        self._pump = None
+
+    # --- time ------------------------------------------------------------------------------------
+    def _mode(self) -> str:
+        if self.p['lockstep']:
+            return 'lockstep'
+        return 'sim time' if self.p['publish_clock'] else 'real time'
+
+    def _reset_counters(self) -> None:
+        self.health.counts.clear()
+        self.missed_periods = 0
+        self.lockstep_started = False
+        self.published_periods = 0
+        self._diag_last = (time.monotonic_ns(), 0)
+
+    def _anchor(self) -> None:
+        """Tie the step counter to the clock now (at activation, on resume, on a change of pace)."""
+        self.anchor_wall_ns = time.monotonic_ns()
+        self.anchor_k = self.k
+        if not self.p['publish_clock']:
+            self.t0_ns = time.time_ns() - self.k * self.dt_ns  # real-time stamps follow the system clock
+
+    def _start_pump(self) -> None:
+        """(Re)create the timer that drives time for the current mode."""
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        pump = getattr(self, '_pump', None)
+        if pump is not None:
+            self.destroy_timer(pump)
+            self._own_timers.remove(pump)
+        self._anchor()
+        period = 1.0 / self.p['rate_hz']
+        if self.p['lockstep']:
+            self._pump = self.create_timer(self.p['lockstep_timeout'], self.lockstep_timeout_callback, clock=steady)
+            self._publish_period()
+        elif self.p['publish_clock'] and self.p['realtime_factor'] == 0.0:
+            self._pump = self.create_timer(0.0, self.fast_callback, clock=steady)
+        elif self.p['publish_clock']:
+            self._pump = self.create_timer(max(period / self.p['realtime_factor'], 1e-3), self.paced_callback,
+                                           clock=steady)
+        else:
+            self._pump = self.create_timer(period, self.realtime_callback, clock=steady)
+        self._own_timers.append(self._pump)
+
+    def _target_k(self) -> int:
+        factor = 1.0 if not self.p['publish_clock'] else self.p['realtime_factor']
+        return self.anchor_k + int((time.monotonic_ns() - self.anchor_wall_ns) * factor) // self.dt_ns
+
+    @property
+    def sim_time_ns(self) -> int:
+        """Time of the current state [ns] (sim time, or the system clock in real time)."""
+        return self.t0_ns + self.k * self.dt_ns
+
+    def _running(self) -> bool:
+        return self.active and not self.paused and not self.failed
+
+    def realtime_callback(self) -> None:
+        """Real time: step to the wall-clock target in whole steps, then publish once."""
+        if not self._running():
+            return
+        behind = self._target_k() - self.k
+        limit = int(MAX_CATCH_UP * 1e9) // self.dt_ns
+        if behind > limit:
+            self.health.count('dropped_steps', behind - limit)
+            self.anchor_k -= behind - limit  # the excess is forgiven, not stepped
+            behind = limit
+        for _ in range(behind):
+            if not self._step():
+                break
+        self._publish_period()
+
+    def paced_callback(self) -> None:
+        """Sim time at realtime_factor > 0: advance the control periods that are due."""
+        if not self._running():
+            return
+        due = (self._target_k() - self.k) // self.steps_per_period
+        if due > MAX_PERIODS_PER_TICK:
+            self.health.count('dropped_steps', (due - MAX_PERIODS_PER_TICK) * self.steps_per_period)
+            self.anchor_k -= (due - MAX_PERIODS_PER_TICK) * self.steps_per_period
+            due = MAX_PERIODS_PER_TICK
+        for _ in range(due):
+            if not self._advance_period():
+                break
+
+    def fast_callback(self) -> None:
+        """Sim time at realtime_factor 0: one control period per executor turn."""
+        if self._running():
+            self._advance_period()
+
+    def lockstep_timeout_callback(self) -> None:
+        """Lockstep: no command for this period within lockstep_timeout."""
+        if not self._running():
+            return
+        if not self.lockstep_started:
+            self._publish_period()  # nobody answered period 0 yet: say it again
+            return
+        self.missed_periods += 1
+        self.health.warn('missed_periods', f'lockstep: no command for t = {self.sim_time_ns * 1e-9:.6f} s within '
+                         f'{self.p["lockstep_timeout"]:g} s; advancing on the last command '
+                         f'({self.missed_periods} missed)')
+        self._advance_period()
+
+    def _advance_period(self) -> bool:
+        """Step one control period and publish its outputs; False when the model failed."""
+        for _ in range(self.steps_per_period):
+            if not self._step():
+                return False
+        self._publish_period()
+        return True
+
+    # --- the model -------------------------------------------------------------------------------
+    def _step(self) -> bool:
+        """One dt: actuator lag towards the (fault-modified) command, then the dynamics. False on failure."""
+        target = self._target
+        target[:] = self.command
+        leak = self.p['fault_leak_input']
+        if leak >= 0:
+            target[leak] *= 1.0 - self.p['fault_leak_fraction']
+        applied = self.applied
+        applied += self._lag * (target - applied)
+        stuck = self.p['fault_stuck_input']
+        if stuck >= 0:
+            applied[stuck] = self._stuck_value
+        dyn = self.dyn
+        assert dyn is not None
+        start = time.perf_counter_ns()
+        if self._loaded:
+            dyn.step(self.p['dt'], applied, self.force, self.torque)
+        else:
+            dyn.step(self.p['dt'], applied)
+        self.step_time.add((time.perf_counter_ns() - start) * 1e-3)
+        self.k += 1
+        if dyn.status == 'failed':
+            self.failed = dyn.message
+            self.get_logger().error(f'model failed: {dyn.message}; publishing stops until ~/reset')
+            return False
+        return True
+
+    _loaded = False  # a nonzero external wrench is applied
+
+    # --- outputs ---------------------------------------------------------------------------------
+    def _publish_period(self) -> None:
+        """/clock, then tip_pose, state, applied_pressure, applied_wrench of the current state; visuals when due."""
+        t_ns = self.sim_time_ns
+        if self.pub_clock is not None:
+            set_stamp(self.msg_clock.clock, t_ns)
+            self.pub_clock.publish(self.msg_clock)
+        self.awaiting_ns = t_ns
+        if self.failed:
+            return
+        drop = self.p['fault_drop_rate']
+        if drop > 0.0 and self.rng.random() < drop:
+            self.health.count('dropped_outputs')
+            return
+        dyn = self.dyn
+        assert dyn is not None
+        set_stamp(self.header.stamp, t_ns)
+        if self.p['fault_freeze_output']:
+            if self._frozen is None:
+                self._frozen = (dyn.tip_position, dyn.tip_orientation, dyn.q, dyn.v, dyn.backbone(
+                    self.p['backbone_points']))
+            position, quaternion, q, v, _ = self._frozen
+        else:
+            position, quaternion, q, v = dyn.tip_position, dyn.tip_orientation, dyn.q, dyn.v
+        if self.p['noise_std'] > 0.0:
+            position = position + self.rng.normal(0.0, self.p['noise_std'], 3)
+        fill_pose(self.msg_pose, position, quaternion)
+        fill_joint_state(self.msg_state, q, v)
+        fill_pressure_msg(self.msg_pressure, self.applied)
+        self.pub_pose.publish(self.msg_pose)
+        self.pub_state.publish(self.msg_state)
+        self.pub_pressure.publish(self.msg_pressure)
+        self.pub_wrench.publish(self.msg_wrench)
+        self.published_periods += 1
+        visual = self.p['visual_rate_hz']
+        if visual > 0.0:
+            slot = (self.k * self.dt_ns * visual) // 1e9
+            if slot != getattr(self, '_visual_slot', None):
+                self._visual_slot = slot
+                self._publish_visuals()
+
+    def _publish_visuals(self) -> None:
+        dyn = self.dyn
+        assert dyn is not None
+        points = self._frozen[4] if self._frozen is not None else dyn.backbone(self.p['backbone_points'])
+        header = Header(frame_id=self.header.frame_id, stamp=self.header.stamp)
+        self.pub_backbone.publish(path_from_points(points, header))
+        self.pub_markers.publish(backbone_markers(points, header, namespace=self.get_namespace().strip('/')
+                                                  or 'stiff_flop', radius=self.model_config.module.outer_radius))
+
+    def diagnostics_callback(self) -> None:
+        """1 Hz (wall clock): counters, timing and model status."""
+        now = time.monotonic_ns()
+        last_wall, last_k = self._diag_last
+        self._diag_last = (now, self.k)
+        wall = (now - last_wall) * 1e-9
+        achieved = (self.k - last_k) * self.dt_ns * 1e-9 / wall if wall > 0 else math.nan
+        if self.failed:
+            level, message, status = ERROR, f'model failed: {self.failed} (call ~/reset)', 'failed'
+        elif self.paused:
+            level, message, status = OK, 'paused', 'paused'
+        elif self.missed_periods or self.health.counts:
+            level, message, status = WARN, 'running; inputs rejected or periods missed', 'running'
+        else:
+            level, message, status = OK, 'running', 'running'
+        values = {
+            'status': status,
+            'mode': self._mode(),
+            'sim_time': self.k * self.dt_ns * 1e-9,
+            'realtime_factor': achieved,
+            'realtime_factor_target': self.p['realtime_factor'] if self.p['publish_clock'] else 1.0,
+            'steps': self.k,
+            'published_periods': self.published_periods,
+            'missed_periods': self.missed_periods,
+            **self.health.values('rejected_commands', 'rejected_wrenches', 'stale_commands', 'dropped_steps',
+                                 'dropped_outputs'),
+            'step_time_us_p50': self.step_time.percentile(50),
+            'step_time_us_p99': self.step_time.percentile(99),
+            'faults': self._faults_text(),
+        }
+        header = Header(frame_id=self.header.frame_id)
+        set_stamp(header.stamp, self.sim_time_ns)
+        name = f'{self.get_fully_qualified_name().lstrip("/")}: simulation'
+        self.pub_diagnostics.publish(diagnostic_array(header, [diagnostic_status(name, level, message, values,
+                                                                                 hardware_id='simulated')]))
+
+    def _faults_text(self) -> str:
+        faults = []
+        if self.p['fault_stuck_input'] >= 0:
+            faults.append(f'stuck input {self.p["fault_stuck_input"]}')
+        if self.p['fault_leak_input'] >= 0:
+            faults.append(f'leaking input {self.p["fault_leak_input"]} ({self.p["fault_leak_fraction"]:g})')
+        if self.p['fault_freeze_output']:
+            faults.append('frozen output')
+        if self.p['fault_drop_rate'] > 0.0:
+            faults.append(f'dropping {self.p["fault_drop_rate"]:g} of outputs')
+        return ', '.join(faults) or 'none'
+
+    # --- inputs ----------------------------------------------------------------------------------
+    def command_callback(self, msg: Float64MultiArray) -> None:
+        """pressure_command: validate, store; in lockstep, the period's command advances time."""
+        try:
+            pressures = pressures_from_msg(msg, self.model_config.n_inputs, self.p['pressure_max'])
+            tag = lockstep_stamp(msg)
+        except BridgeError as err:
+            self.health.reject('rejected_commands', str(err))
+            return
+        if not self.p['lockstep']:
+            self.command = pressures
+            return
+        if tag is not None and tag != self.awaiting_ns:
+            self.health.reject('stale_commands', f'command tagged t = {tag * 1e-9:.6f} s while waiting for '
+                               f't = {self.awaiting_ns * 1e-9:.6f} s')
+            return
+        self.command = pressures
+        if self._running():
+            self.lockstep_started = True
+            self._advance_period()
+            if self._pump is not None:
+                self._pump.reset()
+
+    def wrench_callback(self, msg: WrenchStamped) -> None:
+        """external_wrench: validate and apply from the next step (also echoed on applied_wrench)."""
+        try:
+            force, torque = wrench_from_msg(msg, self.p['base_frame'], self.p['force_max'], self.p['torque_max'])
+        except BridgeError as err:
+            self.health.reject('rejected_wrenches', str(err))
+            return
+        self.force, self.torque = force, torque
+        self._loaded = bool(np.any(force) or np.any(torque))
+        fill_wrench(self.msg_wrench, force, torque)
+
+    def reset_callback(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """~/reset: the rest state, no pressure, no load, counters cleared, a failure cleared; time goes on."""
+        if self.dyn is None:
+            response.success, response.message = False, 'not configured'
+            return response
+        self.dyn.reset(self.rest_q, t=self.k * self.dt_ns * 1e-9)
+        self.command = np.zeros(self.model_config.n_inputs)
+        self.applied[:] = 0.0
+        self._stuck_value = 0.0
+        self.force, self.torque, self._loaded = np.zeros(3), np.zeros(3), False
+        fill_wrench(self.msg_wrench, self.force, self.torque)
+        self.failed = ''
+        self._frozen = None
+        self._reset_counters()
+        self.step_time.clear()
+        if self.active:
+            self._start_pump()
+        response.success = True
+        response.message = f'reset to rest at t = {self.k * self.dt_ns * 1e-9:.6f} s'
+        self.get_logger().info(response.message)
+        return response
+
+    def pause_callback(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        """~/pause: true stops time (and publishing), false resumes without catching up."""
+        was = self.paused
+        self.paused = bool(request.data)
+        if was and not self.paused and self.active:
+            self._start_pump()
+        response.success = True
+        response.message = 'paused' if self.paused else 'running'
+        return response
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script `stiff_flop_driver`."""
+    return run_node(StiffFlopDriver, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,263 @@
+"""The driver in-process: one StiffFlopDriver on the test's executor (fixture `ros`), probes beside it."""
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from nav_msgs.msg import Path
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, Header
+from std_srvs.srv import SetBool, Trigger
+from visualization_msgs.msg import MarkerArray
+
+from flop_ros.model import ConfigError
+from flop_ros.nodes.driver import StiffFlopDriver
+from msg_bridges import find_status, pressure_msg, stamp_ns, status_values, wrench_msg
+from test.integration.ros_helpers import wait_for
+
+FAST = {'publish_clock': True, 'realtime_factor': 0.0}
+
+
+def start_driver(ros, name='stiff_flop_driver', **params):
+    overrides = [Parameter(k, value=v) for k, v in params.items()]
+    return ros.add(StiffFlopDriver(name, context=ros.context, parameter_overrides=overrides))
+
+
+def activate_when_heard(ros, driver, collectors):
+    """Configure the (autostart: false) driver, wait until every collector is matched, then activate it."""
+    def change(transition):
+        request = ChangeState.Request(transition=Transition(id=transition))
+        assert ros.call(ChangeState, f'{driver.get_name()}/change_state', request).success
+
+    change(Transition.TRANSITION_CONFIGURE)
+    wait_for(lambda: all(c.subscription.get_publisher_count() > 0 for c in collectors), what='collectors matched')
+    change(Transition.TRANSITION_ACTIVATE)
+
+
+def tip_x(msg):
+    return msg.pose.position.x
+
+
+def diagnostics_of(ros, driver, timeout=5.0):
+    """The driver's next diagnostics values (published at 1 Hz; forced here so tests need not wait)."""
+    diag = ros.collect(DiagnosticArray, 'diagnostics')
+    driver.diagnostics_callback()
+    msg = diag.wait_count(1, timeout)[-1]
+    return status_values(find_status(msg, 'stiff_flop_driver'))
+
+
+def test_sim_time_outputs_come_every_control_period_with_exact_stamps(ros):
+    poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
+    states = ros.collect(JointState, 'state', depth=1000)
+    clock = ros.collect(Clock, '/clock', depth=1000)
+    backbone = ros.collect(Path, 'backbone', depth=1000)
+    markers = ros.collect(MarkerArray, 'markers', depth=1000)
+    applied = ros.collect(Float64MultiArray, 'applied_pressure', depth=1000)
+    wrench = ros.collect(WrenchStamped, 'applied_wrench', depth=1000)
+    driver = start_driver(ros, publish_clock=True, realtime_factor=4.0, autostart=False)
+    activate_when_heard(ros, driver, [poses, states, clock, backbone, markers, applied, wrench])
+    wait_for(lambda: driver.k >= 1000, 10.0, 'one second of sim time')
+    stamps = [stamp_ns(m.header.stamp) for m in poses.messages]
+    steps = np.diff(stamps)
+    assert len(stamps) > 100 and set(steps.tolist()) == {4_000_000}, 'tip_pose every 4 ms of sim time (250 Hz)'
+    assert len(states) > 100 and len(applied) > 100 and len(wrench) > 100
+    state = states.latest
+    assert state.name == driver.model_config.state_names() and len(state.position) == len(state.velocity) == 12
+    assert state.header.frame_id == 'flop_base' and poses.latest.header.frame_id == 'flop_base'
+    assert stamp_ns(clock.latest.clock) >= stamp_ns(poses.latest.header.stamp)
+    visual_stamps = np.array([stamp_ns(m.header.stamp) for m in backbone.messages]) * 1e-9
+    assert 25 <= np.sum(visual_stamps < 1.0) <= 31, 'backbone at ~30 Hz of sim time'
+    assert len(backbone.latest.poses) == 21 and len(markers.latest.markers) == 2
+    assert math.isclose(backbone.latest.poses[-1].pose.position.z, 0.044, abs_tol=0.001)
+
+
+def test_real_time_follows_the_wall_clock(ros):
+    poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
+    driver = start_driver(ros)
+    poses.wait_count(2)
+    first_k, first_t = driver.k, poses.times[0]
+    poses.wait_count(200)
+    elapsed_wall = poses.times[-1] - first_t
+    sim = (driver.k - first_k) * 1e-3
+    assert abs(sim - elapsed_wall) < 0.1, f'sim time {sim:.3f} s against wall {elapsed_wall:.3f} s'
+    stamps = np.array([stamp_ns(m.header.stamp) for m in poses.messages]) * 1e-9
+    assert np.all(np.diff(stamps) > 0)
+    assert abs(stamps[-1] - driver.get_clock().now().nanoseconds * 1e-9) < 0.2, 'stamps follow the system clock'
+
+
+def test_lifecycle_transitions_gate_the_outputs(ros):
+    poses = ros.collect(PoseStamped, 'tip_pose')
+    driver = start_driver(ros, autostart=False, **FAST)
+    name = driver.get_name()
+
+    def state():
+        return ros.call(GetState, f'{name}/get_state', GetState.Request()).current_state.label
+
+    def change(transition):
+        return ros.call(ChangeState, f'{name}/change_state',
+                        ChangeState.Request(transition=Transition(id=transition))).success
+
+    assert state() == 'unconfigured'
+    assert change(Transition.TRANSITION_CONFIGURE) and state() == 'inactive'
+    assert len(poses) == 0
+    assert change(Transition.TRANSITION_ACTIVATE) and state() == 'active'
+    poses.wait_count(5)
+    assert change(Transition.TRANSITION_DEACTIVATE)
+    k = driver.k
+    assert state() == 'inactive' and driver.k == k, 'inactive: time stops'
+    assert all(stamp_ns(m.header.stamp) <= k * 1_000_000 for m in poses.messages), 'nothing new is published'
+    assert change(Transition.TRANSITION_ACTIVATE)
+    poses.wait_until(lambda m: stamp_ns(m.header.stamp) > k * 1_000_000)
+    new = [stamp_ns(m.header.stamp) for m in poses.messages if stamp_ns(m.header.stamp) > k * 1_000_000]
+    assert new[0] == (k + 4) * 1_000_000, 'time resumes where it stopped'
+    assert change(Transition.TRANSITION_DEACTIVATE) and change(Transition.TRANSITION_CLEANUP)
+    assert state() == 'unconfigured'
+
+
+def test_pause_stops_time_and_reset_returns_to_rest(ros):
+    poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
+    driver = start_driver(ros, **FAST)
+    commands = ros.node('commander').create_publisher(Float64MultiArray, 'pressure_command', 10)
+    rest_x = poses.wait_count(1)[0].pose.position.x
+    wait_for(lambda: commands.get_subscription_count() > 0, what='driver subscribed')
+    commands.publish(pressure_msg([1e5, 0.0, 0.0]))
+    poses.wait_until(lambda m: tip_x(m) < rest_x - 0.002, what='tip moving toward -x')
+    assert ros.call(SetBool, 'stiff_flop_driver/pause', SetBool.Request(data=True)).success
+    k = driver.k
+    assert diagnostics_of(ros, driver)['status'] == 'paused'
+    assert driver.k == k and all(stamp_ns(m.header.stamp) <= k * 1_000_000 for m in poses.messages)
+    assert ros.call(SetBool, 'stiff_flop_driver/pause', SetBool.Request(data=False)).success
+    poses.wait_count(3)
+    response = ros.call(Trigger, 'stiff_flop_driver/reset', Trigger.Request())
+    assert response.success and 'rest' in response.message
+    assert np.all(driver.applied == 0.0) and np.all(driver.command == 0.0)
+    k_reset = driver.k
+    later = poses.wait_until(lambda m: stamp_ns(m.header.stamp) > k_reset * 1_000_000 + 4_000_000)
+    assert abs(tip_x(later) - rest_x) < 1e-5
+
+
+def test_bad_commands_and_wrenches_are_rejected_counted_and_harmless(ros):
+    poses = ros.collect(PoseStamped, 'tip_pose')
+    driver = start_driver(ros, **FAST)
+    helper = ros.node('bad_inputs')
+    commands = helper.create_publisher(Float64MultiArray, 'pressure_command', 10)
+    wrenches = helper.create_publisher(WrenchStamped, 'external_wrench', 10)
+    wait_for(lambda: commands.get_subscription_count() > 0 and wrenches.get_subscription_count() > 0)
+    before = driver.command.copy()
+    for data in ([math.nan, 0.0, 0.0], [1e4, 1e4], [0.0, -5.0, 0.0], [0.0, 0.0, 2e5], [math.inf, 0.0, 0.0]):
+        msg = Float64MultiArray()
+        msg.data = data
+        commands.publish(msg)
+    wrenches.publish(wrench_msg(np.array([0.1, 0.0, 0.0]), np.zeros(3), Header(frame_id='world')))
+    wrenches.publish(wrench_msg(np.array([50.0, 0.0, 0.0]), np.zeros(3), Header(frame_id='flop_base')))
+    wait_for(lambda: driver.health.counts.get('rejected_commands', 0) == 5
+             and driver.health.counts.get('rejected_wrenches', 0) == 2, what='7 rejections')
+    values = diagnostics_of(ros, driver)
+    assert (values['rejected_commands'], values['rejected_wrenches'], values['status']) == ('5', '2', 'running')
+    assert np.array_equal(driver.command, before) and not np.any(driver.force)
+    n = len(poses)
+    poses.wait_count(n + 5)  # still publishing
+
+
+def test_faults_take_effect(ros):
+    poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
+    driver = start_driver(ros, **FAST, actuator_time_constant=0.0)
+    commands = ros.node('commander').create_publisher(Float64MultiArray, 'pressure_command', 10)
+    wait_for(lambda: commands.get_subscription_count() > 0)
+
+    def settle_applied(expected):
+        wait_for(lambda: np.allclose(driver.applied, expected), what=f'applied pressure {expected}')
+
+    def set_parameters(**values):
+        assert all(r.successful for r in ros.set_parameters('stiff_flop_driver', values))
+
+    set_parameters(fault_stuck_input=0, fault_leak_input=1, fault_leak_fraction=0.25)
+    commands.publish(pressure_msg([5e4, 4e4, 3e4]))
+    settle_applied([0.0, 3e4, 3e4])  # input 0 stuck at 0, input 1 loses a quarter
+    assert 'stuck input 0' in diagnostics_of(ros, driver)['faults']
+    set_parameters(fault_stuck_input=-1, fault_leak_input=-1)
+    settle_applied([5e4, 4e4, 3e4])
+
+    set_parameters(fault_freeze_output=True)
+    wait_for(lambda: driver._frozen is not None, what='output frozen')
+    frozen_x, frozen_k = driver._frozen[0][0], driver.k
+    commands.publish(pressure_msg([1e5, 0.0, 0.0]))
+    wait_for(lambda: driver.dyn.tip_position[0] < frozen_x - 0.001, what='the model moving')
+    latest = poses.wait_until(lambda m: stamp_ns(m.header.stamp) > frozen_k * 1_000_000 + 10**8)
+    assert tip_x(latest) == frozen_x, 'frozen output repeats its values, stamps go on'
+    set_parameters(fault_freeze_output=False, fault_drop_rate=1.0)
+    wait_for(lambda: driver.health.counts.get('dropped_outputs', 0) > 10, what='dropped outputs')
+    n = len(poses)
+    k = driver.k
+    wait_for(lambda: driver.k > k + 100)
+    assert len(poses) == n, 'a drop rate of 1 publishes nothing'
+
+
+def test_bad_parameters_are_refused_with_a_reason(ros):
+    driver = start_driver(ros, **FAST)
+    cases = {
+        'rate_hz': (500.0, 'read-only'),
+        'pressure_max': (-1.0, 'pressure_max'),
+        'fault_stuck_input': (3, '[0, 2]'),
+        'noise_std': (math.nan, 'noise_std'),
+        'fault_drop_rate': (1.5, 'fault_drop_rate'),
+    }
+    for name, (value, reason) in cases.items():
+        result = driver.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful and reason in result.reason, (name, result.reason)
+    assert driver.set_parameters([Parameter('pressure_max', value=100000)])[0].successful  # int for a double
+    assert driver.p['pressure_max'] == 1e5
+
+
+@pytest.mark.parametrize(('params', 'match'), [
+    ({'rate_hz': 300.0}, 'whole number'),
+    ({'lockstep': True}, 'publish_clock'),
+    ({'realtime_factor': 2.0}, 'publish_clock'),
+    ({'rate_hz': 250}, 'decimal point'),
+])
+def test_bad_start_parameters_stop_the_node_with_a_reason(ros, params, match):
+    with pytest.raises(ConfigError, match=match):
+        StiffFlopDriver(context=ros.context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+
+
+def test_a_model_failure_is_reported_not_published_and_reset_recovers(ros):
+    poses = ros.collect(PoseStamped, 'tip_pose')
+    driver = start_driver(ros, **FAST, pressure_max=1e6)
+    commands = ros.node('commander').create_publisher(Float64MultiArray, 'pressure_command', 10)
+    wait_for(lambda: commands.get_subscription_count() > 0)
+    commands.publish(pressure_msg([1e6, 1e6, 1e6]))  # the axial load exceeds E a / 4: no stretch exists
+    wait_for(lambda: driver.failed, what='the model failing')
+    values = diagnostics_of(ros, driver)
+    assert values['status'] == 'failed'
+    n = len(poses)
+    k = driver.k
+    assert ros.call(Trigger, 'stiff_flop_driver/reset', Trigger.Request()).success
+    assert not driver.failed and driver.k >= k
+    poses.wait_count(n + 5)
+    assert diagnostics_of(ros, driver)['status'] == 'running'
+
+
+def test_lockstep_advances_one_period_per_tagged_command(ros):
+    states = ros.collect(JointState, 'state', depth=1000)
+    driver = start_driver(ros, publish_clock=True, lockstep=True, lockstep_timeout=0.2)
+    commands = ros.node('controller').create_publisher(Float64MultiArray, 'pressure_command', 10)
+    first = states.wait_count(1)[0]
+    assert stamp_ns(first.header.stamp) == 0
+    wait_for(lambda: commands.get_subscription_count() > 0)
+    for period in range(5):
+        commands.publish(pressure_msg([1e4, 0.0, 0.0], lockstep_ns=period * 4_000_000))
+        states.wait_until(lambda m, p=period: stamp_ns(m.header.stamp) == (p + 1) * 4_000_000)
+    assert driver.k == 20 and driver.missed_periods == 0
+    commands.publish(pressure_msg([2e4, 0.0, 0.0], lockstep_ns=0))  # answers an old period: ignored
+    wait_for(lambda: driver.health.counts.get('stale_commands', 0) == 1)
+    assert driver.k == 20 and driver.command[0] == 1e4
+    wait_for(lambda: driver.missed_periods >= 1, 5.0, 'a missed period after the timeout')
+    assert driver.k >= 24
+    values = diagnostics_of(ros, driver)
+    assert int(values['missed_periods']) >= 1 and values['mode'] == 'lockstep'
