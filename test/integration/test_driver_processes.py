@@ -1,0 +1,83 @@
+"""The real `stiff_flop_driver` console script in its own process, driven and observed over topics.
+
+Sim time at 4x real time keeps these short; the settled tip is the mean over one second of sim time
+(the first axial mode is lightly damped, DESIGN.md section 3) and is compared with the static
+solver's Python API answer for the same inputs.
+"""
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from std_msgs.msg import Float64MultiArray, Header
+
+from flop_ros.nodes.common import ModelConfig
+from msg_bridges import pressure_msg, stamp_ns, wrench_msg
+from test.integration.ros_helpers import wait_for
+
+SIM_FAST = {'publish_clock': True, 'realtime_factor': 4.0}
+SETTLE = (3.0, 4.0)  # [s] after the input: the window whose mean tip is the settled tip
+STATIC_TOLERANCE = 1e-4  # [m], the suite's promise for tip loads up to 1 N
+
+
+def tip(msg):
+    return np.array([msg.pose.position.x, msg.pose.position.y, msg.pose.position.z])
+
+
+def settled_tip(poses, t_input_ns):
+    """Mean tip over the SETTLE window after t_input_ns, waiting until it has passed."""
+    lo, hi = (t_input_ns + int(s * 1e9) for s in SETTLE)
+    poses.wait_until(lambda m: stamp_ns(m.header.stamp) >= hi, 30.0, 'the end of the settling window')
+    window = [tip(m) for m in poses.messages if lo <= stamp_ns(m.header.stamp) < hi]
+    assert len(window) > 100, f'only {len(window)} poses in the settling window'
+    return np.mean(window, axis=0)
+
+
+def wait_for_driver(ros, launcher, namespace='', params=SIM_FAST):
+    driver = launcher.start('stiff_flop_driver', params, namespace=namespace or None)
+    poses = ros.collect(PoseStamped, f'{namespace}/tip_pose' if namespace else 'tip_pose', depth=2000)
+    poses.wait_count(1, 60.0)  # a cold numba cache compiles for a while
+    return driver, poses
+
+
+def test_a_pressure_step_on_input_1_settles_toward_minus_x_at_the_static_answer(ros, launcher):
+    driver, poses = wait_for_driver(ros, launcher)
+    rest = tip(poses.latest)
+    commands = ros.node('commander').create_publisher(Float64MultiArray, 'pressure_command', 10)
+    wait_for(lambda: commands.get_subscription_count() > 0, what='the driver subscribing')
+    pressures = np.array([1e5, 0.0, 0.0])
+    t_input = stamp_ns(poses.latest.header.stamp)
+    commands.publish(pressure_msg(pressures))
+    settled = settled_tip(poses, t_input)
+    static = ModelConfig.from_mapping({}).manipulator().solve_static(pressures)
+    assert settled[0] < rest[0] - 0.005, 'input 1 bends the tip toward -x'
+    assert np.linalg.norm(settled - static.tip_position) < STATIC_TOLERANCE, (settled, static.tip_position)
+    assert driver.stop() == 0
+
+
+def test_a_tip_load_settles_at_the_static_answer_for_that_load(ros, launcher):
+    driver, poses = wait_for_driver(ros, launcher)
+    wrenches = ros.node('loader').create_publisher(WrenchStamped, 'external_wrench', 10)
+    wait_for(lambda: wrenches.get_subscription_count() > 0, what='the driver subscribing')
+    force = np.array([0.0, 0.8, 0.0])
+    t_input = stamp_ns(poses.latest.header.stamp)
+    wrenches.publish(wrench_msg(force, np.zeros(3), Header(frame_id='flop_base')))
+    settled = settled_tip(poses, t_input)
+    static = ModelConfig.from_mapping({}).manipulator().solve_static(np.zeros(3), tip_force=force)
+    assert settled[1] > 0.003, 'a +y load bends the tip toward +y'
+    assert np.linalg.norm(settled - static.tip_position) < STATIC_TOLERANCE, (settled, static.tip_position)
+    assert driver.stop() == 0
+
+
+def test_two_drivers_in_two_namespaces_do_not_interfere(ros, launcher):
+    # real time: /clock is global, so two suites in sim time need `-r /clock:=...` for one of them
+    arm1, poses1 = wait_for_driver(ros, launcher, '/arm1', params={})
+    arm2, poses2 = wait_for_driver(ros, launcher, '/arm2', params={})
+    rest1, rest2 = tip(poses1.latest), tip(poses2.latest)
+    commands = ros.node('commander').create_publisher(Float64MultiArray, '/arm1/pressure_command', 10)
+    wait_for(lambda: commands.get_subscription_count() == 1, what='arm1 alone subscribing')
+    t1, t2 = stamp_ns(poses1.latest.header.stamp), stamp_ns(poses2.latest.header.stamp)
+    commands.publish(pressure_msg([1e5, 0.0, 0.0]))
+    poses1.wait_until(lambda m: stamp_ns(m.header.stamp) > t1 + 5 * 10**8, 30.0)
+    poses2.wait_until(lambda m: stamp_ns(m.header.stamp) > t2 + 5 * 10**8, 30.0)
+    assert tip(poses1.latest)[0] < rest1[0] - 0.003
+    assert np.abs(tip(poses2.latest) - rest2).max() < 1e-6
+    assert (arm1.stop(), arm2.stop()) == (0, 0)
