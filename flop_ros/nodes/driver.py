@@ -83,8 +83,9 @@ from msg_bridges.diagnostics import ERROR, OK, WARN
 
 NODE_NAME = 'stiff_flop_driver'
 MAX_CATCH_UP = 0.1  # [s] of backlog a real-time tick still steps through; more is dropped (re-anchored)
-MAX_PERIODS_PER_TICK = 50  # sim time with realtime_factor > 0: control periods one tick may advance
-DEPTH = 10
+MAX_PERIODS_PER_TICK = 10  # sim time with realtime_factor > 0: periods one tick may catch up; more are dropped
+DEPTH = 10  # subscriptions
+PUBLISHER_DEPTH = 100  # history kept for reliable delivery through a stalled reader
 
 PARAMS = [
     BASE_FRAME,
@@ -139,7 +140,8 @@ class StiffFlopDriver(LifecycleNode):
         self.health = Health(self)
         self.dt_ns = round(self.p['dt'] * 1e9)
         self.steps_per_period = round(1.0 / (self.p['rate_hz'] * self.p['dt']))
-        self.step_time = RollingStats(1000)
+        self.step_time = RollingStats(1000)  # one dt of the model [us]
+        self.tick_time = RollingStats(1000)  # one control period's work: steps and publishing [us]
         self.dyn: RitzDynamics | None = None
         self._own_timers: list[Any] = []
         self._own_subscriptions: list[Any] = []
@@ -209,6 +211,7 @@ class StiffFlopDriver(LifecycleNode):
         self.command = np.zeros(n)
         self.applied = np.zeros(n)
         self._target = np.zeros(n)
+        self._delta = np.zeros(n)
         self.force = np.zeros(3)
         self.torque = np.zeros(3)
         self._stuck_value = 0.0
@@ -233,14 +236,14 @@ class StiffFlopDriver(LifecycleNode):
             msg.header = self.header  # one header object: one stamp write per period
 
         pub = self.create_lifecycle_publisher
-        self.pub_pose = pub(PoseStamped, 'tip_pose', DEPTH)
-        self.pub_state = pub(JointState, 'state', DEPTH)
-        self.pub_pressure = pub(Float64MultiArray, 'applied_pressure', DEPTH)
-        self.pub_wrench = pub(WrenchStamped, 'applied_wrench', DEPTH)
-        self.pub_backbone = pub(Path, 'backbone', DEPTH)
-        self.pub_markers = pub(MarkerArray, 'markers', DEPTH)
-        self.pub_diagnostics = pub(DiagnosticArray, 'diagnostics', DEPTH)
-        self.pub_clock = pub(ClockMsg, '/clock', DEPTH) if self.p['publish_clock'] else None
+        self.pub_pose = pub(PoseStamped, 'tip_pose', PUBLISHER_DEPTH)
+        self.pub_state = pub(JointState, 'state', PUBLISHER_DEPTH)
+        self.pub_pressure = pub(Float64MultiArray, 'applied_pressure', PUBLISHER_DEPTH)
+        self.pub_wrench = pub(WrenchStamped, 'applied_wrench', PUBLISHER_DEPTH)
+        self.pub_backbone = pub(Path, 'backbone', PUBLISHER_DEPTH)
+        self.pub_markers = pub(MarkerArray, 'markers', PUBLISHER_DEPTH)
+        self.pub_diagnostics = pub(DiagnosticArray, 'diagnostics', PUBLISHER_DEPTH)
+        self.pub_clock = pub(ClockMsg, '/clock', PUBLISHER_DEPTH) if self.p['publish_clock'] else None
         self.awaiting_ns = self.sim_time_ns
         self._own_subscriptions = [
             self.create_subscription(Float64MultiArray, 'pressure_command', self.command_callback, DEPTH),
@@ -361,7 +364,10 @@ class StiffFlopDriver(LifecycleNode):
         """Real time: step to the wall-clock target in whole steps, then publish once."""
         if not self._running():
             return
+        start = time.perf_counter_ns()
         behind = self._target_k() - self.k
+        if behind <= 0:
+            return  # a tick early within its step: nothing new to publish
         limit = int(MAX_CATCH_UP * 1e9) // self.dt_ns
         if behind > limit:
             self.health.count('dropped_steps', behind - limit)
@@ -371,6 +377,7 @@ class StiffFlopDriver(LifecycleNode):
             if not self._step():
                 break
         self._publish_period()
+        self.tick_time.add((time.perf_counter_ns() - start) * 1e-3)
 
     def paced_callback(self) -> None:
         """Sim time at realtime_factor > 0: advance the control periods that are due."""
@@ -405,10 +412,12 @@ class StiffFlopDriver(LifecycleNode):
 
     def _advance_period(self) -> bool:
         """Step one control period and publish its outputs; False when the model failed."""
+        start = time.perf_counter_ns()
         for _ in range(self.steps_per_period):
             if not self._step():
                 return False
         self._publish_period()
+        self.tick_time.add((time.perf_counter_ns() - start) * 1e-3)
         return True
 
     # --- the model -------------------------------------------------------------------------------
@@ -419,8 +428,10 @@ class StiffFlopDriver(LifecycleNode):
         leak = self.p['fault_leak_input']
         if leak >= 0:
             target[leak] *= 1.0 - self.p['fault_leak_fraction']
-        applied = self.applied
-        applied += self._lag * (target - applied)
+        applied, delta = self.applied, self._delta
+        np.subtract(target, applied, out=delta)
+        delta *= self._lag
+        applied += delta
         stuck = self.p['fault_stuck_input']
         if stuck >= 0:
             applied[stuck] = self._stuck_value
@@ -519,6 +530,8 @@ class StiffFlopDriver(LifecycleNode):
                                  'dropped_outputs'),
             'step_time_us_p50': self.step_time.percentile(50),
             'step_time_us_p99': self.step_time.percentile(99),
+            'tick_time_us_p50': self.tick_time.percentile(50),
+            'tick_time_us_p99': self.tick_time.percentile(99),
             'faults': self._faults_text(),
         }
         header = Header(frame_id=self.header.frame_id)
@@ -588,6 +601,7 @@ class StiffFlopDriver(LifecycleNode):
         self._frozen = None
         self._reset_counters()
         self.step_time.clear()
+        self.tick_time.clear()
         if self.active:
             self._start_pump()
         response.success = True

@@ -1,0 +1,154 @@
+"""stiff_flop_driver benchmark: the model form it runs, and the node as a user meets it.
+
+- Model form: for the sheared and the positions-only form at 3 and 5 points per module, the worst
+  distance over tip loads up to 1 N (and 100 kPa on input 1) between the form's equilibrium
+  (RitzDynamics.equilibrium, what the driver settles at) and the static solver (solve_static,
+  'ritz_galerkin' and 'cosserat'), and the cost of one public RitzDynamics.step at 1 ms. Target: the
+  default form within 0.1 mm.
+- The node: the real console script in a fresh process, real time, at its default rate (250 Hz) and
+  at 1 kHz, WINDOW seconds each, observed by this process over tip_pose: achieved rate (received
+  messages / wall time; target within 1 %), period jitter |interval - 1/rate| of the receive times
+  (p50, p99; target p99 < 1 ms; transport jitter included, as a subscriber sees it), the drift of the
+  stamps against the wall clock over the window, the driver's CPU (utime + stime of its process from
+  /proc over the window, in cores) and its own step-time percentiles and dropped steps from diagnostics.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from flop_ros.model import Manipulator, ModuleParams, RitzDynamics
+
+WINDOW = 10.0  # [s] of real time per rate
+TIP_LOADS = [(0.0, 0.0, 0.0), (0.5, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.7, 0.7, 0.0),
+             (0.0, 0.0, 1.0), (0.0, 0.0, -1.0)]
+PRESSURES = [np.zeros(3), np.array([1e5, 0.0, 0.0])]
+FORM_TARGET_MM = 0.1
+RATE_TOLERANCE = 0.01
+JITTER_P99_TARGET_MS = 1.0
+
+
+def _verdict(ok: bool) -> str:
+    return 'PASS' if ok else 'MISS'
+
+
+def model_forms() -> None:
+    robot = Manipulator([ModuleParams.stiff_flop()])
+    static = {(i, j, method): robot.solve_static(p, tip_force=f, method=method).tip_position
+              for i, p in enumerate(PRESSURES) for j, f in enumerate(TIP_LOADS)
+              for method in ('ritz_galerkin', 'cosserat')}
+    print(f'model form: worst |equilibrium - static| over tip loads <= 1 N (x 0 / 100 kPa), one 1 ms step '
+          f'(target <= {FORM_TARGET_MM} mm for the default)')
+    for shear, points in ((True, 3), (True, 5), (False, 3), (False, 5)):
+        dyn = RitzDynamics(robot, points_per_module=points, shear=shear)
+        worst = {'ritz_galerkin': 0.0, 'cosserat': 0.0}
+        for i, p in enumerate(PRESSURES):
+            for j, f in enumerate(TIP_LOADS):
+                eq = dyn.equilibrium(p, tip_force=f)
+                for method in worst:
+                    worst[method] = max(worst[method], float(np.linalg.norm(eq.tip_position - static[i, j, method])))
+        pressures = PRESSURES[1].copy()
+        dyn.reset(dyn.equilibrium(pressures).q)
+        for _ in range(200):
+            dyn.step(1e-3, pressures)
+        n = 2000
+        t0 = time.perf_counter()
+        for _ in range(n):
+            dyn.step(1e-3, pressures)
+        step_us = (time.perf_counter() - t0) / n * 1e6
+        default = shear and points == 3
+        label = f'{"sheared" if shear else "positions-only"}, {points} points{" (default)" if default else ""}'
+        verdict = f'  {_verdict(worst["ritz_galerkin"] * 1e3 <= FORM_TARGET_MM)}' if default else ''
+        print(f'  {label:<30} n_q {dyn.system.n_q:>2}: ritz_galerkin {worst["ritz_galerkin"] * 1e3:7.4f} mm, '
+              f'cosserat {worst["cosserat"] * 1e3:7.4f} mm, step {step_us:6.1f} us{verdict}')
+
+
+def _cpu_seconds(pid: int) -> float:
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def node_rates() -> None:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from msg_bridges import find_status, stamp_ns, status_values
+
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 90))
+    exe = Path(sys.executable).parent / 'stiff_flop_driver'
+    print(f'driver in real time, {WINDOW:g} s per rate, observed over tip_pose from another process '
+          f'(targets: rate within {RATE_TOLERANCE:.0%}, p99 jitter < {JITTER_P99_TARGET_MS:g} ms)')
+    for rate in (250.0, 1000.0):
+        proc = subprocess.Popen([str(exe), '--ros-args', '-p', f'rate_hz:={rate!r}'], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, start_new_session=True)
+        context = Context()
+        rclpy.init(context=context)
+        node = rclpy.create_node('bench_driver_probe', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        arrivals: list[int] = []
+        stamps: list[int] = []
+        diagnostics: list[DiagnosticArray] = []
+
+        def on_pose(msg: PoseStamped, arrivals: list[int] = arrivals, stamps: list[int] = stamps) -> None:
+            arrivals.append(time.monotonic_ns())
+            stamps.append(stamp_ns(msg.header.stamp))
+
+        node.create_subscription(PoseStamped, 'tip_pose', on_pose, 100)
+        node.create_subscription(DiagnosticArray, 'diagnostics', diagnostics.append, 10)
+        try:
+            deadline = time.monotonic() + 120.0
+            while len(arrivals) < int(rate) and time.monotonic() < deadline:  # start-up and one second of warm-up
+                executor.spin_once(timeout_sec=0.1)
+            if len(arrivals) < int(rate):
+                print(f'  {rate:6.0f} Hz: the driver published nothing within 120 s  MISS')
+                continue
+            cpu0, first = _cpu_seconds(proc.pid), len(arrivals)
+            wall0 = time.monotonic_ns()
+            end = time.monotonic() + WINDOW
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.05)
+            wall = (time.monotonic_ns() - wall0) * 1e-9
+            cpu = (_cpu_seconds(proc.pid) - cpu0) / wall
+            got = np.array(arrivals[first:], dtype=np.int64)
+            sim = np.array(stamps[first:], dtype=np.int64)
+            achieved = (len(got) - 1) / ((got[-1] - got[0]) * 1e-9)
+            jitter = np.abs(np.diff(got) * 1e-6 - 1e3 / rate)
+            drift = ((sim[-1] - sim[0]) - (got[-1] - got[0])) * 1e-6
+            p50, p99 = np.percentile(jitter, [50, 99])
+            status = find_status(diagnostics[-1], 'stiff_flop_driver') if diagnostics else None
+            values = status_values(status) if status is not None else {}
+            ok = abs(achieved / rate - 1.0) <= RATE_TOLERANCE and p99 < JITTER_P99_TARGET_MS
+            print(f'  {rate:6.0f} Hz: achieved {achieved:8.2f} Hz ({achieved / rate - 1.0:+.2%}), jitter p50 '
+                  f'{p50:.3f} ms p99 {p99:.3f} ms, stamp drift {drift:+.2f} ms over {wall:.1f} s, driver CPU '
+                  f'{cpu:.2f} cores, step p50/p99 {values.get("step_time_us_p50", "?")}/'
+                  f'{values.get("step_time_us_p99", "?")} us, tick p50/p99 {values.get("tick_time_us_p50", "?")}/'
+                  f'{values.get("tick_time_us_p99", "?")} us, dropped steps {values.get("dropped_steps", "?")}'
+                  f'  {_verdict(ok)}')
+        finally:
+            executor.shutdown(timeout_sec=1.0)
+            node.destroy_node()
+            context.try_shutdown()
+            proc.send_signal(2)
+            try:
+                code = proc.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                code = proc.wait()
+            if code != 0:
+                print(f'  driver exit code {code} (expected 0)')
+
+
+def run() -> None:
+    model_forms()
+    node_rates()
