@@ -208,7 +208,6 @@ class NodeProcess:
 
     def output(self) -> str:
         """What the process printed so far."""
-        self._log.flush()
         return self.log_path.read_text(errors='replace')
 
     def running(self) -> bool:

@@ -81,3 +81,10 @@ def test_two_drivers_in_two_namespaces_do_not_interfere(ros, launcher):
     assert tip(poses1.latest)[0] < rest1[0] - 0.003
     assert np.abs(tip(poses2.latest) - rest2).max() < 1e-6
     assert (arm1.stop(), arm2.stop()) == (0, 0)
+
+
+def test_a_bad_start_parameter_ends_the_process_with_code_2_and_the_reason(launcher):
+    driver = launcher.start('stiff_flop_driver', {'rate_hz': 300.0})
+    wait_for(lambda: not driver.running(), 60.0, 'the driver refusing its parameters')
+    assert driver.stop() == 2
+    assert 'must divide 1/dt' in driver.output()
