@@ -7,7 +7,7 @@ from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from msg_bridges.validation import Array
+from msg_bridges.validation import Array, BridgeError
 
 BACKBONE_ID = 0
 TIP_ID = 1
@@ -34,3 +34,16 @@ def backbone_markers(points: Array, header: Header, namespace: str = 'stiff_flop
                  pose=Pose(position=Point(x=tip_x, y=tip_y, z=tip_z), orientation=identity),
                  scale=Vector3(x=radius, y=radius, z=radius), color=ColorRGBA(r=0.1, g=0.4, b=0.9, a=1.0))
     return MarkerArray(markers=[strip, tip])
+
+
+def fill_backbone_markers(msg: MarkerArray, points: Array) -> None:
+    """Overwrite the line strip and tip sphere of pre-allocated markers (from backbone_markers), same point count."""
+    strip, tip = msg.markers
+    if len(strip.points) != len(points):
+        text = f'markers have {len(strip.points)} points, got {len(points)}'
+        raise BridgeError(text)
+    pts = np.asarray(points, dtype=np.float64).tolist()
+    for point, (x, y, z) in zip(strip.points, pts, strict=True):
+        point.x, point.y, point.z = x, y, z
+    position = tip.pose.position
+    position.x, position.y, position.z = pts[-1]

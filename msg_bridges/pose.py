@@ -48,6 +48,16 @@ def path_from_points(points: Array, header: Header) -> Path:
     return Path(header=header, poses=poses)
 
 
+def fill_path(msg: Path, points: Array) -> None:
+    """Overwrite the positions of a pre-allocated Path (from path_from_points) with as many points [m], shape (n, 3)."""
+    if len(msg.poses) != len(points):
+        text = f'path has {len(msg.poses)} poses, got {len(points)} points'
+        raise BridgeError(text)
+    for pose, (x, y, z) in zip(msg.poses, np.asarray(points, dtype=np.float64).tolist(), strict=True):
+        p = pose.pose.position
+        p.x, p.y, p.z = x, y, z
+
+
 def points_from_path(msg: Path) -> Array:
     """Backbone points [m] of a Path, shape (n, 3)."""
     return np.array([(p.pose.position.x, p.pose.position.y, p.pose.position.z) for p in msg.poses],

@@ -65,7 +65,9 @@ from msg_bridges import (
     backbone_markers,
     diagnostic_array,
     diagnostic_status,
+    fill_backbone_markers,
     fill_joint_state,
+    fill_path,
     fill_pose,
     fill_pressure_msg,
     fill_wrench,
@@ -234,6 +236,11 @@ class StiffFlopDriver(LifecycleNode):
         self.msg_clock = ClockMsg()
         for msg in (self.msg_pose, self.msg_state, self.msg_wrench):
             msg.header = self.header  # one header object: one stamp write per period
+        self.visual_header = Header(frame_id=frame)  # shared by the path, its poses and the markers
+        blank = np.zeros((self.p['backbone_points'], 3))
+        self.msg_backbone = path_from_points(blank, self.visual_header)
+        self.msg_markers = backbone_markers(blank, self.visual_header, namespace=self.get_namespace().strip('/')
+                                            or 'stiff_flop', radius=self.model_config.module.outer_radius)
 
         pub = self.create_lifecycle_publisher
         self.pub_pose = pub(PoseStamped, 'tip_pose', PUBLISHER_DEPTH)
@@ -497,10 +504,11 @@ class StiffFlopDriver(LifecycleNode):
         dyn = self.dyn
         assert dyn is not None
         points = self._frozen[4] if self._frozen is not None else dyn.backbone(self.p['backbone_points'])
-        header = Header(frame_id=self.header.frame_id, stamp=self.header.stamp)
-        self.pub_backbone.publish(path_from_points(points, header))
-        self.pub_markers.publish(backbone_markers(points, header, namespace=self.get_namespace().strip('/')
-                                                  or 'stiff_flop', radius=self.model_config.module.outer_radius))
+        set_stamp(self.visual_header.stamp, self.sim_time_ns)
+        fill_path(self.msg_backbone, points)
+        fill_backbone_markers(self.msg_markers, points)
+        self.pub_backbone.publish(self.msg_backbone)
+        self.pub_markers.publish(self.msg_markers)
 
     def diagnostics_callback(self) -> None:
         """1 Hz (wall clock): counters, timing and model status."""

@@ -8,6 +8,8 @@ from std_msgs.msg import Header
 from msg_bridges import (
     BridgeError,
     backbone_markers,
+    fill_backbone_markers,
+    fill_path,
     fill_pose,
     fill_wrench,
     path_from_points,
@@ -49,6 +51,10 @@ def test_path_round_trips_points():
     assert len(path.poses) == 3
     assert path.poses[0].header.frame_id == 'flop_base'
     np.testing.assert_array_equal(points_from_path(path), points)
+    fill_path(path, points[::-1])
+    np.testing.assert_array_equal(points_from_path(path), points[::-1])
+    with pytest.raises(BridgeError, match='3 poses, got 2'):
+        fill_path(path, points[:2])
 
 
 def test_wrench_round_trips_and_an_empty_frame_reads_as_the_base_frame():
@@ -90,3 +96,7 @@ def test_markers_draw_the_backbone_and_the_tip():
     assert (tip.pose.position.y, tip.pose.position.z) == (0.003, 0.044)
     assert {strip.ns, tip.ns} == {'arm1'}
     assert strip.id != tip.id
+    fill_backbone_markers(markers, points * 2.0)
+    assert (strip.points[1].y, tip.pose.position.z) == (0.002, 0.088)
+    with pytest.raises(BridgeError, match='3 points, got 1'):
+        fill_backbone_markers(markers, points[:1])
