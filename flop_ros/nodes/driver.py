@@ -112,7 +112,8 @@ PARAMS = [
           'Pa', 1.0, 1e6),
     Param('force_max', 5.0, 'largest accepted external_wrench force', 'N', 0.0, 100.0),
     Param('torque_max', 0.5, 'largest accepted external_wrench torque', 'N m', 0.0, 10.0),
-    Param('noise_std', 0.0, 'standard deviation of the Gaussian noise on each tip_pose position component',
+    Param('noise_std', 0.0, 'standard deviation of the Gaussian noise on each tip_pose position component '
+          '(state is exact)',
           'm', 0.0, 0.01),
     Param('seed', 0, 'seed of the noise and message-drop random numbers', '', 0, 2**31 - 1, read_only=True),
     Param('fault_stuck_input', -1, 'fault: this input (index into the flattened pressures, 0 = m0_p1) holds '
@@ -461,7 +462,7 @@ class StiffFlopDriver(LifecycleNode):
 
     # --- outputs ---------------------------------------------------------------------------------
     def _publish_period(self) -> None:
-        """/clock, then tip_pose, state, applied_pressure, applied_wrench of the current state; visuals when due."""
+        """/clock, then state, tip_pose, applied_pressure, applied_wrench of the current state; visuals when due."""
         t_ns = self.sim_time_ns
         if self.pub_clock is not None:
             set_stamp(self.msg_clock.clock, t_ns)
@@ -482,14 +483,16 @@ class StiffFlopDriver(LifecycleNode):
                     self.p['backbone_points']))
             position, quaternion, q, v, _ = self._frozen
         else:
-            position, quaternion, q, v = dyn.tip_position, dyn.tip_orientation, dyn.q, dyn.v
-        if self.p['noise_std'] > 0.0:
-            position = position + self.rng.normal(0.0, self.p['noise_std'], 3)
-        fill_pose(self.msg_pose, position, quaternion)
+            q, v = dyn.q, dyn.v
         fill_joint_state(self.msg_state, q, v)
+        self.pub_state.publish(self.msg_state)  # first: in lockstep the controller answers it
+        if self._frozen is None:
+            position, quaternion = dyn.tip_position, dyn.tip_orientation
+            if self.p['noise_std'] > 0.0:
+                position += self.rng.normal(0.0, self.p['noise_std'], 3)
+        fill_pose(self.msg_pose, position, quaternion)
         fill_pressure_msg(self.msg_pressure, self.applied)
         self.pub_pose.publish(self.msg_pose)
-        self.pub_state.publish(self.msg_state)
         self.pub_pressure.publish(self.msg_pressure)
         self.pub_wrench.publish(self.msg_wrench)
         self.published_periods += 1

@@ -265,3 +265,16 @@ def test_lockstep_advances_one_period_per_tagged_command(ros):
     assert driver.k >= 24
     values = diagnostics_of(ros, driver)
     assert int(values['missed_periods']) >= 1 and values['mode'] == 'lockstep'
+
+
+def test_noise_is_on_the_published_pose_only(ros):
+    poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
+    states = ros.collect(JointState, 'state', depth=1000)
+    driver = start_driver(ros, **FAST, noise_std=1e-3, seed=7)
+    poses.wait_count(200)
+    states.wait_count(200)
+    x = np.array([tip_x(m) for m in poses.messages[-150:]])
+    tip_index = driver.model_config.state_names().index('m0_tip_x')
+    state_x = np.array([m.position[tip_index] for m in states.messages[-150:]])
+    assert 0.7e-3 < np.std(x) < 1.3e-3
+    assert np.std(state_x) < 1e-6, 'the arm at rest: state is exact'
