@@ -1,7 +1,9 @@
 """`state` (sensor_msgs/JointState): the generalised coordinates q [m or rad] and their rates, by name.
 
 Layout (NODES_CONTRACT.md): `name` = RitzSystem.state_names() (node positions 'm0_mid_x' ... first,
-shear and twist entries after them), `position` = q, `velocity` = q_dot, `effort` empty;
+shear and twist entries after them), `position` = q, `velocity` = q_dot, `effort` zeros of the same length
+(an empty effort ends the CDR bytes in alignment padding that rosbags' deserialize_cdr refuses as a
+size mismatch, so recorded states would not read back);
 header.stamp = the (sim) time of the state, frame_id = the base frame. Readers pick entries by name,
 so a node that needs only the node positions works against either kinematic form.
 """
@@ -19,16 +21,21 @@ from msg_bridges.validation import Array, BridgeError, finite_values
 
 
 def joint_state(names: Sequence[str], q: Array, v: Array, header: Header) -> JointState:
-    """A new JointState naming every entry of q and v."""
+    """A new JointState naming every entry of q and v, with zero effort."""
     msg = JointState(header=header, name=list(names))
     fill_joint_state(msg, q, v)
     return msg
 
 
 def fill_joint_state(msg: JointState, q: Array, v: Array) -> None:
-    """Overwrite position and velocity of a pre-allocated JointState with float64 q and v (buffer copies)."""
+    """Overwrite position and velocity of a pre-allocated JointState with float64 q and v (buffer copies).
+
+    effort becomes zeros of q's length when its length differs (once for a pre-allocated message).
+    """
     msg.position = array.array('d', q.tobytes())
     msg.velocity = array.array('d', v.tobytes())
+    if len(msg.effort) != len(msg.position):
+        msg.effort = array.array('d', bytes(8 * len(msg.position)))
 
 
 class StateReader:

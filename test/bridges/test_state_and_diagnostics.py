@@ -3,6 +3,8 @@ import math
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.serialization import serialize_message
+from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
@@ -32,6 +34,19 @@ def test_state_is_read_back_by_name_in_the_readers_order():
     np.testing.assert_array_equal(velocity, [-3.0, -4.0, -5.0])
     fill_joint_state(msg, q + 10.0, q)
     np.testing.assert_array_equal(reader.read(msg)[0], [13.0, 14.0, 15.0])
+
+
+def test_a_serialized_state_reads_back_with_rosbags():
+    q = np.linspace(-0.01, 0.05, 7)
+    msg = joint_state(NAMES, q, 2.0 * q, Header(frame_id='flop_base'))
+    set_stamp(msg.header.stamp, 12_345_678_901)
+    fill_joint_state(msg, q + 1.0, q)  # a refilled pre-allocated state as the driver publishes it
+    state = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(serialize_message(msg), 'sensor_msgs/msg/JointState')
+    assert state.name == NAMES and state.header.frame_id == 'flop_base'
+    assert (state.header.stamp.sec, state.header.stamp.nanosec) == (12, 345_678_901)
+    np.testing.assert_array_equal(state.position, q + 1.0)
+    np.testing.assert_array_equal(state.velocity, q)
+    np.testing.assert_array_equal(state.effort, np.zeros(7))
 
 
 def test_state_reader_follows_a_change_of_names():
