@@ -42,6 +42,9 @@ setup(
     entry_points={
         'console_scripts': [
             'flop_demo = flop_ros.demo:main',
+            'flop_recorder = flop_ros.nodes.recorder:main',
+            'flop_player = flop_ros.nodes.player:main',
+            'flop_bag = flop_ros.bags.cli:main',
         ],
     },
 )

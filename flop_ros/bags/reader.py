@@ -78,6 +78,8 @@ def _bag_info(bag: Path) -> dict[str, Any]:
 def read_metadata(bag: str | Path) -> BagSummary:
     """The bag's metadata.yaml as a BagSummary; a bag without one (killed recording) raises BagError."""
     bag = Path(bag)
+    if not bag.is_dir():
+        raise BagError(f'{bag}: no such bag directory')
     if not (bag / METADATA_FILE).is_file():
         killed = bool(list(bag.glob('*.mcap')))
         hint = f' (the recording was not closed: run `flop_bag repair {bag}`)' if killed else ''
