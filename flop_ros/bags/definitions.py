@@ -89,12 +89,12 @@ def message_definition(msgtype: str) -> str:
 
 
 def _typestore_definition(msgtype: str) -> str:
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import Stores, TypesysError, get_typestore
 
     store = get_typestore(Stores.ROS2_JAZZY)
     try:
         text, _ = store.generate_msgdef(_normalised(msgtype), ros_version=2)
-    except KeyError:
+    except (KeyError, TypesysError):
         raise BagError(f'no message definition found for type {msgtype!r}') from None
     return text
 
@@ -102,11 +102,11 @@ def _typestore_definition(msgtype: str) -> str:
 @cache
 def type_hash(msgtype: str) -> str:
     """The RIHS01 type hash of a Jazzy message type, from rosbags' typestore ('' when unknown)."""
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import Stores, TypesysError, get_typestore
 
     try:
         return get_typestore(Stores.ROS2_JAZZY).hash_rihs01(_normalised(msgtype))
-    except KeyError:
+    except (KeyError, TypesysError):
         return ''
 
 

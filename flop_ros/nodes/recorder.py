@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from flop_ros.bags.errors import BagError
@@ -30,6 +31,7 @@ from flop_ros.nodes.bag_topics import (
 from flop_ros.nodes.common import Param, declare_parameters, run_node
 
 NODE_NAME = 'flop_recorder'
+DRAIN_TIMEOUT = 1.0  # [s] longest time spent at the end taking messages still queued
 PARAMS = [
     Param('output', '', 'bag directory to create (must not exist); empty = bags/flop_<UTC time>', read_only=True),
     Param('compression', 'none', 'MCAP chunk compression', read_only=True, choices=COMPRESSIONS),
@@ -124,13 +126,33 @@ class Recorder(Node):
             write(topic_id, now(), data)
         return record
 
+    def _drain(self) -> None:
+        """Write what DDS has delivered but no callback has taken yet (at most DRAIN_TIMEOUT seconds)."""
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self)
+        deadline = time.monotonic() + DRAIN_TIMEOUT
+        try:
+            while time.monotonic() < deadline:
+                before = self.writer.message_count
+                for _ in range(50):
+                    executor.spin_once(timeout_sec=0.0)
+                if self.writer.message_count == before:
+                    break
+        finally:
+            executor.remove_node(self)
+            executor.shutdown(timeout_sec=0.0)
+
     def destroy_node(self) -> None:
-        """Finalise the bag (index, metadata.yaml), then destroy the node."""
+        """Take the messages still queued, finalise the bag (index, metadata.yaml), destroy the node."""
         if not self._closed:
             self._closed = True
-            summary = self.writer.close()
-            self.get_logger().info(f'wrote {summary.message_count} messages on {len(summary.topics)} topics '
-                                   f'to {self.writer.path}')
+            try:
+                if self.context.ok():
+                    self._drain()
+            finally:
+                summary = self.writer.close()
+                self.get_logger().info(f'wrote {summary.message_count} messages on {len(summary.topics)} topics '
+                                       f'to {self.writer.path}')
         super().destroy_node()
 
 
