@@ -1,0 +1,80 @@
+"""flop_player as a process: recorded bytes republished unchanged, recorded timing scaled by `rate`,
+remap and /clock; a damaged bag is one clear error and a non-zero exit."""
+
+import threading
+import time
+
+import pytest
+from geometry_msgs.msg import PoseStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
+
+from test.bags.bag_samples import T0_NS, write_sample_bag
+from test.integration.ros_helpers import wait_for
+
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+TIMING_TOLERANCE = 0.05
+
+
+class TimedRawCollector:
+    """Serialized messages of one topic with their receive times [s, monotonic]."""
+
+    def __init__(self, node, msg_type, topic):
+        self._lock = threading.Lock()
+        self.items: list[tuple[float, bytes]] = []
+        self.subscription = node.create_subscription(msg_type, topic, self._callback, RELIABLE, raw=True)
+
+    def _callback(self, data):
+        with self._lock:
+            self.items.append((time.monotonic(), data))
+
+    def __len__(self):
+        with self._lock:
+            return len(self.items)
+
+
+def test_player_republishes_the_recorded_bytes_with_timing_scaled_by_rate(ros, launcher, tmp_path):
+    bag = tmp_path / 'sample'
+    n, period_ns, rate = 100, 10_000_000, 2.0
+    written = write_sample_bag(bag, n=n, period_ns=period_ns)
+    node = ros.node('player_test_listener')
+    poses = TimedRawCollector(node, PoseStamped, '/tip_pose')
+    pressures = TimedRawCollector(node, Float64MultiArray, '/replayed/pressure')
+    clock = TimedRawCollector(node, Clock, '/clock')
+    player = launcher.start('flop_player', {'bag': str(bag), 'rate': rate, 'publish_clock': True,
+                                            'remap': "['/pressure_command:=/replayed/pressure']"})
+    wait_for(lambda: len(poses) == n and len(pressures) == n, 30.0, 'the replayed messages')
+    wait_for(lambda: not player.running(), 10.0, 'the player to finish')
+    assert player.stop() == 0, player.log_path.read_text()
+
+    assert [d for _, d in poses.items] == written['/tip_pose']  # byte for byte
+    assert [d for _, d in pressures.items] == written['/pressure_command']
+    expected_span = (n - 1) * period_ns / 1e9 / rate
+    span = poses.items[-1][0] - poses.items[0][0]
+    assert abs(span - expected_span) <= TIMING_TOLERANCE * expected_span, (span, expected_span)
+
+    stamps = [deserialize_message(d, Clock).clock for _, d in clock.items]
+    ns = [s.sec * 10**9 + s.nanosec for s in stamps]
+    assert len(ns) >= n and ns == sorted(ns)
+    assert T0_NS <= ns[0] and ns[-1] == T0_NS + (n - 1) * period_ns
+
+
+@pytest.mark.parametrize('damage', ['missing', 'flipped_bytes'])
+def test_player_reports_a_damaged_bag_in_one_line_and_exits_non_zero(launcher, tmp_path, damage):
+    bag = tmp_path / 'sample'
+    if damage == 'flipped_bytes':
+        write_sample_bag(bag, n=200, chunk_size=2048)
+        mcap_file = bag / 'sample_0.mcap'
+        data = bytearray(mcap_file.read_bytes())
+        for k in range(len(data) // 3, len(data) // 3 + 64):
+            data[k] ^= 0x5A
+        mcap_file.write_bytes(bytes(data))
+    player = launcher.start('flop_player', {'bag': str(bag), 'wait_for_subscribers': 0.0})
+    wait_for(lambda: not player.running(), 30.0, 'the player to give up')
+    code = player.stop()
+    output = player.log_path.read_text()
+    assert code != 0 and 'Traceback' not in output, output
+    errors = [line for line in output.splitlines() if '[ERROR]' in line]
+    assert len(errors) == 1 and str(bag) in errors[0], output
