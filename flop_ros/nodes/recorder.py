@@ -49,21 +49,6 @@ def default_output() -> str:
     return str(Path('bags') / time.strftime('flop_%Y%m%d_%H%M%S', time.gmtime()))
 
 
-def recorder_command(output: str | Path, topics: Sequence[str] = (), compression: str = 'none',
-                     namespace: str | None = None, executable: str | Path = 'flop_recorder') -> list[str]:
-    """The argv that starts a recorder writing `output` (for flop_bringup's `record: true`).
-
-    `topics` empty records every topic of the namespace; `executable` is the console script to run
-    (e.g. the venv's bin/flop_recorder).
-    """
-    argv = [str(executable), '--ros-args', '-p', f'output:={output}', '-p', f'compression:={compression}']
-    if topics:
-        argv += ['-p', 'topics:=[' + ', '.join(topics) + ']']
-    if namespace:
-        argv += ['-r', f'__ns:={namespace}']
-    return argv
-
-
 class Recorder(Node):
     """Subscribes with raw subscriptions and writes every message's bytes to a BagWriter."""
 

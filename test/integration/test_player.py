@@ -11,6 +11,8 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
+from flop_ros.model import ConfigError
+from flop_ros.nodes.player import parse_remaps
 from test.bags.bag_samples import T0_NS, write_sample_bag
 from test.integration.ros_helpers import wait_for
 
@@ -78,3 +80,10 @@ def test_player_reports_a_damaged_bag_in_one_line_and_exits_non_zero(launcher, t
     assert code != 0 and 'Traceback' not in output, output
     errors = [line for line in output.splitlines() if '[ERROR]' in line]
     assert len(errors) == 1 and str(bag) in errors[0], output
+
+
+def test_remap_entries_are_from_to_pairs_and_malformed_ones_are_refused():
+    assert parse_remaps(['/pressure_command:=/replayed/pressure', 'state:=other_state']) == {
+        '/pressure_command': '/replayed/pressure', '/state': 'other_state'}
+    with pytest.raises(ConfigError, match='from:=to'):
+        parse_remaps(['/pressure_command=/replayed'])
