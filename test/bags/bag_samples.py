@@ -36,6 +36,15 @@ def pressure_bytes(i: int) -> bytes:
     return bytes(TYPESTORE.serialize_cdr(msg, PRESSURE))
 
 
+def corrupt_a_chunk(bag: Path) -> None:
+    """Flip 64 bytes a third of the way into the bag's MCAP file (inside a chunk; the index stays intact)."""
+    mcap_file = next(bag.glob('*.mcap'))
+    data = bytearray(mcap_file.read_bytes())
+    for k in range(len(data) // 3, len(data) // 3 + 64):
+        data[k] ^= 0x5A
+    mcap_file.write_bytes(bytes(data))
+
+
 def write_sample_bag(path: Path, n: int = 100, period_ns: int = 10_000_000, compression: str = 'none',
                      **writer_options: float) -> dict[str, list[bytes]]:
     """A bag of n PoseStamped on /tip_pose and n pressures on /pressure_command, `period_ns` apart.

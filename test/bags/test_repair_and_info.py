@@ -8,7 +8,7 @@ from rosbags.rosbag2 import Reader
 from flop_ros.bags import BagError, BagWriter, iter_messages, open_bag, repair_bag
 from flop_ros.bags.cli import main as flop_bag
 from flop_ros.bags.info import bag_info
-from test.bags.bag_samples import POSE, T0_NS, pose_bytes, write_sample_bag
+from test.bags.bag_samples import POSE, T0_NS, corrupt_a_chunk, pose_bytes, write_sample_bag
 
 
 def killed_recording(tmp_path, closed_chunks=3, per_chunk=20, open_messages=7):
@@ -81,11 +81,7 @@ def test_damaged_bags_give_one_error_line_and_exit_1(tmp_path, damage):
 def test_damage_inside_a_chunk_is_found_by_its_crc_when_read(tmp_path):
     bag = tmp_path / 'run'
     write_sample_bag(bag, n=100, chunk_size=2048)
-    mcap_file = bag / 'run_0.mcap'
-    data = bytearray(mcap_file.read_bytes())
-    for k in range(len(data) // 3, len(data) // 3 + 64):
-        data[k] ^= 0x5A
-    mcap_file.write_bytes(bytes(data))
+    corrupt_a_chunk(bag)
     open_bag(bag)  # the index at the end is intact
     with pytest.raises(BagError, match='truncated or corrupt'):
         list(iter_messages(bag))

@@ -13,7 +13,7 @@ from std_msgs.msg import Float64MultiArray
 
 from flop_ros.model import ConfigError
 from flop_ros.nodes.player import parse_remaps
-from test.bags.bag_samples import T0_NS, write_sample_bag
+from test.bags.bag_samples import T0_NS, corrupt_a_chunk, write_sample_bag
 from test.integration.ros_helpers import wait_for
 
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -68,11 +68,7 @@ def test_player_reports_a_damaged_bag_in_one_line_and_exits_non_zero(launcher, t
     bag = tmp_path / 'sample'
     if damage == 'flipped_bytes':
         write_sample_bag(bag, n=200, chunk_size=2048)
-        mcap_file = bag / 'sample_0.mcap'
-        data = bytearray(mcap_file.read_bytes())
-        for k in range(len(data) // 3, len(data) // 3 + 64):
-            data[k] ^= 0x5A
-        mcap_file.write_bytes(bytes(data))
+        corrupt_a_chunk(bag)
     player = launcher.start('flop_player', {'bag': str(bag), 'wait_for_subscribers': 0.0})
     wait_for(lambda: not player.running(), 30.0, 'the player to give up')
     code = player.stop()
