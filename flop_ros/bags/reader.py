@@ -150,6 +150,7 @@ class FileOrderScan:
     schemas: dict[int, tuple[str, str, bytes]]          # id -> (name, encoding, data)
     channels: dict[int, tuple[str, int, dict[str, str]]]  # id -> (topic, schema id, metadata)
     compression: str = ''
+    has_header: bool = False     # the file starts like an MCAP file
     complete: bool = False       # the file ended with a footer
     stop_reason: str = ''        # why reading stopped early, if it did
 
@@ -164,12 +165,13 @@ def scan_file_order(path: Path) -> tuple[FileOrderScan, Iterator[tuple[int, int,
     scan = FileOrderScan({}, {})
 
     def messages() -> Iterator[tuple[int, int, int, bytes]]:
-        from mcap.records import Channel, Chunk, Footer, Message, Schema
+        from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
 
         try:
             with path.open('rb') as stream:
                 for record in StreamReader(stream, emit_chunks=True, validate_crcs=True).records:
                     inner = [record]
+                    scan.has_header = scan.has_header or isinstance(record, Header)
                     if isinstance(record, Chunk):
                         scan.compression = scan.compression or record.compression
                         inner = breakup_chunk(record, validate_crc=True)

@@ -67,8 +67,11 @@ def repair_bag(bag: str | Path) -> RepairReport:
                 writer.write(topic_ids[channel_id], log_time, data, publish_time)
         finally:
             written = writer.close()
+        if not scan.has_header:
+            raise BagError(f'{source} is not an MCAP file ({scan.stop_reason})')
         if not scan.schemas and not scan.complete:
-            raise BagError(f'{source} is not a readable MCAP recording ({scan.stop_reason})')
+            raise BagError(f'{source} holds no complete chunk (the recorder was killed within its first '
+                           'chunk): nothing to recover')
         (staging / written.mcap_name).replace(source)
         written.mcap_name = source.name
         write_metadata(bag, written)

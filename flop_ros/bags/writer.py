@@ -149,8 +149,7 @@ class BagWriter:
             self._schemas[msgtype] = self._writer.register_schema(msgtype, encoding, data)
         record = TopicRecord(name, msgtype, list(offered_qos_profiles or []),
                              type_hash(msgtype) if topic_type_hash is None else topic_type_hash)
-        qos = record.offered_qos_profiles
-        qos_text = yaml.safe_dump(qos, sort_keys=False).strip() if qos else ''
+        qos_text = yaml.safe_dump(record.offered_qos_profiles, sort_keys=False).strip()  # '[]' when none
         channel_id = self._writer.register_channel(
             name, 'cdr', self._schemas[msgtype],
             {'offered_qos_profiles': qos_text, 'topic_type_hash': record.type_hash})

@@ -45,6 +45,12 @@ def test_repair_turns_a_killed_recording_into_a_normal_bag(tmp_path, capsys):
     assert repair_bag(bag).repaired is False  # an intact bag is left alone
 
 
+def test_a_recording_killed_within_its_first_chunk_has_nothing_to_recover(tmp_path):
+    bag, _ = killed_recording(tmp_path, closed_chunks=0)
+    with pytest.raises(BagError, match='no complete chunk'):
+        repair_bag(bag)
+
+
 def test_a_cut_file_keeps_its_complete_chunks(tmp_path):
     bag = tmp_path / 'run'
     write_sample_bag(bag, n=200, chunk_size=2048)
