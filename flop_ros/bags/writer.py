@@ -129,6 +129,7 @@ class BagWriter:
             raise BagError(f'cannot create bag {self.path}: {exc.strerror}') from None
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=_MCAP_COMPRESSION[compression])
         self._writer.start(profile='ros2', library='flop_ros')
+        self._file.flush()  # the header on disk at once: even a file killed before its first chunk is an MCAP file
         self._chunk_interval = chunk_interval
         self._chunk_opened: float | None = None
         self._schemas: dict[str, int] = {}
