@@ -89,7 +89,8 @@ def test_recording_equals_what_an_independent_subscriber_received(ros, launcher,
     wait_for(lambda: all(len(c) == n for c in received.values()), 20.0, 'the independent subscriber')
     for publisher in (pose, pressure, clock):
         assert publisher.wait_for_all_acked(Duration(seconds=10))
-    assert recorder.stop() == 0, recorder.output()
+    recorder.popen.send_signal(signal.SIGTERM)  # SIGTERM finalises like SIGINT
+    assert recorder.popen.wait(timeout=15) == 0, recorder.output()
 
     recorded = bag_bytes(bag)
     assert set(recorded) == {*received, '/rt/flop_static_solver/equilibrium/tip_pose'}  # not /other/...
