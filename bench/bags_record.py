@@ -28,7 +28,7 @@ from pathlib import Path
 
 BIN = Path(sys.executable).parent
 #: targets: writer messages/s; recorder cores at the suite's rates and at 10 x 1 kHz; data lost on SIGKILL [s]
-WRITER_RATE, CPU_SUITE, CPU_LOAD, KILL_LOSS = 20_000.0, 0.25, 1.0, 0.5
+WRITER_RATE, CPU_SUITE, CPU_LOAD, KILL_LOSS = 20_000.0, 0.15, 0.5, 0.5
 NS = '/bench_rec'
 #: (topic, type, rate [Hz]) of the suite at its default rates
 SUITE_TOPICS = [
