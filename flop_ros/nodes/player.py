@@ -19,6 +19,7 @@ from typing import Any
 
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
@@ -82,12 +83,14 @@ class Player(Node):
         if unknown:
             msg = f'`topics` names topics not in {self._bag}: {sorted(unknown)}'
             raise ConfigError(msg)
-        self._clock = self.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(
-            depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)) \
-            if values['publish_clock'] else None
+        self._clock_publisher: Publisher | None = None
+        if values['publish_clock']:
+            self._clock_publisher = self.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(
+                depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
         self._outputs: dict[str, Any] = {}
         for topic in summary.topics:
-            if (selected and topic.name not in selected) or (self._clock is not None and topic.name == CLOCK_TOPIC):
+            replaced_clock = topic.name == CLOCK_TOPIC and self._clock_publisher is not None
+            if (selected and topic.name not in selected) or replaced_clock:
                 continue
             self._outputs[topic.name] = self.create_publisher(
                 message_class(topic.msgtype), remaps.get(topic.name, topic.name),
@@ -101,7 +104,7 @@ class Player(Node):
 
     def _wait_for_subscribers(self) -> None:
         deadline = time.monotonic() + self._wait
-        publishers = list(self._outputs.values()) + ([self._clock] if self._clock is not None else [])
+        publishers = [*self._outputs.values(), *([self._clock_publisher] if self._clock_publisher else [])]
         while not self._stop.is_set():
             unmatched = [p.topic_name for p in publishers if p.get_subscription_count() == 0]
             if not unmatched:
@@ -113,10 +116,10 @@ class Player(Node):
             self._stop.wait(0.01)
 
     def _publish_clock(self, t_ns: int) -> None:
-        assert self._clock is not None
+        assert self._clock_publisher is not None
         msg = Clock()
         msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
-        self._clock.publish(msg)
+        self._clock_publisher.publish(msg)
 
     def _sleep_until(self, wall: float, bag_t0_ns: int, wall_t0: float) -> None:
         """Wait until monotonic time `wall`, ticking /clock at clock_rate_hz meanwhile."""
@@ -124,7 +127,7 @@ class Player(Node):
             left = wall - time.monotonic()
             if left <= 0.0:
                 return
-            if self._clock is None:
+            if self._clock_publisher is None:
                 self._stop.wait(left)
                 continue
             self._stop.wait(min(left, self._clock_period))
@@ -135,14 +138,14 @@ class Player(Node):
     def _play_once(self) -> None:
         wall_t0: float | None = None
         bag_t0 = 0
-        topics = list(self._outputs) + ([CLOCK_TOPIC] if self._clock is not None else [])
+        topics = list(self._outputs) + ([CLOCK_TOPIC] if self._clock_publisher is not None else [])
         for message in iter_messages(self._bag, topics or None):
             if self._stop.is_set():
                 return
             if wall_t0 is None:
                 wall_t0, bag_t0 = time.monotonic(), message.log_time_ns
             self._sleep_until(wall_t0 + (message.log_time_ns - bag_t0) / 1e9 / self._rate, bag_t0, wall_t0)
-            if self._clock is not None:
+            if self._clock_publisher is not None:
                 self._publish_clock(message.log_time_ns)
             publisher = self._outputs.get(message.topic)
             if publisher is not None:
@@ -157,6 +160,7 @@ class Player(Node):
                 self._play_once()
             for publisher in self._outputs.values():  # let reliable subscribers take the last messages
                 publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
+            self.get_logger().info(f'played {self.published} messages of {self._bag}')
         except BagError as err:
             self._error = str(err)
         finally:
