@@ -43,6 +43,9 @@ setup(
         'console_scripts': [
             'flop_demo = flop_ros.demo:main',
             'stiff_flop_driver = flop_ros.nodes.driver:main',
+            'flop_recorder = flop_ros.nodes.recorder:main',
+            'flop_player = flop_ros.nodes.player:main',
+            'flop_bag = flop_ros.bags.cli:main',
         ],
     },
 )
