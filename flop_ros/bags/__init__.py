@@ -1,0 +1,1 @@
+"""Record, replay, analyse and identify on rosbag2 directories with MCAP storage."""

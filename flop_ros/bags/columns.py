@@ -1,0 +1,410 @@
+"""A bag read into per-topic columns for analysis: a tolerant MCAP scan plus fixed-layout CDR decoding.
+
+Analysis needs a few numbers out of hundreds of thousands of small messages, so this module does not
+build message objects. `scan_bag` walks the MCAP records once (chunks decompressed, schemas and
+channels collected, message payloads kept as bytes per channel) and stops cleanly at the first
+truncated or corrupt record, saying where. `decode_numeric` turns the payloads of one stamped or
+numeric topic into arrays: every message type used here ends with its float64 values
+(PoseStamped: pose; PointStamped: point; WrenchStamped: wrench; Float64MultiArray: data) and stamped
+ones start with header.stamp, so equal-length payloads share one layout, which is checked against
+rosbags' own deserialisation of the first and last message of each length and then sliced out of all of
+them at once with numpy. A layout that does not check out falls back to rosbags, message by message.
+
+Runs without ROS: rosbags' Jazzy typestore is the only message knowledge used.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+MAGIC = b'\x89MCAP0\r\n'
+_OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x02, 0x03, 0x04, 0x05, 0x06
+_RECORD = struct.Struct('<BQ')
+_MESSAGE = struct.Struct('<HIQQ')
+_CHUNK = struct.Struct('<QQQI')
+_U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
+_STAMP = np.dtype([('sec', '<i4'), ('nanosec', '<u4')])
+_CDR_LE = b'\x00\x01'
+
+
+class BagReadError(Exception):
+    """A bag that cannot be read at all (no MCAP file, bad magic, no readable message)."""
+
+
+@dataclass
+class TopicData:
+    """Raw messages of one topic, in file order.
+
+    Attributes:
+        topic: full topic name, e.g. '/arm1/tip_pose'.
+        msgtype: ROS type, e.g. 'geometry_msgs/msg/PoseStamped'.
+        log_ns: receive (log) time of each message [ns].
+        payloads: CDR payload of each message.
+    """
+
+    topic: str
+    msgtype: str
+    log_ns: list[int] = field(default_factory=list)
+    payloads: list[bytes] = field(default_factory=list)
+
+    @property
+    def log_time(self) -> Array:
+        """Log time of each message [s], shape (n,)."""
+        return np.asarray(self.log_ns, dtype=np.int64) * 1e-9
+
+
+@dataclass
+class BagScan:
+    """Everything `scan_bag` read.
+
+    Attributes:
+        topics: TopicData by full topic name.
+        files: the MCAP files read, in order.
+        warnings: what was skipped or cut short (a truncated or corrupt tail), one sentence each.
+        bytes_total: size of the files [bytes].
+    """
+
+    topics: dict[str, TopicData]
+    files: list[Path]
+    warnings: list[str]
+    bytes_total: int
+
+    @property
+    def complete(self) -> bool:
+        """True when every file was read to its end without a problem."""
+        return not self.warnings
+
+    @property
+    def message_count(self) -> int:
+        """Number of messages read."""
+        return sum(len(t.payloads) for t in self.topics.values())
+
+
+def bag_files(path: Path) -> list[Path]:
+    """The MCAP files of a bag: a rosbag2 directory (metadata.yaml order, else every *.mcap) or one .mcap file.
+
+    Raises:
+        BagReadError: the path does not exist or holds no MCAP file.
+    """
+    if path.is_file():
+        return [path]
+    if not path.is_dir():
+        msg = f'{path}: no such bag (neither a rosbag2 directory nor an .mcap file)'
+        raise BagReadError(msg)
+    listed = _metadata_files(path / 'metadata.yaml')
+    files = [path / name for name in listed if (path / name).is_file()] if listed else []
+    if not files:
+        files = sorted(p for p in path.iterdir() if p.suffix == '.mcap' and p.is_file())
+    if not files:
+        msg = f'{path}: no .mcap file in the bag directory'
+        raise BagReadError(msg)
+    return files
+
+
+def _metadata_files(meta: Path) -> list[str]:
+    """relative_file_paths of a metadata.yaml; [] when it is missing or unreadable (a killed recording)."""
+    if not meta.is_file():
+        return []
+    import yaml
+    try:
+        info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
+        return [str(name) for name in info['relative_file_paths']]
+    except (yaml.YAMLError, KeyError, TypeError, UnicodeDecodeError):
+        return []
+
+
+def scan_bag(path: Path | str, wanted: Callable[[str, str], bool] | None = None,
+             progress: Callable[[int, int], None] | None = None) -> BagScan:
+    """Read every message record of a bag into per-topic payload lists.
+
+    Args:
+        path: a rosbag2 directory or an .mcap file.
+        wanted: (topic, msgtype) -> keep its payloads; others are only counted (payloads b'').
+        progress: called as progress(bytes_done, bytes_total) after each chunk.
+
+    Returns:
+        The scan; a truncated or corrupt file ends it early with a warning, not an exception.
+
+    Raises:
+        BagReadError: no MCAP file, a file that is not MCAP, or not a single message readable.
+    """
+    files = bag_files(Path(path))
+    scan = BagScan(topics={}, files=files, warnings=[], bytes_total=sum(f.stat().st_size for f in files))
+    done = 0
+    for file in files:
+        data = _file_bytes(file, scan.warnings)
+        if data[:len(MAGIC)] != MAGIC:
+            if not scan.warnings:
+                scan.warnings.append(f'{file.name}: not an MCAP file (bad magic bytes)')
+            continue
+        walker = _Walker(scan, wanted or (lambda topic, msgtype: True))
+        try:
+            walker.walk(data, len(MAGIC), len(data), top_level=True, done_before=done, progress=progress)
+        except _Corrupt as err:
+            scan.warnings.append(f'{file.name}: {err}; read {walker.messages} messages before it')
+        done += len(data)
+    if scan.message_count == 0:
+        reason = '; '.join(scan.warnings) or 'the bag holds no messages'
+        msg = f'{path}: nothing readable ({reason})'
+        raise BagReadError(msg)
+    return scan
+
+
+def _file_bytes(file: Path, warnings: list[str]) -> bytes:
+    data = file.read_bytes()
+    if file.suffix == '.zstd':  # rosbag2 file compression
+        import zstandard
+        try:
+            return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+        except zstandard.ZstdError as err:
+            warnings.append(f'{file.name}: zstd decompression failed ({err})')
+            return b''
+    return data
+
+
+class _Corrupt(Exception):
+    """Where and why a walk stopped."""
+
+
+class _Walker:
+    """One pass over the records of one file (chunks recursed into)."""
+
+    def __init__(self, scan: BagScan, wanted: Callable[[str, str], bool]) -> None:
+        self.scan = scan
+        self.wanted = wanted
+        self.schemas: dict[int, str] = {}
+        self.channels: dict[int, tuple[TopicData, bool]] = {}
+        self.messages = 0
+
+    def walk(self, buf: bytes, pos: int, end: int, *, top_level: bool, done_before: int = 0,
+             progress: Callable[[int, int], None] | None = None) -> None:
+        record, message, channels = _RECORD.unpack_from, _MESSAGE.unpack_from, self.channels
+        while pos < end:
+            if end - pos < 9:
+                if top_level:  # a partial record header: the file was cut here
+                    raise _Corrupt(f'truncated at byte {pos}')
+                raise _Corrupt(f'corrupt chunk (record header past its end at byte {pos})')
+            op, length = record(buf, pos)
+            body, pos = pos + 9, pos + 9 + length
+            if pos > end:
+                where = 'truncated' if top_level else 'corrupt chunk'
+                raise _Corrupt(f'{where} (record of {length} bytes at byte {body - 9} runs past the end)')
+            if op == _OP_MESSAGE:
+                channel_id, _, log_ns, _ = message(buf, body)
+                entry = channels.get(channel_id)
+                if entry is None:
+                    raise _Corrupt(f'message on unknown channel {channel_id} at byte {body - 9}')
+                topic, keep = entry
+                topic.log_ns.append(log_ns)
+                topic.payloads.append(buf[body + 22:pos] if keep else b'')
+                self.messages += 1
+            elif op == _OP_CHUNK:
+                self._chunk(buf, body, pos)
+                if progress is not None:
+                    progress(done_before + pos, self.scan.bytes_total)
+            elif op == _OP_CHANNEL:
+                self._channel(buf, body)
+            elif op == _OP_SCHEMA:
+                schema_id, = _U16.unpack_from(buf, body)
+                name, _ = _string(buf, body + 2)
+                self.schemas[schema_id] = name
+            elif op == _OP_FOOTER:  # only the closing magic bytes follow
+                return
+            elif op == 0x00:
+                raise _Corrupt(f'corrupt record (opcode 0) at byte {body - 9}')
+
+    def _chunk(self, buf: bytes, body: int, end: int) -> None:
+        _, _, size, crc = _CHUNK.unpack_from(buf, body)
+        compression, at = _string(buf, body + 28)
+        n, = _U64.unpack_from(buf, at)
+        compressed = buf[at + 8:at + 8 + n]
+        if at + 8 + n > end:
+            raise _Corrupt(f'corrupt chunk at byte {body - 9} (data runs past the record)')
+        try:
+            records = _decompress(compressed, compression, size)
+        except Exception as err:  # zstd/lz4 raise their own types; all mean a bad chunk
+            raise _Corrupt(f'corrupt chunk at byte {body - 9} ({compression}: {err})') from None
+        if len(records) != size or (crc and zlib.crc32(records) != crc):
+            raise _Corrupt(f'corrupt chunk at byte {body - 9} (size or CRC mismatch)')
+        self.walk(records, 0, size, top_level=False)
+
+    def _channel(self, buf: bytes, body: int) -> None:
+        channel_id, schema_id = struct.unpack_from('<HH', buf, body)
+        topic, at = _string(buf, body + 4)
+        msgtype = self.schemas.get(schema_id, '')
+        known = self.scan.topics.get(topic)
+        if known is None:
+            known = self.scan.topics[topic] = TopicData(topic, msgtype)
+        self.channels[channel_id] = (known, self.wanted(topic, msgtype))
+
+
+def _string(buf: bytes, at: int) -> tuple[str, int]:
+    n, = _U32.unpack_from(buf, at)
+    return bytes(buf[at + 4:at + 4 + n]).decode('utf-8', 'replace'), at + 4 + n
+
+
+def _decompress(data: bytes, compression: str, size: int) -> bytes:
+    if compression == '':
+        return data
+    if compression == 'zstd':
+        import zstandard
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    if compression == 'lz4':
+        import lz4.frame
+        out: bytes = lz4.frame.decompress(data)
+        return out
+    msg = f'unsupported compression {compression!r}'
+    raise ValueError(msg)
+
+
+# --- fixed-layout CDR ---------------------------------------------------------------------------
+
+def _pose_values(msg: Any) -> list[float]:
+    p, o = msg.pose.position, msg.pose.orientation
+    return [p.x, p.y, p.z, o.x, o.y, o.z, o.w]
+
+
+def _point_values(msg: Any) -> list[float]:
+    return [msg.point.x, msg.point.y, msg.point.z]
+
+
+def _wrench_values(msg: Any) -> list[float]:
+    f, t = msg.wrench.force, msg.wrench.torque
+    return [f.x, f.y, f.z, t.x, t.y, t.z]
+
+
+def _array_values(msg: Any) -> list[float]:
+    return [float(x) for x in msg.data]
+
+
+def _no_values(msg: Any) -> list[float]:
+    return []
+
+
+#: msgtype -> (has a stamp right after the CDR header, the float64 values that end the message)
+NUMERIC_LAYOUTS: dict[str, tuple[bool, Callable[[Any], list[float]]]] = {
+    'geometry_msgs/msg/PoseStamped': (True, _pose_values),
+    'geometry_msgs/msg/PointStamped': (True, _point_values),
+    'geometry_msgs/msg/WrenchStamped': (True, _wrench_values),
+    'std_msgs/msg/Float64MultiArray': (False, _array_values),
+    'rosgraph_msgs/msg/Clock': (True, _no_values),
+}
+
+
+@dataclass
+class Numeric:
+    """Decoded numeric columns of one topic.
+
+    Attributes:
+        log_time: receive time [s], shape (n,).
+        stamp: header.stamp (Clock: the clock) [s], shape (n,); NaN for unstamped types.
+        values: the float64 values that end each message, shape (n, k); messages with a different
+            count than the first readable message, or that do not deserialise, are dropped.
+        dropped: how many were dropped.
+    """
+
+    log_time: Array
+    stamp: Array
+    values: Array
+    dropped: int = 0
+
+
+def _typestore() -> Any:
+    from rosbags.typesys import Stores, get_typestore
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def decode_numeric(topic: TopicData, typestore: Any | None = None) -> Numeric:
+    """Stamp and float64 tail of every message of a topic whose type is in NUMERIC_LAYOUTS.
+
+    Raises:
+        ValueError: the topic's type has no numeric layout here.
+    """
+    if topic.msgtype not in NUMERIC_LAYOUTS:
+        msg = f'`topic` {topic.topic}: type {topic.msgtype!r} has no numeric layout'
+        raise ValueError(msg)
+    store = typestore or _typestore()
+    stamped, values_of = NUMERIC_LAYOUTS[topic.msgtype]
+    payloads = topic.payloads
+    n = len(payloads)
+    width = _width(payloads, topic.msgtype, store, values_of)
+    stamp = np.full(n, np.nan)
+    values = np.full((n, max(width, 0)), np.nan)
+    keep = np.zeros(n, dtype=bool)
+    lengths = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=n)
+    by_length = np.argsort(lengths, kind='stable')
+    groups = np.split(by_length, np.flatnonzero(np.diff(lengths[by_length])) + 1) if width >= 0 else []
+    for group in groups:
+        length = int(lengths[group[0]])
+        ends = (int(group[0]), int(group[-1]))
+        try:
+            ref = [store.deserialize_cdr(payloads[i], topic.msgtype) for i in ends]
+        except Exception:  # rosbags raises assorted errors on garbage; such rows are dropped
+            ref = []
+        if ref and length >= 12 + 8 * width and all(
+                payloads[i][:2] == _CDR_LE and _matches(payloads[i], values_of(m), width, stamped, m)
+                for i, m in zip(ends, ref, strict=True)):
+            block = np.frombuffer(b''.join([payloads[i] for i in group]), dtype=np.uint8).reshape(len(group), length)
+            if stamped:
+                st = np.ascontiguousarray(block[:, 4:12]).view(_STAMP).ravel()
+                stamp[group] = st['sec'] + st['nanosec'] * 1e-9
+            values[group] = np.ascontiguousarray(block[:, length - 8 * width:]).view('<f8')
+            keep[group] = True
+            continue
+        for i, m in decode_messages(topic, store, group.tolist(), with_index=True):
+            vals = values_of(m)
+            if len(vals) == width:
+                values[i], keep[i] = vals, True
+                if stamped:
+                    stamp[i] = _stamp_of(m)
+    return Numeric(log_time=topic.log_time[keep], stamp=stamp[keep], values=values[keep], dropped=int(n - keep.sum()))
+
+
+def _width(payloads: list[bytes], msgtype: str, store: Any, values_of: Callable[[Any], list[float]]) -> int:
+    """Number of float64 values of the first message that deserialises (-1: none of the first 10 does)."""
+    for payload in payloads[:10]:
+        try:
+            return len(values_of(store.deserialize_cdr(payload, msgtype)))
+        except Exception:  # garbage in a payload: try the next one
+            continue
+    return -1
+
+
+def _stamp_of(msg: Any) -> float:
+    t = msg.clock if hasattr(msg, 'clock') else msg.header.stamp
+    return float(t.sec + t.nanosec * 1e-9)
+
+
+def _matches(payload: bytes, values: list[float], k: int, stamped: bool, msg: Any) -> bool:
+    tail = np.frombuffer(payload[len(payload) - 8 * k:], dtype='<f8') if k else np.empty(0)
+    if not np.array_equal(tail, np.asarray(values, dtype=float), equal_nan=True):
+        return False
+    if stamped:
+        sec, nanosec = struct.unpack_from('<iI', payload, 4)
+        return float(sec + nanosec * 1e-9) == _stamp_of(msg)
+    return True
+
+
+def decode_messages(topic: TopicData, typestore: Any | None = None, indices: Iterable[int] | None = None, *,
+                    with_index: bool = False) -> list[tuple[Any, Any]]:
+    """(log time [s] or, with_index, the message's index; rosbags message) for the chosen messages (all by
+    default) that deserialise; a garbled message is skipped."""
+    store = typestore or _typestore()
+    out = []
+    for i in range(len(topic.payloads)) if indices is None else indices:
+        try:
+            msg = store.deserialize_cdr(topic.payloads[i], topic.msgtype)
+        except Exception:  # a garbled message is skipped, the rest still count
+            continue
+        out.append((i if with_index else topic.log_ns[i] * 1e-9, msg))
+    return out
