@@ -30,7 +30,7 @@ Array = NDArray[np.float64]
 MAGIC = b'\x89MCAP0\r\n'
 _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x02, 0x03, 0x04, 0x05, 0x06
 _RECORD = struct.Struct('<BQ')
-_MESSAGE = struct.Struct('<HIQQ')
+_HEAD = struct.Struct('<BQHIQ')  # opcode, record length, then a message's channel, sequence, log time
 _CHUNK = struct.Struct('<QQQI')
 _U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
 _STAMP = np.dtype([('sec', '<i4'), ('nanosec', '<u4')])
@@ -183,30 +183,31 @@ class _Walker:
         self.scan = scan
         self.wanted = wanted
         self.schemas: dict[int, str] = {}
-        self.channels: dict[int, tuple[TopicData, bool]] = {}
+        self.channels: dict[int, tuple[list[int], list[bytes], bool]] = {}
         self.messages = 0
 
     def walk(self, buf: bytes, pos: int, end: int, *, top_level: bool, done_before: int = 0,
              progress: Callable[[int, int], None] | None = None) -> None:
-        record, message, channels = _RECORD.unpack_from, _MESSAGE.unpack_from, self.channels
+        # the hot loop: one unpack reads a record header plus, for a message, its channel and log time
+        head, record, channels = _HEAD.unpack_from, _RECORD.unpack_from, self.channels
         while pos < end:
-            if end - pos < 9:
-                if top_level:  # a partial record header: the file was cut here
-                    raise _Corrupt(f'truncated at byte {pos}')
-                raise _Corrupt(f'corrupt chunk (record header past its end at byte {pos})')
-            op, length = record(buf, pos)
+            if end - pos >= _HEAD.size:
+                op, length, channel_id, _, log_ns = head(buf, pos)
+            elif end - pos >= 9:
+                (op, length), channel_id, log_ns = record(buf, pos), -1, 0
+            else:  # a partial record header
+                raise _Corrupt(f'truncated at byte {pos}' if top_level
+                               else f'corrupt chunk (record header past its end at byte {pos})')
             body, pos = pos + 9, pos + 9 + length
             if pos > end:
                 where = 'truncated' if top_level else 'corrupt chunk'
                 raise _Corrupt(f'{where} (record of {length} bytes at byte {body - 9} runs past the end)')
             if op == _OP_MESSAGE:
-                channel_id, _, log_ns, _ = message(buf, body)
                 entry = channels.get(channel_id)
-                if entry is None:
-                    raise _Corrupt(f'message on unknown channel {channel_id} at byte {body - 9}')
-                topic, keep = entry
-                topic.log_ns.append(log_ns)
-                topic.payloads.append(buf[body + 22:pos] if keep else b'')
+                if entry is None or length < 22:
+                    raise _Corrupt(f'bad message record (channel {channel_id}, {length} bytes) at byte {body - 9}')
+                entry[0].append(log_ns)
+                entry[1].append(buf[body + 22:pos] if entry[2] else b'')
                 self.messages += 1
             elif op == _OP_CHUNK:
                 self._chunk(buf, body, pos)
@@ -245,7 +246,7 @@ class _Walker:
         known = self.scan.topics.get(topic)
         if known is None:
             known = self.scan.topics[topic] = TopicData(topic, msgtype)
-        self.channels[channel_id] = (known, self.wanted(topic, msgtype))
+        self.channels[channel_id] = (known.log_ns, known.payloads, self.wanted(topic, msgtype))
 
 
 def _string(buf: bytes, at: int) -> tuple[str, int]:

@@ -1,0 +1,179 @@
+"""PNG plots of an analysed run (matplotlib, Agg): one figure per question, written only when its topics exist.
+
+tracking_time.png   tip and setpoint x, y, z against sim time
+task_space.png      tip path and setpoints in the x-y plane
+tracking_error.png  x-y and 3D distance of the tip from the held setpoint
+pressures.png       applied and commanded pressure of every input, with the bounds
+wrench.png          estimated against applied tip force
+timing.png          achieved rate of every topic; real-time factor and missed periods over time
+
+Long series are thinned to at most MAX_POINTS points per line (every k-th sample), which keeps a
+100 s, 500 Hz run well under a second of plotting.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from flop_ros.bags.analyze import Run
+
+MAX_POINTS = 1500
+DPI = 90
+
+
+def _thin(*arrays: NDArray[Any]) -> list[NDArray[Any]]:
+    step = max(1, len(arrays[0]) // MAX_POINTS)
+    return [a[::step] for a in arrays]
+
+
+def write_plots(run: Run, metrics: dict[str, Any], out: Path) -> list[Path]:
+    """Write every plot whose topics the run has into `out`; returns the files written."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    # fixed margins instead of a layout engine: tight or constrained layout doubles the drawing time
+    plt.rcParams.update({'figure.subplot.left': 0.1, 'figure.subplot.right': 0.97, 'figure.subplot.bottom': 0.1,
+                         'figure.subplot.top': 0.93, 'figure.subplot.hspace': 0.3})
+
+    written: list[Path] = []
+
+    def save(fig: Any, name: str) -> None:
+        path = out / name
+        fig.savefig(path, dpi=DPI, pil_kwargs={'compress_level': 1})
+        plt.close(fig)
+        written.append(path)
+
+    num, t0 = run.numeric, run.t0
+    if 'tip_pose' in num and len(num['tip_pose'].log_time):
+        t_tip, tip = _thin(run.sim_time('tip_pose') - t0, num['tip_pose'].values[:, :3] * 1e3)
+        has_sp = 'tip_setpoint' in num and len(num['tip_setpoint'].log_time) > 0
+        if has_sp:
+            t_sp, sp = _thin(run.sim_time('tip_setpoint') - t0, num['tip_setpoint'].values * 1e3)
+        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+        for i, (ax, axis) in enumerate(zip(axes, 'xyz', strict=True)):
+            ax.plot(t_tip, tip[:, i], lw=1.0, label='tip')
+            if has_sp:
+                ax.step(t_sp, sp[:, i], where='post', lw=1.0, ls='--', label='setpoint')
+            ax.set_ylabel(f'{axis} [mm]')
+            ax.grid(alpha=0.3)
+        axes[0].legend(loc='upper right')
+        axes[0].set_title('tip against setpoint')
+        axes[-1].set_xlabel('sim time [s]')
+        save(fig, 'tracking_time.png')
+
+        fig, ax = plt.subplots(figsize=(6, 6))
+        ax.plot(tip[:, 0], tip[:, 1], lw=1.0, label='tip')
+        if has_sp:
+            ax.plot(sp[:, 0], sp[:, 1], ls='--', lw=1.0, label='setpoint')
+        ax.set_xlabel('x [mm]')
+        ax.set_ylabel('y [mm]')
+        ax.set_aspect('equal', adjustable='datalim')
+        ax.grid(alpha=0.3)
+        ax.legend()
+        ax.set_title('task space (flop_base, x-y)')
+        save(fig, 'task_space.png')
+
+        if has_sp:
+            from flop_ros.bags.analyze import held
+            t_all = run.sim_time('tip_pose')
+            target, valid = held(run.sim_time('tip_setpoint'), num['tip_setpoint'].values, t_all)
+            err = (num['tip_pose'].values[:, :3] - target)[valid] * 1e3
+            t_err, xy, xyz = _thin(t_all[valid] - t0, np.hypot(err[:, 0], err[:, 1]), np.linalg.norm(err, axis=1))
+            fig, ax = plt.subplots(figsize=(8, 3.5))
+            ax.plot(t_err, xy, lw=1.0, label='x-y')
+            ax.plot(t_err, xyz, lw=0.8, alpha=0.7, label='3D')
+            rms = ((metrics.get('tracking') or {}).get('xy_m') or {}).get('rms')
+            if rms is not None:
+                ax.axhline(rms * 1e3, color='k', lw=0.8, ls=':', label=f'x-y rms {rms * 1e3:.3g} mm')
+            ax.set_xlabel('sim time [s]')
+            ax.set_ylabel('tracking error [mm]')
+            ax.grid(alpha=0.3)
+            ax.legend(loc='upper right')
+            save(fig, 'tracking_error.png')
+
+    pressure_roles = [r for r in ('applied_pressure', 'pressure_command') if r in num and len(num[r].log_time)]
+    if pressure_roles:
+        fig, ax = plt.subplots(figsize=(8, 4))
+        colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
+        for role, style in zip(pressure_roles, ('-', '--'), strict=False):
+            t_p, p = _thin(run.sim_time(role) - t0, num[role].values * 1e-3)
+            for i in range(p.shape[1]):
+                label = f'{role.split("_")[0]} m{i // 3}_p{i % 3 + 1}'
+                ax.plot(t_p, p[:, i], ls=style, lw=1.0, color=colors[i % len(colors)], label=label)
+        ax.axhline(0.0, color='k', lw=0.8)
+        bound = (metrics.get('pressure') or {}).get('pressure_max_pa')
+        if bound is not None:
+            ax.axhline(bound * 1e-3, color='r', lw=0.8, ls=':', label='pressure_max')
+        ax.set_xlabel('sim time [s]')
+        ax.set_ylabel('pressure [kPa]')
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=2, loc='upper right')
+        ax.set_title('pressures against their bounds')
+        save(fig, 'pressures.png')
+
+    truth_role = 'applied_wrench' if 'applied_wrench' in num else 'external_wrench'
+    if 'estimated_wrench' in num or truth_role in num:
+        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+        for role, style in ((truth_role, '-'), ('estimated_wrench', '--')):
+            if role not in num or not len(num[role].log_time):
+                continue
+            t_w, w = _thin(run.sim_time(role) - t0, num[role].values)
+            for i, ax in enumerate(axes):
+                ax.plot(t_w, w[:, i], ls=style, lw=1.0, label=role.split('_')[0])
+        for ax, axis in zip(axes, 'xyz', strict=True):
+            ax.set_ylabel(f'F{axis} [N]')
+            ax.grid(alpha=0.3)
+        axes[0].legend(loc='upper right')
+        axes[0].set_title('estimated against applied tip force')
+        axes[-1].set_xlabel('sim time [s]')
+        save(fig, 'wrench.png')
+
+    save_timing(run, metrics, plt, save)
+    return written
+
+
+def save_timing(run: Run, metrics: dict[str, Any], plt: Any, save: Any) -> None:
+    """Achieved rates per topic (bars) and the real-time factor / missed periods over log time."""
+    topics = metrics['topics']
+    names = [n for n in topics if topics[n].get('rate_hz')]
+    fig, (ax_rate, ax_rtf) = plt.subplots(2, 1, figsize=(8, 2.0 + 0.25 * len(names) + 2.5),
+                                          gridspec_kw={'height_ratios': [max(1.0, 0.25 * len(names)), 1.2]})
+    fig.subplots_adjust(left=0.3, right=0.9, hspace=0.45)
+    ax_rate.barh(names, [topics[n]['rate_hz'] for n in names], label='log time')
+    sim = [topics[n].get('rate_sim_hz') or 0.0 for n in names]
+    ax_rate.barh(names, sim, height=0.3, label='sim time')
+    ax_rate.set_xlabel('achieved rate [Hz]')
+    ax_rate.legend(fontsize=7, loc='lower right')
+    ax_rate.tick_params(axis='y', labelsize=7)
+    ref_role = 'clock' if 'clock' in run.numeric else 'tip_pose'
+    ref = run.numeric.get(ref_role)
+    log0 = min(t.log_time.min() for t in run.scan.topics.values() if t.log_ns)
+    if ref is not None and len(ref.log_time) >= 2:
+        edges = np.arange(ref.log_time[0], ref.log_time[-1] + 1e-9, 1.0)
+        if len(edges) >= 2:
+            sim_at = np.interp(edges, ref.log_time, ref.stamp)
+            ax_rtf.step(edges[1:] - log0, np.diff(sim_at) / np.diff(edges), where='pre', lw=1.0,
+                        label=f'real-time factor ({run.topics[ref_role].topic})')
+    ax_rtf.set_xlabel('log time [s]')
+    ax_rtf.set_ylabel('sim s / wall s')
+    ax_rtf.grid(alpha=0.3)
+    missed = [(t - log0, float(v['missed_periods'])) for t, v in run.driver if _is_number(v.get('missed_periods'))]
+    if missed:
+        twin = ax_rtf.twinx()
+        twin.step(*zip(*missed, strict=True), where='post', color='r', lw=1.0, label='missed periods')
+        twin.set_ylabel('missed periods', color='r')
+    ax_rtf.legend(fontsize=7, loc='upper left')
+    save(fig, 'timing.png')
+
+
+def _is_number(text: str | None) -> bool:
+    try:
+        float(text)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return False
+    return True
