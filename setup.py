@@ -28,7 +28,8 @@ setup(
         (f'share/{PACKAGE}/config', glob('config/*')),
     ],
     python_requires='>=3.10',
-    install_requires=['numpy>=1.26,<2.5', 'scipy>=1.11,<1.18', 'numba>=0.60,<0.69', 'matplotlib>=3.8'],
+    install_requires=['numpy>=1.26,<2.5', 'scipy>=1.11,<1.18', 'numba>=0.60,<0.69', 'matplotlib>=3.8',
+                      'rosbags>=0.11,<0.12'],
     extras_require={
         'ros': ROS_WHEELS,
         'test': ['pytest>=8', 'pytest-timeout>=2.3', 'ruff>=0.6', 'mypy>=1.10'],
@@ -42,6 +43,8 @@ setup(
     entry_points={
         'console_scripts': [
             'flop_demo = flop_ros.demo:main',
+            'flop_analyze = flop_ros.bags.analyze:main',
+            'flop_identify = flop_ros.bags.identify:main',
         ],
     },
 )

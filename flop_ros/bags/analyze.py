@@ -82,8 +82,11 @@ class Run:
     t0: float = 0.0
 
     def sim_time(self, role: str) -> Array:
-        """Sim time of each message of a numeric role [s]: its stamp, or for unstamped types (and all-zero
-        stamps) its log time mapped through /clock (else tip_pose stamps) to sim time."""
+        """Sim time of each message of a numeric role [s].
+
+        Its stamp, or for unstamped types (and all-zero stamps) its log time mapped through /clock (else
+        tip_pose stamps) to sim time.
+        """
         num = self.numeric[role]
         if np.isfinite(num.stamp).all() and (num.stamp != 0.0).any():
             return num.stamp
@@ -176,7 +179,7 @@ def _stats(x: Array) -> dict[str, float]:
 
 
 def held(t_ref: Array, values: Array, t: Array) -> tuple[Array, NDArray[np.bool_]]:
-    """values (sorted by t_ref) held at times t (zero-order hold); and which t have a sample at or before them."""
+    """Zero-order hold: `values` (rows at times t_ref) at times t, and which t have a sample at or before them."""
     order = np.argsort(t_ref, kind='stable')
     idx = np.searchsorted(t_ref[order], t, side='right') - 1
     valid = idx >= 0

@@ -60,7 +60,8 @@ class TopicData:
     @property
     def log_time(self) -> Array:
         """Log time of each message [s], shape (n,)."""
-        return np.asarray(self.log_ns, dtype=np.int64) * 1e-9
+        out: Array = np.asarray(self.log_ns, dtype=np.int64).astype(np.float64) * 1e-9
+        return out
 
 
 @dataclass
@@ -150,7 +151,7 @@ def scan_bag(path: Path | str, wanted: Callable[[str, str], bool] | None = None,
         walker = _Walker(scan, wanted or (lambda topic, msgtype: True))
         try:
             walker.walk(data, len(MAGIC), len(data), top_level=True, done_before=done, progress=progress)
-        except _Corrupt as err:
+        except _CorruptError as err:
             scan.warnings.append(f'{file.name}: {err}; read {walker.messages} messages before it')
         done += len(data)
     if scan.message_count == 0:
@@ -165,14 +166,15 @@ def _file_bytes(file: Path, warnings: list[str]) -> bytes:
     if file.suffix == '.zstd':  # rosbag2 file compression
         import zstandard
         try:
-            return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+            out: bytes = zstandard.ZstdDecompressor().decompressobj().decompress(data)
+            return out
         except zstandard.ZstdError as err:
             warnings.append(f'{file.name}: zstd decompression failed ({err})')
             return b''
     return data
 
 
-class _Corrupt(Exception):
+class _CorruptError(Exception):
     """Where and why a walk stopped."""
 
 
@@ -196,16 +198,16 @@ class _Walker:
             elif end - pos >= 9:
                 (op, length), channel_id, log_ns = record(buf, pos), -1, 0
             else:  # a partial record header
-                raise _Corrupt(f'truncated at byte {pos}' if top_level
+                raise _CorruptError(f'truncated at byte {pos}' if top_level
                                else f'corrupt chunk (record header past its end at byte {pos})')
             body, pos = pos + 9, pos + 9 + length
             if pos > end:
                 where = 'truncated' if top_level else 'corrupt chunk'
-                raise _Corrupt(f'{where} (record of {length} bytes at byte {body - 9} runs past the end)')
+                raise _CorruptError(f'{where} (record of {length} bytes at byte {body - 9} runs past the end)')
             if op == _OP_MESSAGE:
                 entry = channels.get(channel_id)
                 if entry is None or length < 22:
-                    raise _Corrupt(f'bad message record (channel {channel_id}, {length} bytes) at byte {body - 9}')
+                    raise _CorruptError(f'bad message record (channel {channel_id}, {length} bytes) at byte {body - 9}')
                 entry[0].append(log_ns)
                 entry[1].append(buf[body + 22:pos] if entry[2] else b'')
                 self.messages += 1
@@ -222,7 +224,7 @@ class _Walker:
             elif op == _OP_FOOTER:  # only the closing magic bytes follow
                 return
             elif op == 0x00:
-                raise _Corrupt(f'corrupt record (opcode 0) at byte {body - 9}')
+                raise _CorruptError(f'corrupt record (opcode 0) at byte {body - 9}')
 
     def _chunk(self, buf: bytes, body: int, end: int) -> None:
         _, _, size, crc = _CHUNK.unpack_from(buf, body)
@@ -230,13 +232,13 @@ class _Walker:
         n, = _U64.unpack_from(buf, at)
         compressed = buf[at + 8:at + 8 + n]
         if at + 8 + n > end:
-            raise _Corrupt(f'corrupt chunk at byte {body - 9} (data runs past the record)')
+            raise _CorruptError(f'corrupt chunk at byte {body - 9} (data runs past the record)')
         try:
             records = _decompress(compressed, compression, size)
         except Exception as err:  # zstd/lz4 raise their own types; all mean a bad chunk
-            raise _Corrupt(f'corrupt chunk at byte {body - 9} ({compression}: {err})') from None
+            raise _CorruptError(f'corrupt chunk at byte {body - 9} ({compression}: {err})') from None
         if len(records) != size or (crc and zlib.crc32(records) != crc):
-            raise _Corrupt(f'corrupt chunk at byte {body - 9} (size or CRC mismatch)')
+            raise _CorruptError(f'corrupt chunk at byte {body - 9} (size or CRC mismatch)')
         self.walk(records, 0, size, top_level=False)
 
     def _channel(self, buf: bytes, body: int) -> None:
@@ -259,7 +261,8 @@ def _decompress(data: bytes, compression: str, size: int) -> bytes:
         return data
     if compression == 'zstd':
         import zstandard
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        raw: bytes = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        return raw
     if compression == 'lz4':
         import lz4.frame
         out: bytes = lz4.frame.decompress(data)
@@ -398,8 +401,11 @@ def _matches(payload: bytes, values: list[float], k: int, stamped: bool, msg: An
 
 def decode_messages(topic: TopicData, typestore: Any | None = None, indices: Iterable[int] | None = None, *,
                     with_index: bool = False) -> list[tuple[Any, Any]]:
-    """(log time [s] or, with_index, the message's index; rosbags message) for the chosen messages (all by
-    default) that deserialise; a garbled message is skipped."""
+    """Deserialise the chosen messages (all by default) with rosbags; a garbled message is skipped.
+
+    Returns:
+        (log time [s], or with `with_index` the message's index; the message) per readable message.
+    """
     store = typestore or _typestore()
     out = []
     for i in range(len(topic.payloads)) if indices is None else indices:

@@ -119,12 +119,13 @@ def write_plots(run: Run, metrics: dict[str, Any], out: Path) -> list[Path]:
     truth_role = 'applied_wrench' if 'applied_wrench' in num else 'external_wrench'
     if 'estimated_wrench' in num or truth_role in num:
         fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
-        for role, style in ((truth_role, '-'), ('estimated_wrench', '--')):
-            if role not in num or not len(num[role].log_time):
+        for w_role in (truth_role, 'estimated_wrench'):
+            style = '--' if w_role == 'estimated_wrench' else '-'
+            if w_role not in num or not len(num[w_role].log_time):
                 continue
-            t_w, w = _thin(run.sim_time(role) - t0, num[role].values)
+            t_w, w = _thin(run.sim_time(w_role) - t0, num[w_role].values)
             for i, ax in enumerate(axes):
-                ax.plot(t_w, w[:, i], ls=style, lw=1.0, label=role.split('_')[0])
+                ax.plot(t_w, w[:, i], ls=style, lw=1.0, label=w_role.split('_')[0])
         for ax, axis in zip(axes, 'xyz', strict=True):
             ax.set_ylabel(f'F{axis} [N]')
             ax.grid(alpha=0.3)

@@ -32,8 +32,8 @@ DRIVER_STATUS = 'stiff_flop_driver: state'
 class Series:
     """One topic's samples: sim times t [s], shape (n,), and values, shape (n, k) (SI units)."""
 
-    t: Array
-    values: Array
+    t: NDArray[Any]
+    values: NDArray[Any]
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=float).ravel()
@@ -86,8 +86,8 @@ _TYPES = {
 }
 
 
-def write_suite_bag(path: Path | str, rec: SuiteRecording, *, namespace: str = '', start_ns: int = 1_700_000_000 * 10**9,
-                    compress: bool = False) -> Path:
+def write_suite_bag(path: Path | str, rec: SuiteRecording, *, namespace: str = '',
+                    start_ns: int = 1_700_000_000 * 10**9, compress: bool = False) -> Path:
     """Write a recording as a rosbag2 directory (version 9, MCAP, CDR), the layout a suite recorder writes.
 
     Args:
@@ -119,8 +119,8 @@ def write_suite_bag(path: Path | str, rec: SuiteRecording, *, namespace: str = '
         streams.append((f'{prefix}/{role}', msgtype, _log_ns(series.t, start_ns, rtf), payloads))
     if rec.clock and rec.tip_pose is not None:
         t = rec.tip_pose.t
-        streams.append(('/clock', 'rosgraph_msgs/msg/Clock', _log_ns(t, start_ns, rtf),
-                        _template_payloads(store, 'rosgraph_msgs/msg/Clock', _clock(store, 0.0), t, np.empty((len(t), 0)))))
+        clock = _template_payloads(store, 'rosgraph_msgs/msg/Clock', _clock(store, 0.0), t, np.empty((len(t), 0)))
+        streams.append(('/clock', 'rosgraph_msgs/msg/Clock', _log_ns(t, start_ns, rtf), clock))
     if rec.diagnostics:
         t = np.array([d[0] for d in rec.diagnostics])
         streams.append((f'{prefix}/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', _log_ns(t, start_ns, rtf),
@@ -207,8 +207,11 @@ def _payloads(store: Any, role: str, series: Series, names: Sequence[str]) -> li
 
 
 def _template_payloads(store: Any, msgtype: str, first: Any, stamps: Array | None, values: Array) -> list[bytes]:
-    """Payloads of messages laid out like `first` (same strings and lengths): its serialisation with each
-    message's stamp (bytes 4..12) and float64 tail patched in (the layout `columns.decode_numeric` reads)."""
+    """Payloads of messages laid out like `first` (same strings and lengths).
+
+    Each is the serialisation of `first` with the message's stamp (bytes 4..12) and float64 tail patched
+    in: the layout `columns.decode_numeric` reads.
+    """
     template = np.frombuffer(bytes(store.serialize_cdr(first, msgtype)), dtype=np.uint8)
     n, k = values.shape
     block = np.tile(template, (n, 1))
@@ -301,7 +304,8 @@ def simulate_run(modules: Sequence[Any], duration: float, pressure: Profile, tip
     n_q = dyn.system.n_q
     t_pub = np.arange(n_periods) * per_period * cfg.dt
     tip, state = np.empty((n_periods, 7)), np.empty((n_periods, 2 * n_q))
-    applied_out, command_out, wrench = np.empty((n_periods, n_in)), np.empty((n_periods, n_in)), np.zeros((n_periods, 6))
+    applied_out, command_out = np.empty((n_periods, n_in)), np.empty((n_periods, n_in))
+    wrench = np.zeros((n_periods, 6))
     bones: list[Array] = []
     for k in range(n_periods):
         t = float(t_pub[k])
@@ -339,7 +343,7 @@ def simulate_run(modules: Sequence[Any], duration: float, pressure: Profile, tip
 
 
 def staircase(levels: ArrayLike, hold: float) -> Profile:
-    """t -> levels[i] for t in [i hold, (i + 1) hold), the last level after that; levels shape (n_steps, k)."""
+    """A profile t -> levels[i] for t in [i hold, (i + 1) hold), the last level after; levels (n_steps, k)."""
     table = np.asarray(levels, dtype=float)
     table = table.reshape(len(table), -1)
 
