@@ -319,7 +319,7 @@ def analyze(run: Run, pressure_max: float | None = None, settle: float = 0.5) ->
     bound = pressure_max if pressure_max is not None else timing.get('pressure_max')
     sim = run.sim_time('tip_pose') if 'tip_pose' in run.numeric else None
     return {
-        'bag': str(run.scan.files[0].parent if len(run.scan.files) > 1 else run.scan.files[0]),
+        'bag': str(run.scan.path),
         'complete': run.scan.complete, 'warnings': list(run.scan.warnings),
         'messages': run.scan.message_count,
         'duration_s': float(max(x.max() for x in log) - min(x.min() for x in log)) if log else 0.0,

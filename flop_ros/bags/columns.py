@@ -69,12 +69,14 @@ class BagScan:
     """Everything `scan_bag` read.
 
     Attributes:
+        path: the bag as given.
         topics: TopicData by full topic name.
         files: the MCAP files read, in order.
         warnings: what was skipped or cut short (a truncated or corrupt tail), one sentence each.
         bytes_total: size of the files [bytes].
     """
 
+    path: Path
     topics: dict[str, TopicData]
     files: list[Path]
     warnings: list[str]
@@ -140,7 +142,8 @@ def scan_bag(path: Path | str, wanted: Callable[[str, str], bool] | None = None,
         BagReadError: no MCAP file, a file that is not MCAP, or not a single message readable.
     """
     files = bag_files(Path(path))
-    scan = BagScan(topics={}, files=files, warnings=[], bytes_total=sum(f.stat().st_size for f in files))
+    scan = BagScan(path=Path(path), topics={}, files=files, warnings=[],
+                   bytes_total=sum(f.stat().st_size for f in files))
     done = 0
     for file in files:
         data = _file_bytes(file, scan.warnings)
@@ -189,9 +192,10 @@ class _Walker:
         self.messages = 0
 
     def walk(self, buf: bytes, pos: int, end: int, *, top_level: bool, done_before: int = 0,
-             progress: Callable[[int, int], None] | None = None) -> None:
+             progress: Callable[[int, int], None] | None = None, log_range: tuple[int, int] = (0, 2**63 - 1)) -> None:
         # the hot loop: one unpack reads a record header plus, for a message, its channel and log time
         head, record, channels = _HEAD.unpack_from, _RECORD.unpack_from, self.channels
+        log_lo, log_hi = log_range
         while pos < end:
             if end - pos >= _HEAD.size:
                 op, length, channel_id, _, log_ns = head(buf, pos)
@@ -206,13 +210,13 @@ class _Walker:
                 raise _CorruptError(f'{where} (record of {length} bytes at byte {body - 9} runs past the end)')
             if op == _OP_MESSAGE:
                 entry = channels.get(channel_id)
-                if entry is None or length < 22:
+                if entry is None or length < 22 or not log_lo <= log_ns <= log_hi:
                     raise _CorruptError(f'bad message record (channel {channel_id}, {length} bytes) at byte {body - 9}')
                 entry[0].append(log_ns)
                 entry[1].append(buf[body + 22:pos] if entry[2] else b'')
                 self.messages += 1
             elif op == _OP_CHUNK:
-                self._chunk(buf, body, pos)
+                self._chunk_or_skip(buf, body, pos)
                 if progress is not None:
                     progress(done_before + pos, self.scan.bytes_total)
             elif op == _OP_CHANNEL:
@@ -226,8 +230,23 @@ class _Walker:
             elif op == 0x00:
                 raise _CorruptError(f'corrupt record (opcode 0) at byte {body - 9}')
 
+    def _chunk_or_skip(self, buf: bytes, body: int, end: int) -> None:
+        """Read one chunk; a corrupt one is skipped whole (with a warning), the file's later chunks still count."""
+        lists = [lst for entry in self.channels.values() for lst in entry[:2]]
+        sizes, messages = [len(lst) for lst in lists], self.messages
+        try:
+            self._chunk(buf, body, end)
+        except _CorruptError as err:
+            for lst, n in zip(lists, sizes, strict=True):
+                del lst[n:]
+            for entry in self.channels.values():  # channels the chunk itself introduced
+                del entry[0][len(entry[1]):]
+            self.messages = messages
+            text = str(err) if str(err).startswith('corrupt chunk') else f'corrupt chunk at byte {body - 9} ({err})'
+            self.scan.warnings.append(f'{text}: skipped it')
+
     def _chunk(self, buf: bytes, body: int, end: int) -> None:
-        _, _, size, crc = _CHUNK.unpack_from(buf, body)
+        start_ns, end_ns, size, crc = _CHUNK.unpack_from(buf, body)
         compression, at = _string(buf, body + 28)
         n, = _U64.unpack_from(buf, at)
         compressed = buf[at + 8:at + 8 + n]
@@ -239,7 +258,7 @@ class _Walker:
             raise _CorruptError(f'corrupt chunk at byte {body - 9} ({compression}: {err})') from None
         if len(records) != size or (crc and zlib.crc32(records) != crc):
             raise _CorruptError(f'corrupt chunk at byte {body - 9} (size or CRC mismatch)')
-        self.walk(records, 0, size, top_level=False)
+        self.walk(records, 0, size, top_level=False, log_range=(start_ns, end_ns))
 
     def _channel(self, buf: bytes, body: int) -> None:
         channel_id, schema_id = struct.unpack_from('<HH', buf, body)

@@ -168,7 +168,8 @@ def save_timing(run: Run, metrics: dict[str, Any], plt: Any, save: Any) -> None:
         twin = ax_rtf.twinx()
         twin.step(*zip(*missed, strict=True), where='post', color='r', lw=1.0, label='missed periods')
         twin.set_ylabel('missed periods', color='r')
-    ax_rtf.legend(fontsize=7, loc='upper left')
+    if ax_rtf.get_legend_handles_labels()[0]:
+        ax_rtf.legend(fontsize=7, loc='upper left')
     save(fig, 'timing.png')
 
 
