@@ -15,6 +15,7 @@ Runs without ROS: rosbags' Jazzy typestore is the only message knowledge used.
 
 from __future__ import annotations
 
+import functools
 import struct
 import zlib
 from collections.abc import Callable, Iterable
@@ -57,9 +58,9 @@ class TopicData:
     log_ns: list[int] = field(default_factory=list)
     payloads: list[bytes] = field(default_factory=list)
 
-    @property
+    @functools.cached_property
     def log_time(self) -> Array:
-        """Log time of each message [s], shape (n,)."""
+        """Log time of each message [s], shape (n,) (computed once, after the scan)."""
         out: Array = np.asarray(self.log_ns, dtype=np.int64).astype(np.float64) * 1e-9
         return out
 
@@ -152,10 +153,11 @@ def scan_bag(path: Path | str, wanted: Callable[[str, str], bool] | None = None,
                 scan.warnings.append(f'{file.name}: not an MCAP file (bad magic bytes)')
             continue
         walker = _Walker(scan, wanted or (lambda topic, msgtype: True))
+        before = scan.message_count
         try:
             walker.walk(data, len(MAGIC), len(data), top_level=True, done_before=done, progress=progress)
         except _CorruptError as err:
-            scan.warnings.append(f'{file.name}: {err}; read {walker.messages} messages before it')
+            scan.warnings.append(f'{file.name}: {err}; read {scan.message_count - before} messages before it')
         done += len(data)
     if scan.message_count == 0:
         reason = '; '.join(scan.warnings) or 'the bag holds no messages'
@@ -189,7 +191,6 @@ class _Walker:
         self.wanted = wanted
         self.schemas: dict[int, str] = {}
         self.channels: dict[int, tuple[list[int], list[bytes], bool]] = {}
-        self.messages = 0
 
     def walk(self, buf: bytes, pos: int, end: int, *, top_level: bool, done_before: int = 0,
              progress: Callable[[int, int], None] | None = None, log_range: tuple[int, int] = (0, 2**63 - 1)) -> None:
@@ -214,7 +215,6 @@ class _Walker:
                     raise _CorruptError(f'bad message record (channel {channel_id}, {length} bytes) at byte {body - 9}')
                 entry[0].append(log_ns)
                 entry[1].append(buf[body + 22:pos] if entry[2] else b'')
-                self.messages += 1
             elif op == _OP_CHUNK:
                 self._chunk_or_skip(buf, body, pos)
                 if progress is not None:
@@ -233,7 +233,7 @@ class _Walker:
     def _chunk_or_skip(self, buf: bytes, body: int, end: int) -> None:
         """Read one chunk; a corrupt one is skipped whole (with a warning), the file's later chunks still count."""
         lists = [lst for entry in self.channels.values() for lst in entry[:2]]
-        sizes, messages = [len(lst) for lst in lists], self.messages
+        sizes = [len(lst) for lst in lists]
         try:
             self._chunk(buf, body, end)
         except _CorruptError as err:
@@ -241,7 +241,6 @@ class _Walker:
                 del lst[n:]
             for entry in self.channels.values():  # channels the chunk itself introduced
                 del entry[0][len(entry[1]):]
-            self.messages = messages
             text = str(err) if str(err).startswith('corrupt chunk') else f'corrupt chunk at byte {body - 9} ({err})'
             self.scan.warnings.append(f'{text}: skipped it')
 
@@ -342,6 +341,7 @@ class Numeric:
     dropped: int = 0
 
 
+@functools.lru_cache(maxsize=1)
 def _typestore() -> Any:
     from rosbags.typesys import Stores, get_typestore
     return get_typestore(Stores.ROS2_JAZZY)
@@ -364,7 +364,7 @@ def decode_numeric(topic: TopicData, typestore: Any | None = None) -> Numeric:
     stamp = np.full(n, np.nan)
     values = np.full((n, max(width, 0)), np.nan)
     keep = np.zeros(n, dtype=bool)
-    lengths = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=n)
+    lengths = np.array(list(map(len, payloads)), dtype=np.int64)
     by_length = np.argsort(lengths, kind='stable')
     groups = np.split(by_length, np.flatnonzero(np.diff(lengths[by_length])) + 1) if width >= 0 else []
     for group in groups:
@@ -377,7 +377,8 @@ def decode_numeric(topic: TopicData, typestore: Any | None = None) -> Numeric:
         if ref and length >= 12 + 8 * width and all(
                 payloads[i][:2] == _CDR_LE and _matches(payloads[i], values_of(m), width, stamped, m)
                 for i, m in zip(ends, ref, strict=True)):
-            block = np.frombuffer(b''.join([payloads[i] for i in group]), dtype=np.uint8).reshape(len(group), length)
+            rows = payloads if len(group) == n else [payloads[i] for i in group]
+            block = np.frombuffer(b''.join(rows), dtype=np.uint8).reshape(len(group), length)
             if stamped:
                 st = np.ascontiguousarray(block[:, 4:12]).view(_STAMP).ravel()
                 stamp[group] = st['sec'] + st['nanosec'] * 1e-9

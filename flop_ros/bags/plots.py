@@ -1,6 +1,6 @@
 """PNG plots of an analysed run (matplotlib, Agg): one figure per question, written only when its topics exist.
 
-tracking_time.png   tip and setpoint x, y, z against sim time
+tracking_time.png   tip and setpoint x, y (one axes) and z against sim time
 task_space.png      tip path and setpoints in the x-y plane
 tracking_error.png  x-y and 3D distance of the tip from the held setpoint
 pressures.png       applied and commanded pressure of every input, with the bounds
@@ -54,14 +54,18 @@ def write_plots(run: Run, metrics: dict[str, Any], out: Path) -> list[Path]:
         has_sp = 'tip_setpoint' in num and len(num['tip_setpoint'].log_time) > 0
         if has_sp:
             t_sp, sp = _thin(run.sim_time('tip_setpoint') - t0, num['tip_setpoint'].values * 1e3)
-        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
-        for i, (ax, axis) in enumerate(zip(axes, 'xyz', strict=True)):
-            ax.plot(t_tip, tip[:, i], lw=1.0, label='tip')
-            if has_sp:
-                ax.step(t_sp, sp[:, i], where='post', lw=1.0, ls='--', label='setpoint')
-            ax.set_ylabel(f'{axis} [mm]')
+        # x and y share one axes (the tracked directions), z (near the length) has its own
+        fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, gridspec_kw={'height_ratios': [2, 1]})
+        for ax, components in zip(axes, ((0, 1), (2,)), strict=True):
+            for i in components:
+                line, = ax.plot(t_tip, tip[:, i], lw=1.0, label=f'tip {"xyz"[i]}')
+                if has_sp:
+                    ax.step(t_sp, sp[:, i], where='post', lw=1.0, ls='--', color=line.get_color(),
+                            label=f'setpoint {"xyz"[i]}')
             ax.grid(alpha=0.3)
-        axes[0].legend(loc='upper right')
+            ax.legend(loc='upper right', fontsize=7, ncol=2)
+        axes[0].set_ylabel('x, y [mm]')
+        axes[1].set_ylabel('z [mm]')
         axes[0].set_title('tip against setpoint')
         axes[-1].set_xlabel('sim time [s]')
         save(fig, 'tracking_time.png')
@@ -118,20 +122,20 @@ def write_plots(run: Run, metrics: dict[str, Any], out: Path) -> list[Path]:
 
     truth_role = 'applied_wrench' if 'applied_wrench' in num else 'external_wrench'
     if 'estimated_wrench' in num or truth_role in num:
-        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+        fig, ax = plt.subplots(figsize=(8, 4))
+        colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
         for w_role in (truth_role, 'estimated_wrench'):
-            style = '--' if w_role == 'estimated_wrench' else '-'
+            style, width = ('--', 0.8) if w_role == 'estimated_wrench' else ('-', 1.5)
             if w_role not in num or not len(num[w_role].log_time):
                 continue
             t_w, w = _thin(run.sim_time(w_role) - t0, num[w_role].values)
-            for i, ax in enumerate(axes):
-                ax.plot(t_w, w[:, i], ls=style, lw=1.0, label=w_role.split('_')[0])
-        for ax, axis in zip(axes, 'xyz', strict=True):
-            ax.set_ylabel(f'F{axis} [N]')
-            ax.grid(alpha=0.3)
-        axes[0].legend(loc='upper right')
-        axes[0].set_title('estimated against applied tip force')
-        axes[-1].set_xlabel('sim time [s]')
+            for i in range(3):
+                ax.plot(t_w, w[:, i], ls=style, lw=width, color=colors[i], label=f'{w_role.split("_")[0]} F{"xyz"[i]}')
+        ax.set_ylabel('tip force [N]')
+        ax.set_xlabel('sim time [s]')
+        ax.grid(alpha=0.3)
+        ax.legend(loc='upper right', fontsize=7, ncol=2)
+        ax.set_title('estimated against applied tip force')
         save(fig, 'wrench.png')
 
     save_timing(run, metrics, plt, save)
@@ -164,10 +168,11 @@ def save_timing(run: Run, metrics: dict[str, Any], plt: Any, save: Any) -> None:
     ax_rtf.set_ylabel('sim s / wall s')
     ax_rtf.grid(alpha=0.3)
     missed = [(t - log0, float(v['missed_periods'])) for t, v in run.driver if _is_number(v.get('missed_periods'))]
-    if missed:
-        twin = ax_rtf.twinx()
-        twin.step(*zip(*missed, strict=True), where='post', color='r', lw=1.0, label='missed periods')
-        twin.set_ylabel('missed periods', color='r')
+    if missed:  # the driver's counter, scaled onto the real-time factor's axes
+        top = max(m for _, m in missed)
+        scale = (ax_rtf.get_ylim()[1] / top) if top > 0 else 1.0
+        ax_rtf.step([t for t, _ in missed], [m * scale for _, m in missed], where='post', color='r', lw=1.0,
+                    label=f'missed periods (max {top:g}, scaled)' if top > 0 else 'missed periods: 0')
     if ax_rtf.get_legend_handles_labels()[0]:
         ax_rtf.legend(fontsize=7, loc='upper left')
     save(fig, 'timing.png')
