@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -54,8 +55,11 @@ SUITE_TOPICS = {
 }
 NUMERIC_ROLES = ('tip_pose', 'tip_setpoint', 'applied_pressure', 'pressure_command', 'applied_wrench',
                  'external_wrench', 'estimated_wrench', 'wrench_setpoint', 'clock')
-DRIVER_KEYS = ('sim_time', 'realtime_factor', 'steps', 'missed_periods', 'rejected_commands', 'step_time_us_p50',
-               'step_time_us_p99', 'status', 'pressure_max')
+#: numeric KeyValues of the driver's diagnostics reported (its last message), when present
+DRIVER_KEYS = ('sim_time', 'realtime_factor', 'realtime_factor_target', 'steps', 'published_periods', 'missed_periods',
+               'rejected_commands', 'rejected_wrenches', 'stale_commands', 'dropped_steps', 'step_time_us_p50',
+               'step_time_us_p99', 'tick_time_us_p50', 'tick_time_us_p99', 'pressure_max')
+DRIVER_PRESSURE_MAX = 150e3  # [Pa] stiff_flop_driver's default `pressure_max`, the bound when the bag does not say
 SETPOINT_JUMP = 2e-3  # [m] a setpoint change larger than this starts a settling interval
 
 
@@ -212,7 +216,11 @@ def tracking_metrics(run: Run, settle: float) -> dict[str, Any] | None:
 
 
 def pressure_metrics(run: Run, pressure_max: float | None) -> dict[str, Any] | None:
-    """Applied (and commanded) pressures [Pa] against the bounds [0, pressure_max]."""
+    """Applied (and commanded) pressures [Pa] against the bounds [0, pressure_max].
+
+    fraction_at_max: share of samples with any input at pressure_max (saturated); fraction_at_zero: per
+    input, the share at 0 (a chamber that only pushes often rests there); out_of_bounds: samples outside.
+    """
     if 'applied_pressure' not in run.numeric and 'pressure_command' not in run.numeric:
         return None
     out: dict[str, Any] = {'pressure_max_pa': pressure_max}
@@ -223,14 +231,13 @@ def pressure_metrics(run: Run, pressure_max: float | None) -> dict[str, Any] | N
             continue
         p = num.values
         tol = 1e-3 * (pressure_max or float(np.max(np.abs(p))) or 1.0)
-        at_bound = p <= tol
-        if pressure_max is not None:
-            at_bound |= p >= pressure_max - tol
+        upper = (p >= pressure_max - tol) if pressure_max is not None else np.zeros(p.shape, dtype=bool)
+        outside = (p < -tol) | ((p > pressure_max + tol) if pressure_max is not None else False)
         out[role] = {'min_pa': p.min(axis=0).tolist(), 'max_pa': p.max(axis=0).tolist(),
                      'mean_pa': p.mean(axis=0).tolist(),
-                     'fraction_at_bound': float(np.mean(at_bound.any(axis=1))),
-                     'out_of_bounds': int(np.sum((p < -tol).any(axis=1) | ((p > pressure_max + tol).any(axis=1)
-                                                                             if pressure_max is not None else False)))}
+                     'fraction_at_max': float(np.mean(upper.any(axis=1))),
+                     'fraction_at_zero': np.mean(p <= tol, axis=0).tolist(),
+                     'out_of_bounds': int(np.sum(outside.any(axis=1)))}
     if out.get('applied_pressure') and out.get('pressure_command'):
         cmd, t_cmd = run.numeric['pressure_command'].values, run.sim_time('pressure_command')
         app, t_app = run.numeric['applied_pressure'].values, run.sim_time('applied_pressure')
@@ -302,13 +309,10 @@ def timing_metrics(run: Run) -> dict[str, Any]:
                 out['realtime_factor_source'] = run.topics[role].topic
                 break
     last = run.driver[-1][1] if run.driver else {}
-    for key in DRIVER_KEYS:
-        if key == 'status':
-            out['driver_status'] = last.get(key)
-        elif key == 'realtime_factor':
-            out['realtime_factor_setting'] = _number(last.get(key))
-        else:
-            out[key] = _number(last.get(key))
+    out['driver_status'] = last.get('status')
+    out['driver'] = {key: _number(last.get(key)) for key in DRIVER_KEYS if key in last}
+    for key in ('missed_periods', 'rejected_commands', 'step_time_us_p50', 'step_time_us_p99'):
+        out[key] = out['driver'].get(key)
     return out
 
 
@@ -316,7 +320,15 @@ def analyze(run: Run, pressure_max: float | None = None, settle: float = 0.5) ->
     """All metrics of a run as one JSON-able dict (SI units; None = n/a)."""
     log = [t.log_time for t in run.scan.topics.values() if t.log_ns]
     timing = timing_metrics(run)
-    bound = pressure_max if pressure_max is not None else timing.get('pressure_max')
+    if pressure_max is not None:
+        bound, source = pressure_max, 'command line'
+    elif timing['driver'].get('pressure_max') is not None:
+        bound, source = timing['driver']['pressure_max'], 'driver diagnostics'
+    else:
+        bound, source = DRIVER_PRESSURE_MAX, 'driver default'
+    pressure = pressure_metrics(run, bound)
+    if pressure is not None:
+        pressure['pressure_max_source'] = source
     sim = run.sim_time('tip_pose') if 'tip_pose' in run.numeric else None
     return {
         'bag': str(run.scan.path),
@@ -325,7 +337,7 @@ def analyze(run: Run, pressure_max: float | None = None, settle: float = 0.5) ->
         'duration_s': float(max(x.max() for x in log) - min(x.min() for x in log)) if log else 0.0,
         'sim_duration_s': float(sim[-1] - sim[0]) if sim is not None and len(sim) else None,
         'topics_missing': sorted(set(SUITE_TOPICS) - set(run.topics)),
-        'tracking': tracking_metrics(run, settle), 'pressure': pressure_metrics(run, bound),
+        'tracking': tracking_metrics(run, settle), 'pressure': pressure,
         'wrench_estimation': wrench_metrics(run), 'timing': timing, 'topics': topic_rates(run),
     }
 
@@ -349,15 +361,17 @@ def metrics_table(m: dict[str, Any]) -> str:
     xy, xyz, settled = tr.get('xy_m') or {}, tr.get('xyz_m') or {}, tr.get('xy_settled_m') or {}
     rows += [('tracking x-y rms / p95 / max [mm]',
               ' / '.join(_fmt(xy.get(k), 1e3) for k in ('rms', 'p95', 'max'))),
-             (f'tracking x-y rms after {tr.get("settle_s", 0):g} s settle [mm]', _fmt(settled.get('rms'), 1e3)),
+             ('tracking x-y rms, settled (--settle) [mm]', _fmt(settled.get('rms'), 1e3)),
              ('tracking 3D rms [mm]', _fmt(xyz.get('rms'), 1e3)),
              ('tracking bias x, y, z [mm]', _fmt(tr.get('bias_m'), 1e3))]
     pr = m['pressure'] or {}
     app = pr.get('applied_pressure') or {}
-    rows += [('pressure bounds [kPa]', f'0 .. {_fmt(pr.get("pressure_max_pa"), 1e-3)}'),
+    rows += [('pressure bounds [kPa]', f'0 .. {_fmt(pr.get("pressure_max_pa"), 1e-3)}'
+              + (f' ({pr["pressure_max_source"]})' if pr.get('pressure_max_source') else '')),
              ('applied pressure min [kPa]', _fmt(app.get('min_pa'), 1e-3)),
              ('applied pressure max [kPa]', _fmt(app.get('max_pa'), 1e-3)),
-             ('time at a pressure bound [%]', _fmt(app.get('fraction_at_bound'), 100.0)),
+             ('time at pressure_max (any input) [%]', _fmt(app.get('fraction_at_max'), 100.0)),
+             ('time at 0 per input [%]', _fmt(app.get('fraction_at_zero'), 100.0)),
              ('command - applied rms [kPa]', _fmt(pr.get('command_minus_applied_rms_pa'), 1e-3))]
     we = m['wrench_estimation'] or {}
     rows += [('force estimate error rms / max [N]',
@@ -365,7 +379,9 @@ def metrics_table(m: dict[str, Any]) -> str:
              ('force estimate error lateral / axial rms [N]',
               f'{_fmt(we.get("force_lateral_rms_n"))} / {_fmt(we.get("force_axial_rms_n"))}')]
     tm = m['timing']
-    rows += [('real-time factor', f'{_fmt(tm["realtime_factor"])} (from {tm["realtime_factor_source"] or "n/a"})'),
+    target = tm['driver'].get('realtime_factor_target')
+    rows += [('real-time factor', f'{_fmt(tm["realtime_factor"])} (from {tm["realtime_factor_source"] or "n/a"})'
+              + (f', target {_fmt(target)}' if target is not None else '')),
              ('missed periods', _fmt(tm.get('missed_periods'), digits=9)),
              ('rejected commands', _fmt(tm.get('rejected_commands'), digits=9)),
              ('driver step time p50 / p99 [us]',
@@ -412,7 +428,8 @@ def build_parser() -> argparse.ArgumentParser:
                    '(default: <bag>_analysis beside the bag)')
     p.add_argument('--namespace', default=None, help='suite namespace when the bag holds several (e.g. /arm1)')
     p.add_argument('--pressure-max', type=float, default=None,
-                   help='upper pressure bound [Pa] (default: from the driver diagnostics, else n/a)')
+                   help='upper pressure bound [Pa] (default: from the driver diagnostics, else the driver default '
+                   f'{DRIVER_PRESSURE_MAX:g})')
     p.add_argument('--settle', type=float, default=0.5, help='seconds after a setpoint jump left out of the '
                    'settled tracking error (default 0.5)')
     p.add_argument('--no-plots', action='store_true', help='metrics only')
@@ -450,10 +467,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     for warning in metrics['warnings']:
         print(f'flop_analyze: warning: {warning} (metrics cover what was read)', file=sys.stderr)
-    print(json.dumps(metrics, indent=2) if args.json else metrics_table(metrics))
-    if not args.json:
-        print(f'\nwrote {out / "metrics.json"}' + (f' and {len(plots)} plots' if plots else '')
-              + f' in {metrics["analysis_time_s"]:.2f} s')
+    try:
+        print(json.dumps(metrics, indent=2) if args.json else metrics_table(metrics))
+        if not args.json:
+            print(f'\nwrote {out / "metrics.json"}' + (f' and {len(plots)} plots' if plots else '')
+                  + f' in {metrics["analysis_time_s"]:.2f} s')
+        sys.stdout.flush()
+    except BrokenPipeError:  # `flop_analyze BAG | head`: the reader left; stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 

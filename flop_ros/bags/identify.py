@@ -59,11 +59,14 @@ class IdentificationError(Exception):
 
 @dataclass(frozen=True)
 class Form:
-    """The model form replayed (DESIGN.md section 3): the suite's, read from the bag's state names by default."""
+    """The model form replayed (DESIGN.md section 3); the defaults are the suite's (config/stiff_flop.yaml).
+
+    Precedence in flop_identify: command-line flags, then the bag's `state` names, then --config, then these.
+    """
 
     n_modules: int = 1
     points_per_module: int = 3
-    shear: bool = False
+    shear: bool = True
     method: str = 'rosenbrock2'
     dt: float = 1e-3
 
@@ -107,33 +110,38 @@ class Recording:
     notes: list[str] = field(default_factory=list)
 
 
-def infer_form(run: Run, n_inputs: int | None) -> Form:
-    """n_modules, points per module and shear from the bag's `state` names (DESIGN.md section 2)."""
+def infer_form(run: Run, n_inputs: int | None, fallback: Form | None = None) -> Form:
+    """n_modules, points per module and shear from the bag's `state` names (DESIGN.md section 2).
+
+    Without a state topic: `fallback` (default Form()) with n_modules from the pressure count.
+    """
     topic = run.topics.get('state')
     msgs = decode_messages(topic, indices=[0]) if topic is not None and topic.payloads else []
     if not msgs:
-        return Form(n_modules=max(1, (n_inputs or 3) // 3))
+        return replace(fallback or Form(), n_modules=max(1, (n_inputs or 3) // 3))
     names = list(msgs[0][1].name)
     modules = sorted({n.split('_', 1)[0] for n in names if n[:1] == 'm' and n.split('_', 1)[0][1:].isdigit()})
     nodes = [n for n in names if n.startswith('m0_') and n.endswith('_x') and 'shear' not in n]
-    return Form(n_modules=max(1, len(modules)), points_per_module=len(nodes) + 1, shear='base_slope_x' in names)
+    return replace(fallback or Form(), n_modules=max(1, len(modules)), points_per_module=len(nodes) + 1,
+                   shear='base_slope_x' in names)
 
 
-def start_state(run: Run, t: float) -> tuple[Array | None, Array | None]:
-    """The recorded (q, q_dot) of the `state` message stamped nearest to sim time t, if the bag has one."""
+def start_state(run: Run, t: float) -> tuple[float, Array | None, Array | None]:
+    """(stamp, q, q_dot) of the last `state` message stamped at or before sim time t; (t, None, None) without."""
     topic = run.topics.get('state')
     if topic is None or not topic.payloads:
-        return None, None
+        return t, None, None
     if not hasattr(run, '_state_times'):
         stamps = np.array([struct.unpack_from('<iI', p, 4) for p in topic.payloads], dtype=float)
         run._state_times = stamps[:, 0] + 1e-9 * stamps[:, 1]  # type: ignore[attr-defined]
     times = run._state_times  # type: ignore[attr-defined]
-    msgs = decode_messages(topic, indices=[int(np.argmin(np.abs(times - t)))])
+    index = int(np.searchsorted(times, t, side='right')) - 1
+    msgs = decode_messages(topic, indices=[index]) if index >= 0 else []
     if not msgs:
-        return None, None
+        return t, None, None
     msg = msgs[0][1]
     q, v = np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float)
-    return q, (v if v.shape == q.shape else None)
+    return float(times[index]), q, (v if v.shape == q.shape else None)
 
 
 def extract(run: Run, *, min_rest: float = 0.5, rest_window: float = 0.3, rest_speed: float = 2e-3,
@@ -178,12 +186,11 @@ def extract(run: Run, *, min_rest: float = 0.5, rest_window: float = 0.3, rest_s
     prev_static = False
     for a, b in zip(bounds[:-1], bounds[1:], strict=True):
         if prev_static and a > 0:  # an input change that leaves a rest state: a dynamic segment
-            t0 = t_tip[a] - 0.05
+            t0, q0, v0 = start_state(run, t_tip[a] - 0.05)
             t1 = min(t0 + dynamic_window, t_tip[b - 1])
             sel = (t_tip > t0) & (t_tip <= t1)
             keep = np.flatnonzero(sel)[::max(1, round(1.0 / (dynamic_rate * np.median(np.diff(t_tip)))))]
             in_sel = (t_input >= t0 - 1.0) & (t_input <= t1 + 0.1)
-            q0, v0 = start_state(run, t0)
             rec.segments.append(Segment(t0, t_input[in_sel], pressures[in_sel], wrench[in_sel], t_tip[keep], tip[keep],
                                         q0, v0))
         prev_static = False
@@ -388,7 +395,10 @@ def identify(rec: Recording, names: Sequence[str], nominal: Any, form: Form, *, 
 
 
 def load_nominal(config: Path | None) -> tuple[Any, dict[str, Any]]:
-    """ModuleParams and the raw ros__parameters of a params file (`/**:` section), Table I without one."""
+    """ModuleParams and the raw ros__parameters of a params file (`/**:` section), Table I without one.
+
+    A `pressure_area` of 0 means the chamber area (as in config/stiff_flop.yaml).
+    """
     from flop_ros.model import ModuleParams
     if config is None:
         return ModuleParams.stiff_flop(), {}
@@ -399,7 +409,8 @@ def load_nominal(config: Path | None) -> tuple[Any, dict[str, Any]]:
     if section is None:
         msg = f'{config}: no ros__parameters section'
         raise IdentificationError(msg)
-    return ModuleParams.from_mapping(section), section
+    values = {k: v for k, v in section.items() if not (k == 'pressure_area' and not v)}
+    return ModuleParams.from_mapping(values), section
 
 
 def fit_table(fit: Fit) -> str:
@@ -441,7 +452,8 @@ def build_parser() -> argparse.ArgumentParser:
     shear = p.add_mutually_exclusive_group()
     shear.add_argument('--shear', dest='shear', action='store_true', default=None, help='the sheared form')
     shear.add_argument('--no-shear', dest='shear', action='store_false', help='the positions-only form')
-    p.add_argument('--stepper', default='rosenbrock2', help='RitzDynamics method of the dynamic replay')
+    p.add_argument('--stepper', default=None, help='RitzDynamics method of the dynamic replay (default: --config, '
+                   'else rosenbrock2)')
     p.add_argument('--dt', type=float, default=1e-3, help='replay step [s] (the driver dt)')
     p.add_argument('--min-rest', type=float, default=0.5, help='shortest constant-input interval [s]')
     p.add_argument('--rest-window', type=float, default=0.3, help='averaged end of each rest interval [s]')
@@ -464,9 +476,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         nominal, section = load_nominal(args.config)
         run = load_run(args.bag, args.namespace)
         n_in = run.numeric['applied_pressure'].values.shape[1] if 'applied_pressure' in run.numeric else None
-        form = infer_form(run, n_in)
+        configured = Form(points_per_module=int(section.get('points_per_module', 3)),
+                          shear=bool(section.get('shear', True)), method=str(section.get('stepper', 'rosenbrock2')))
+        form = infer_form(run, n_in, configured)
         form = replace(form, points_per_module=args.points or form.points_per_module,
-                       shear=form.shear if args.shear is None else args.shear, method=args.stepper, dt=args.dt)
+                       shear=form.shear if args.shear is None else args.shear, method=args.stepper or form.method,
+                       dt=args.dt)
         rec = extract(run, min_rest=args.min_rest, rest_window=args.rest_window, rest_speed=args.rest_speed,
                       dynamic_window=args.dynamic_window)
         for warning in run.scan.warnings:

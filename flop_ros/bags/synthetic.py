@@ -25,7 +25,7 @@ Array = NDArray[np.float64]
 Profile = Callable[[float], ArrayLike]
 
 BASE_FRAME = 'flop_base'
-DRIVER_STATUS = 'stiff_flop_driver: state'
+DRIVER_STATUS = 'stiff_flop_driver: simulation'
 
 
 @dataclass
@@ -329,9 +329,11 @@ def simulate_run(modules: Sequence[Any], duration: float, pressure: Profile, tip
         state[:, :n_q] += rng.normal(0.0, cfg.noise_std, (n_periods, n_q))
     estimated = wrench + (rng.normal(0.0, cfg.wrench_noise_std, wrench.shape) if cfg.wrench_noise_std > 0 else 0.0)
     every_second = np.flatnonzero(np.diff(np.floor(t_pub), prepend=-1.0) > 0)
-    diagnostics = [(float(t_pub[k]), {'sim_time': f'{t_pub[k]:.6g}', 'realtime_factor': f'{cfg.realtime_factor:g}',
-                                      'steps': str(k * per_period), 'missed_periods': '0', 'rejected_commands': '0',
-                                      'status': 'running'}) for k in every_second.tolist()]
+    diagnostics = [(float(t_pub[k]), {'status': 'running', 'sim_time': f'{t_pub[k]:.6g}',
+                                      'realtime_factor': f'{cfg.realtime_factor:g}',
+                                      'realtime_factor_target': f'{cfg.realtime_factor:g}',
+                                      'steps': str(k * per_period), 'missed_periods': '0', 'rejected_commands': '0'})
+                   for k in every_second.tolist()]
     return SuiteRecording(
         tip_pose=Series(t_pub, tip), state=Series(t_pub, state), state_names=dyn.system.state_names(),
         applied_pressure=Series(t_pub, applied_out), pressure_command=Series(t_pub, command_out),

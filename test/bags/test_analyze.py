@@ -53,7 +53,8 @@ def test_metrics_of_a_known_run(known_bag: Path, tmp_path: Path, capsys: pytest.
     assert we['force_lateral_rms_n'] == pytest.approx(FORCE_OFFSET[0], rel=1e-9)
     assert we['force_axial_rms_n'] == pytest.approx(0.0, abs=1e-12)
     app = m['pressure']['applied_pressure']
-    assert app['fraction_at_bound'] == pytest.approx(0.5)
+    assert app['fraction_at_max'] == pytest.approx(0.5)
+    assert app['fraction_at_zero'] == [0.0, 0.0, 0.0]
     assert app['max_pa'] == pytest.approx([10e3, 20e3, PRESSURE_MAX])
     assert m['pressure']['command_minus_applied_rms_pa'] == pytest.approx(0.0, abs=1e-9)
     tm = m['timing']
