@@ -178,7 +178,8 @@ def extract(run: Run, *, min_rest: float = 0.5, rest_window: float = 0.3, rest_s
     # plateaus of the inputs at the tip samples: a new one starts where the inputs leave the current one's start
     p_at, w_at = held(t_input, pressures, t_tip)[0], held(t_input, wrench, t_tip)[0]
     starts = [0]
-    for i in range(1, len(t_tip)):
+    changed = np.flatnonzero((np.diff(p_at, axis=0) != 0).any(axis=1) | (np.diff(w_at, axis=0) != 0).any(axis=1)) + 1
+    for i in changed.tolist():  # only where an input moved can a plateau end
         s = starts[-1]
         if (np.abs(p_at[i] - p_at[s]).max() > pressure_tol or np.abs(w_at[i] - w_at[s]).max() > force_tol):
             starts.append(i)

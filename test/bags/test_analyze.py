@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from dataclasses import replace
@@ -89,17 +90,24 @@ def test_missing_topics_give_na(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert not (tmp_path / 'out' / 'tracking_error.png').exists()
 
 
-def _big_bag(tmp_path: Path) -> Path:
+@pytest.fixture(scope='module')
+def big_bag_original(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A bag of several 1 MiB chunks (rosbags' chunk size)."""
     t = np.arange(30000) / 1000.0
     rec = replace(known_recording(1.0), tip_pose=Series(t, np.tile([0.0, 0.0, 0.044, 0.0, 0.0, 0.0, 1.0], (len(t), 1))),
                   applied_wrench=Series(t, np.zeros((len(t), 6))), estimated_wrench=Series(t, np.zeros((len(t), 6))))
-    return write_suite_bag(tmp_path / 'big', rec)
+    return write_suite_bag(tmp_path_factory.mktemp('bags') / 'big', rec)
 
 
-def test_truncated_bag_gives_the_metrics_of_its_readable_prefix(tmp_path: Path,
+@pytest.fixture
+def big_bag(big_bag_original: Path, tmp_path: Path) -> Path:
+    """A copy of the multi-chunk bag that a test may damage."""
+    return Path(shutil.copytree(big_bag_original, tmp_path / 'big'))
+
+
+def test_truncated_bag_gives_the_metrics_of_its_readable_prefix(big_bag: Path, tmp_path: Path,
                                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    bag = _big_bag(tmp_path)
+    bag = big_bag
     mcap = next(bag.glob('*.mcap'))
     data = mcap.read_bytes()
     mcap.write_bytes(data[:int(0.7 * len(data))])  # as a killed recorder leaves it: no summary, no footer
@@ -133,9 +141,9 @@ def test_unreadable_bag_gives_one_error_line(tmp_path: Path, damage: str, expect
     assert proc.stderr.count('\n') == 1 and 'Traceback' not in proc.stderr
 
 
-def test_corrupt_chunk_is_reported_and_the_rest_still_analysed(tmp_path: Path,
+def test_corrupt_chunk_is_reported_and_the_rest_still_analysed(big_bag: Path, tmp_path: Path,
                                                                capsys: pytest.CaptureFixture[str]) -> None:
-    bag = _big_bag(tmp_path)
+    bag = big_bag
     mcap = next(bag.glob('*.mcap'))
     data = bytearray(mcap.read_bytes())
     middle = len(data) // 2
