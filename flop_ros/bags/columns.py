@@ -2,7 +2,7 @@
 
 Analysis needs a few numbers out of hundreds of thousands of small messages, so this module does not
 build message objects. `scan_bag` walks the MCAP records once (chunks decompressed, schemas and
-channels collected, message payloads kept as bytes per channel) and stops cleanly at the first
+channels collected, the payloads of each channel appended to one buffer) and stops cleanly at the first
 truncated or corrupt record, saying where. `decode_numeric` turns the payloads of one stamped or
 numeric topic into arrays: every message type used here ends with its float64 values
 (PoseStamped: pose; PointStamped: point; WrenchStamped: wrench; Float64MultiArray: data) and stamped
@@ -50,13 +50,44 @@ class TopicData:
         topic: full topic name, e.g. '/arm1/tip_pose'.
         msgtype: ROS type, e.g. 'geometry_msgs/msg/PoseStamped'.
         log_ns: receive (log) time of each message [ns].
-        payloads: CDR payload of each message.
+        sizes: CDR payload size of each message [bytes] (0 for a topic whose payloads were not kept).
+        data: the payloads, back to back.
     """
 
     topic: str
     msgtype: str
     log_ns: list[int] = field(default_factory=list)
-    payloads: list[bytes] = field(default_factory=list)
+    sizes: list[int] = field(default_factory=list)
+    data: bytearray = field(default_factory=bytearray)
+
+    def append(self, log_ns: int, payload: bytes) -> None:
+        """Add one message."""
+        self.log_ns.append(log_ns)
+        self.sizes.append(len(payload))
+        self.data += payload
+
+    @functools.cached_property
+    def offsets(self) -> NDArray[np.int64]:
+        """Start of each payload in `data`, shape (n,) (computed once, after the scan)."""
+        sizes = np.asarray(self.sizes, dtype=np.int64)
+        out: NDArray[np.int64] = np.concatenate([[0], np.cumsum(sizes)[:-1]]) if len(sizes) else sizes
+        return out
+
+    def payload(self, i: int) -> bytes:
+        """The CDR payload of message i."""
+        start = int(self.offsets[i])
+        return bytes(self.data[start:start + self.sizes[i]])
+
+    def header_stamps(self) -> Array:
+        """header.stamp of every message [s] (the 8 bytes after the CDR header), NaN where a payload is short."""
+        n = len(self.sizes)
+        out = np.full(n, np.nan)
+        ok = np.flatnonzero(np.asarray(self.sizes, dtype=np.int64) >= 12)
+        if len(ok):
+            raw = np.frombuffer(self.data, dtype=np.uint8)[self.offsets[ok, None] + np.arange(4, 12)]
+            st = np.ascontiguousarray(raw).view(_STAMP).ravel()
+            out[ok] = st['sec'] + st['nanosec'] * 1e-9
+        return out
 
     @functools.cached_property
     def log_time(self) -> Array:
@@ -91,7 +122,7 @@ class BagScan:
     @property
     def message_count(self) -> int:
         """Number of messages read."""
-        return sum(len(t.payloads) for t in self.topics.values())
+        return sum(len(t.log_ns) for t in self.topics.values())
 
 
 def bag_files(path: Path) -> list[Path]:
@@ -133,7 +164,7 @@ def scan_bag(path: Path | str, wanted: Callable[[str, str], bool] | None = None,
 
     Args:
         path: a rosbag2 directory or an .mcap file.
-        wanted: (topic, msgtype) -> keep its payloads; others are only counted (payloads b'').
+        wanted: (topic, msgtype) -> keep its payloads; others are only counted (sizes 0).
         progress: called as progress(bytes_done, bytes_total) after each chunk.
 
     Returns:
@@ -190,13 +221,14 @@ class _Walker:
         self.scan = scan
         self.wanted = wanted
         self.schemas: dict[int, str] = {}
-        self.channels: dict[int, tuple[list[int], list[bytes], bool]] = {}
+        self.channels: dict[int, tuple[TopicData, bool]] = {}
 
     def walk(self, buf: bytes, pos: int, end: int, *, top_level: bool, done_before: int = 0,
              progress: Callable[[int, int], None] | None = None, log_range: tuple[int, int] = (0, 2**63 - 1)) -> None:
         # the hot loop: one unpack reads a record header plus, for a message, its channel and log time
         head, record, channels = _HEAD.unpack_from, _RECORD.unpack_from, self.channels
         log_lo, log_hi = log_range
+        view = memoryview(buf)
         while pos < end:
             if end - pos >= _HEAD.size:
                 op, length, channel_id, _, log_ns = head(buf, pos)
@@ -213,8 +245,13 @@ class _Walker:
                 entry = channels.get(channel_id)
                 if entry is None or length < 22 or not log_lo <= log_ns <= log_hi:
                     raise _CorruptError(f'bad message record (channel {channel_id}, {length} bytes) at byte {body - 9}')
-                entry[0].append(log_ns)
-                entry[1].append(buf[body + 22:pos] if entry[2] else b'')
+                topic = entry[0]
+                topic.log_ns.append(log_ns)
+                if entry[1]:
+                    topic.data += view[body + 22:pos]
+                    topic.sizes.append(pos - body - 22)
+                else:
+                    topic.sizes.append(0)
             elif op == _OP_CHUNK:
                 self._chunk_or_skip(buf, body, pos)
                 if progress is not None:
@@ -232,15 +269,13 @@ class _Walker:
 
     def _chunk_or_skip(self, buf: bytes, body: int, end: int) -> None:
         """Read one chunk; a corrupt one is skipped whole (with a warning), the file's later chunks still count."""
-        lists = [lst for entry in self.channels.values() for lst in entry[:2]]
-        sizes = [len(lst) for lst in lists]
+        before = {topic.topic: (len(topic.log_ns), len(topic.data)) for topic, _ in self.channels.values()}
         try:
             self._chunk(buf, body, end)
         except _CorruptError as err:
-            for lst, n in zip(lists, sizes, strict=True):
-                del lst[n:]
-            for entry in self.channels.values():  # channels the chunk itself introduced
-                del entry[0][len(entry[1]):]
+            for topic, _ in self.channels.values():  # back to where the chunk started (new channels: empty)
+                n, size = before.get(topic.topic, (0, 0))
+                del topic.log_ns[n:], topic.sizes[n:], topic.data[size:]
             text = str(err) if str(err).startswith('corrupt chunk') else f'corrupt chunk at byte {body - 9} ({err})'
             self.scan.warnings.append(f'{text}: skipped it')
 
@@ -266,7 +301,7 @@ class _Walker:
         known = self.scan.topics.get(topic)
         if known is None:
             known = self.scan.topics[topic] = TopicData(topic, msgtype)
-        self.channels[channel_id] = (known.log_ns, known.payloads, self.wanted(topic, msgtype))
+        self.channels[channel_id] = (known, self.wanted(topic, msgtype))
 
 
 def _string(buf: bytes, at: int) -> tuple[str, int]:
@@ -358,27 +393,31 @@ def decode_numeric(topic: TopicData, typestore: Any | None = None) -> Numeric:
         raise ValueError(msg)
     store = typestore or _typestore()
     stamped, values_of = NUMERIC_LAYOUTS[topic.msgtype]
-    payloads = topic.payloads
-    n = len(payloads)
-    width = _width(payloads, topic.msgtype, store, values_of)
+    n = len(topic.sizes)
+    width = _width(topic, store, values_of)
     stamp = np.full(n, np.nan)
     values = np.full((n, max(width, 0)), np.nan)
     keep = np.zeros(n, dtype=bool)
-    lengths = np.array(list(map(len, payloads)), dtype=np.int64)
-    by_length = np.argsort(lengths, kind='stable')
-    groups = np.split(by_length, np.flatnonzero(np.diff(lengths[by_length])) + 1) if width >= 0 else []
-    for group in groups:
+    lengths = np.asarray(topic.sizes, dtype=np.int64)
+    raw = np.frombuffer(topic.data, dtype=np.uint8)
+    if n and lengths.min() == lengths.max():
+        groups = [np.arange(n)]
+    else:
+        by_length = np.argsort(lengths, kind='stable')
+        groups = np.split(by_length, np.flatnonzero(np.diff(lengths[by_length])) + 1) if n else []
+    for group in groups if width >= 0 else []:
         length = int(lengths[group[0]])
         ends = (int(group[0]), int(group[-1]))
         try:
-            ref = [store.deserialize_cdr(payloads[i], topic.msgtype) for i in ends]
+            ref = [store.deserialize_cdr(topic.payload(i), topic.msgtype) for i in ends]
         except Exception:  # rosbags raises assorted errors on garbage; such rows are dropped
             ref = []
         if ref and length >= 12 + 8 * width and all(
-                payloads[i][:2] == _CDR_LE and _matches(payloads[i], values_of(m), width, stamped, m)
-                for i, m in zip(ends, ref, strict=True)):
-            rows = payloads if len(group) == n else [payloads[i] for i in group]
-            block = np.frombuffer(b''.join(rows), dtype=np.uint8).reshape(len(group), length)
+                _matches(topic.payload(i), values_of(m), width, stamped, m) for i, m in zip(ends, ref, strict=True)):
+            if len(group) == n:  # one layout for all: the buffer is the matrix
+                block = raw.reshape(n, length)
+            else:
+                block = raw[topic.offsets[group, None] + np.arange(length)]
             if stamped:
                 st = np.ascontiguousarray(block[:, 4:12]).view(_STAMP).ravel()
                 stamp[group] = st['sec'] + st['nanosec'] * 1e-9
@@ -394,11 +433,11 @@ def decode_numeric(topic: TopicData, typestore: Any | None = None) -> Numeric:
     return Numeric(log_time=topic.log_time[keep], stamp=stamp[keep], values=values[keep], dropped=int(n - keep.sum()))
 
 
-def _width(payloads: list[bytes], msgtype: str, store: Any, values_of: Callable[[Any], list[float]]) -> int:
+def _width(topic: TopicData, store: Any, values_of: Callable[[Any], list[float]]) -> int:
     """Number of float64 values of the first message that deserialises (-1: none of the first 10 does)."""
-    for payload in payloads[:10]:
+    for i in range(min(10, len(topic.sizes))):
         try:
-            return len(values_of(store.deserialize_cdr(payload, msgtype)))
+            return len(values_of(store.deserialize_cdr(topic.payload(i), topic.msgtype)))
         except Exception:  # garbage in a payload: try the next one
             continue
     return -1
@@ -410,6 +449,8 @@ def _stamp_of(msg: Any) -> float:
 
 
 def _matches(payload: bytes, values: list[float], k: int, stamped: bool, msg: Any) -> bool:
+    if payload[:2] != _CDR_LE:
+        return False
     tail = np.frombuffer(payload[len(payload) - 8 * k:], dtype='<f8') if k else np.empty(0)
     if not np.array_equal(tail, np.asarray(values, dtype=float), equal_nan=True):
         return False
@@ -428,9 +469,9 @@ def decode_messages(topic: TopicData, typestore: Any | None = None, indices: Ite
     """
     store = typestore or _typestore()
     out = []
-    for i in range(len(topic.payloads)) if indices is None else indices:
+    for i in range(len(topic.sizes)) if indices is None else indices:
         try:
-            msg = store.deserialize_cdr(topic.payloads[i], topic.msgtype)
+            msg = store.deserialize_cdr(topic.payload(i), topic.msgtype)
         except Exception:  # a garbled message is skipped, the rest still count
             continue
         out.append((i if with_index else topic.log_ns[i] * 1e-9, msg))

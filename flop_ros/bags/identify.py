@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import struct
 import sys
 import time
 from collections.abc import Sequence
@@ -116,7 +115,7 @@ def infer_form(run: Run, n_inputs: int | None, fallback: Form | None = None) -> 
     Without a state topic: `fallback` (default Form()) with n_modules from the pressure count.
     """
     topic = run.topics.get('state')
-    msgs = decode_messages(topic, indices=[0]) if topic is not None and topic.payloads else []
+    msgs = decode_messages(topic, indices=[0]) if topic is not None and topic.sizes else []
     if not msgs:
         return replace(fallback or Form(), n_modules=max(1, (n_inputs or 3) // 3))
     names = list(msgs[0][1].name)
@@ -129,12 +128,9 @@ def infer_form(run: Run, n_inputs: int | None, fallback: Form | None = None) -> 
 def start_state(run: Run, t: float) -> tuple[float, Array | None, Array | None]:
     """(stamp, q, q_dot) of the last `state` message stamped at or before sim time t; (t, None, None) without."""
     topic = run.topics.get('state')
-    if topic is None or not topic.payloads:
+    if topic is None or not topic.sizes:
         return t, None, None
-    if not hasattr(run, '_state_times'):
-        stamps = np.array([struct.unpack_from('<iI', p, 4) for p in topic.payloads], dtype=float)
-        run._state_times = stamps[:, 0] + 1e-9 * stamps[:, 1]  # type: ignore[attr-defined]
-    times = run._state_times  # type: ignore[attr-defined]
+    times = topic.header_stamps()
     index = int(np.searchsorted(times, t, side='right')) - 1
     msgs = decode_messages(topic, indices=[index]) if index >= 0 else []
     if not msgs:

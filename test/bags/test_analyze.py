@@ -178,11 +178,9 @@ def test_decoder_reads_messages_of_varying_layout() -> None:
         msg = types['std_msgs/msg/Float64MultiArray'](layout=types['std_msgs/msg/MultiArrayLayout'](dim=dims,
                                                                                                  data_offset=0),
                                                       data=data)
-        topic.payloads.append(bytes(store.serialize_cdr(msg, 'std_msgs/msg/Float64MultiArray')))
-        topic.log_ns.append(i * 10**9)
+        topic.append(i * 10**9, bytes(store.serialize_cdr(msg, 'std_msgs/msg/Float64MultiArray')))
         expected.append(data)
-    topic.payloads.append(b'\x00\x01\x00\x00garbage')
-    topic.log_ns.append(9 * 10**9)
+    topic.append(9 * 10**9, b'\x00\x01\x00\x00garbage')
     num = decode_numeric(topic, store)
     assert num.dropped == 1
     np.testing.assert_array_equal(num.values, np.array(expected))
