@@ -31,6 +31,9 @@ Array = NDArray[np.float64]
 MAGIC = b'\x89MCAP0\r\n'
 _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x02, 0x03, 0x04, 0x05, 0x06
 _RECORD = struct.Struct('<BQ')
+_OP_MESSAGE_INDEX = 0x07
+_MESSAGE_HEAD = np.dtype([('length', '<u8'), ('channel', '<u2'), ('sequence', '<u4'), ('log_time', '<u8'),
+                          ('publish_time', '<u8')])
 _HEAD = struct.Struct('<BQHIQ')  # opcode, record length, then a message's channel, sequence, log time
 _CHUNK = struct.Struct('<QQQI')
 _U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
@@ -253,7 +256,7 @@ class _Walker:
                 else:
                     topic.sizes.append(0)
             elif op == _OP_CHUNK:
-                self._chunk_or_skip(buf, body, pos)
+                self._chunk_or_skip(buf, body, pos, _message_index(buf, pos, end))
                 if progress is not None:
                     progress(done_before + pos, self.scan.bytes_total)
             elif op == _OP_CHANNEL:
@@ -267,11 +270,11 @@ class _Walker:
             elif op == 0x00:
                 raise _CorruptError(f'corrupt record (opcode 0) at byte {body - 9}')
 
-    def _chunk_or_skip(self, buf: bytes, body: int, end: int) -> None:
+    def _chunk_or_skip(self, buf: bytes, body: int, end: int, index: dict[int, NDArray[np.uint64]] | None) -> None:
         """Read one chunk; a corrupt one is skipped whole (with a warning), the file's later chunks still count."""
         before = {topic.topic: (len(topic.log_ns), len(topic.data)) for topic, _ in self.channels.values()}
         try:
-            self._chunk(buf, body, end)
+            self._chunk(buf, body, end, index)
         except _CorruptError as err:
             for topic, _ in self.channels.values():  # back to where the chunk started (new channels: empty)
                 n, size = before.get(topic.topic, (0, 0))
@@ -279,7 +282,7 @@ class _Walker:
             text = str(err) if str(err).startswith('corrupt chunk') else f'corrupt chunk at byte {body - 9} ({err})'
             self.scan.warnings.append(f'{text}: skipped it')
 
-    def _chunk(self, buf: bytes, body: int, end: int) -> None:
+    def _chunk(self, buf: bytes, body: int, end: int, index: dict[int, NDArray[np.uint64]] | None) -> None:
         start_ns, end_ns, size, crc = _CHUNK.unpack_from(buf, body)
         compression, at = _string(buf, body + 28)
         n, = _U64.unpack_from(buf, at)
@@ -292,7 +295,67 @@ class _Walker:
             raise _CorruptError(f'corrupt chunk at byte {body - 9} ({compression}: {err})') from None
         if len(records) != size or (crc and zlib.crc32(records) != crc):
             raise _CorruptError(f'corrupt chunk at byte {body - 9} (size or CRC mismatch)')
-        self.walk(records, 0, size, top_level=False, log_range=(start_ns, end_ns))
+        if index is None or not self._indexed(records, index, (start_ns, end_ns)):
+            self.walk(records, 0, size, top_level=False, log_range=(start_ns, end_ns))
+
+    def _indexed(self, records: bytes, index: dict[int, NDArray[np.uint64]], log_range: tuple[int, int]) -> bool:
+        """Read a chunk's messages through the message index that follows it, without a per-record loop.
+
+        Returns False, having added no message, when the index does not describe the chunk exactly (a
+        message it misses, an offset that is not a message of its channel, overlapping records).
+        """
+        size = len(records)
+        raw = np.frombuffer(records, dtype=np.uint8)
+        channel = np.concatenate([np.full(len(e), cid, dtype=np.int64) for cid, e in index.items()])
+        entries = np.concatenate(list(index.values()))
+        order = np.argsort(entries[:, 1], kind='stable')
+        channel, log, off = channel[order], entries[order, 0], entries[order, 1].astype(np.int64)
+        if len(off) == 0 or off[0] < 0 or off[-1] > size - 31 or any(c not in self.channels for c in index):
+            return False
+        head = _rows(raw, off, 31)
+        fields = head[:, 1:].view(_MESSAGE_HEAD).ravel()
+        ends = off + 9 + fields['length'].astype(np.int64)
+        if not ((head[:, 0] == _OP_MESSAGE).all() and (fields['channel'] == channel).all()
+                and (fields['log_time'] == log).all() and (fields['length'] >= 22).all()
+                and (ends[:-1] <= off[1:]).all() and ends[-1] <= size
+                and ((log >= log_range[0]) & (log <= log_range[1])).all()):
+            return False
+        gaps = np.flatnonzero(np.concatenate([[off[0] > 0], ends[:-1] < off[1:], [ends[-1] < size]]))
+        starts = np.concatenate([[0], ends])[gaps]
+        stops = np.concatenate([off, [size]])[gaps]
+        if not all(self._definitions(records, int(a), int(b)) for a, b in zip(starts, stops, strict=True)):
+            return False
+        for cid in np.unique(channel).tolist():
+            topic, keep = self.channels[cid]
+            mine = channel == cid
+            topic.log_ns.extend(log[mine].tolist())
+            if not keep:
+                topic.sizes.extend([0] * int(mine.sum()))
+                continue
+            first, sizes = off[mine] + 31, ends[mine] - off[mine] - 31
+            if sizes.min() == sizes.max():
+                topic.data += _rows(raw, first, int(sizes[0])).tobytes()
+            else:
+                for a, n in zip(first.tolist(), sizes.tolist(), strict=True):
+                    topic.data += records[a:a + n]
+            topic.sizes.extend(sizes.tolist())
+        return True
+
+    def _definitions(self, records: bytes, pos: int, end: int) -> bool:
+        """Read the schema and channel records between indexed messages; False on anything else there."""
+        while pos < end:
+            if end - pos < 9:
+                return False
+            op, length = _RECORD.unpack_from(records, pos)
+            body, pos = pos + 9, pos + 9 + length
+            if pos > end or op in (_OP_MESSAGE, _OP_CHUNK, 0x00):
+                return False
+            if op == _OP_CHANNEL:
+                self._channel(records, body)
+            elif op == _OP_SCHEMA:
+                schema_id, = _U16.unpack_from(records, body)
+                self.schemas[schema_id] = _string(records, body + 2)[0]
+        return True
 
     def _channel(self, buf: bytes, body: int) -> None:
         channel_id, schema_id = struct.unpack_from('<HH', buf, body)
@@ -302,6 +365,26 @@ class _Walker:
         if known is None:
             known = self.scan.topics[topic] = TopicData(topic, msgtype)
         self.channels[channel_id] = (known, self.wanted(topic, msgtype))
+
+
+def _rows(raw: NDArray[np.uint8], starts: NDArray[np.int64], length: int) -> NDArray[np.uint8]:
+    """raw[s:s + length] for every s in starts, as one (n, length) array (a row gather, no index matrix)."""
+    out: NDArray[np.uint8] = np.lib.stride_tricks.sliding_window_view(raw, length)[starts]
+    return out
+
+
+def _message_index(buf: bytes, pos: int, end: int) -> dict[int, NDArray[np.uint64]] | None:
+    """The MessageIndex records right after a chunk: channel -> (log_time, offset) rows; None if there are none."""
+    index: dict[int, NDArray[np.uint64]] = {}
+    while end - pos >= 15 and buf[pos] == _OP_MESSAGE_INDEX:
+        length, = _U64.unpack_from(buf, pos + 1)
+        channel_id, n_bytes = struct.unpack_from('<HI', buf, pos + 9)
+        if pos + 9 + length > end or n_bytes % 16 or 6 + n_bytes > length:
+            return None  # cut short (a killed recorder): read the chunk record by record
+        rows = np.frombuffer(buf, dtype='<u8', count=n_bytes // 8, offset=pos + 15).reshape(-1, 2)
+        index[channel_id] = np.concatenate([index[channel_id], rows]) if channel_id in index else rows
+        pos += 9 + length
+    return index or None
 
 
 def _string(buf: bytes, at: int) -> tuple[str, int]:

@@ -185,3 +185,14 @@ def test_decoder_reads_messages_of_varying_layout() -> None:
     assert num.dropped == 1
     np.testing.assert_array_equal(num.values, np.array(expected))
     np.testing.assert_array_equal(num.log_time, [0.0, 1.0, 2.0, 3.0])
+
+
+def test_indexed_and_record_by_record_scans_agree(big_bag_original: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from flop_ros.bags import columns
+    indexed = columns.scan_bag(big_bag_original)
+    monkeypatch.setattr(columns, '_message_index', lambda buf, pos, end: None)
+    walked = columns.scan_bag(big_bag_original)
+    assert indexed.topics.keys() == walked.topics.keys() and indexed.message_count == walked.message_count
+    for name, topic in indexed.topics.items():
+        other = walked.topics[name]
+        assert (topic.log_ns, topic.sizes, topic.data) == (other.log_ns, other.sizes, other.data), name
