@@ -10,6 +10,7 @@ fresh interpreter; the target is every parameter within 5 %.
 
 from __future__ import annotations
 
+import resource
 import shutil
 import subprocess
 import sys
@@ -46,9 +47,14 @@ def _suite_bag(path: Path) -> tuple[Path, float]:
 
 
 def _fresh(args: list[str]) -> tuple[float, subprocess.CompletedProcess[str]]:
+    """Wall time of a fresh interpreter running args; its CPU time is in _fresh.cpu (user + sys)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     proc = subprocess.run([sys.executable, *args], capture_output=True, text=True, timeout=300, check=False)
-    return time.perf_counter() - start, proc
+    elapsed = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    _fresh.cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)  # type: ignore[attr-defined]
+    return elapsed, proc
 
 
 def _analyze_section(work: Path) -> bool:
@@ -56,16 +62,17 @@ def _analyze_section(work: Path) -> bool:
     print(f'bag: {DURATION:.0f} s at {RATE_HZ:.0f} Hz, {size:.1f} MB')
     results = {}
     for label, extra in (('metrics + 6 plots', []), ('metrics only', ['--no-plots'])):
-        times = []
+        times, cpus = [], []
         for _ in range(REPEATS):
             elapsed, proc = _fresh(['-m', 'flop_ros.bags.analyze', str(bag), '--out', str(work / 'out'), *extra])
             if proc.returncode != 0:
                 print(f'flop_analyze failed: {proc.stderr.strip()}')
                 return False
             times.append(elapsed)
+            cpus.append(_fresh.cpu)  # type: ignore[attr-defined]
         results[label] = float(np.median(times))
-        print(f'flop_analyze ({label}), fresh process: median {results[label]:.2f} s of {REPEATS} '
-              f'(min {min(times):.2f} s)')
+        print(f'flop_analyze ({label}), fresh process: median {results[label]:.2f} s wall of {REPEATS} '
+              f'(min {min(times):.2f} s), {float(np.median(cpus)):.2f} s CPU')
     from flop_ros.bags.analyze import analyze, load_run
     from flop_ros.bags.columns import decode_numeric, scan_bag
     from flop_ros.bags.plots import write_plots
