@@ -37,7 +37,7 @@ def write_plots(run: Run, metrics: dict[str, Any], out: Path) -> list[Path]:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     # fixed margins instead of a layout engine: tight or constrained layout doubles the drawing time
-    plt.rcParams.update({'figure.subplot.left': 0.1, 'figure.subplot.right': 0.97, 'figure.subplot.bottom': 0.1,
+    plt.rcParams.update({'figure.subplot.left': 0.1, 'figure.subplot.right': 0.97, 'figure.subplot.bottom': 0.13,
                          'figure.subplot.top': 0.93, 'figure.subplot.hspace': 0.3})
 
     written: list[Path] = []
@@ -107,7 +107,7 @@ def write_plots(run: Run, metrics: dict[str, Any], out: Path) -> list[Path]:
         for role, style in zip(pressure_roles, ('-', '--'), strict=False):
             t_p, p = _thin(run.sim_time(role) - t0, num[role].values * 1e-3)
             for i in range(p.shape[1]):
-                label = f'{role.split("_")[0]} m{i // 3}_p{i % 3 + 1}'
+                label = f'{"applied" if role == "applied_pressure" else "command"} m{i // 3}_p{i % 3 + 1}'
                 ax.plot(t_p, p[:, i], ls=style, lw=1.0, color=colors[i % len(colors)], label=label)
         ax.axhline(0.0, color='k', lw=0.8)
         bound = (metrics.get('pressure') or {}).get('pressure_max_pa')
