@@ -50,6 +50,7 @@ PARAMETERS: dict[str, tuple[tuple[str, ...], str]] = {
 }
 ALIASES = {'youngs_modulus': 'E', 'A_p': 'pressure_area', 'mu_v': 'damping_linear', 'mu_u': 'damping_angular'}
 DAMPING = {'damping', 'damping_linear', 'damping_angular'}
+STATIC_SOLVERS = ('dynamics', 'ritz_galerkin', 'ritz', 'cosserat', 'constant_curvature')
 
 
 class IdentificationError(Exception):
@@ -437,14 +438,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='flop_identify', description='Fit model parameters to a recorded flop_ros '
                                 'run by replaying its inputs through the model (no ROS needed).')
     p.add_argument('bag', type=Path, help='rosbag2 directory or .mcap file')
-    p.add_argument('--params', default='E', help=f'comma-separated, from {", ".join(PARAMETERS)} (default E)')
+    p.add_argument('--params', default='E', help=f'comma-separated, from {", ".join(PARAMETERS)} (aliases '
+                   f'{", ".join(f"{a}={n}" for a, n in ALIASES.items())}; default E)')
     p.add_argument('--config', type=Path, default=None,
                    help='params file with the nominal model (e.g. config/stiff_flop.yaml; default Table I)')
     p.add_argument('--namespace', default=None, help='suite namespace when the bag holds several')
     p.add_argument('--segments', choices=('auto', 'static', 'dynamic', 'both'), default='auto',
                    help='data to fit: auto = static points, plus dynamic segments when a damping is fitted')
-    p.add_argument('--static-solver', default='dynamics', help="'dynamics' (rest state of the replayed form, "
-                   "default) or a Manipulator.solve_static method (ritz_galerkin, ritz, cosserat, ...)")
+    p.add_argument('--static-solver', default='dynamics', choices=STATIC_SOLVERS,
+                   help="'dynamics': the rest state of the replayed form (default, what the driver settles to); "
+                   'else a Manipulator.solve_static method')
     p.add_argument('--points', type=int, default=None, help='series points per module (default: from the bag)')
     shear = p.add_mutually_exclusive_group()
     shear.add_argument('--shear', dest='shear', action='store_true', default=None, help='the sheared form')
