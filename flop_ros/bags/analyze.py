@@ -101,7 +101,8 @@ class Run:
         for role in ('clock', 'tip_pose'):
             ref = self.numeric.get(role)
             if ref is not None and len(ref.log_time) >= 2 and (ref.stamp != 0.0).any():
-                out: Array = np.interp(log_time, ref.log_time, ref.stamp)
+                order = np.argsort(ref.log_time, kind='stable')  # receive order may differ from stamp order
+                out: Array = np.interp(log_time, ref.log_time[order], ref.stamp[order])
                 return out
         return log_time
 
