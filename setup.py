@@ -28,7 +28,9 @@ setup(
         (f'share/{PACKAGE}/config', glob('config/*')),
     ],
     python_requires='>=3.10',
-    install_requires=['numpy>=1.26,<2.5', 'scipy>=1.11,<1.18', 'numba>=0.60,<0.69', 'matplotlib>=3.8'],
+    install_requires=['numpy>=1.26,<2.5', 'scipy>=1.11,<1.18', 'numba>=0.60,<0.69', 'matplotlib>=3.8',
+                      'rosbags>=0.11,<0.12', 'mcap>=1.6,<2', 'zstandard>=0.22',
+                      'PyYAML>=6'],
     extras_require={
         'ros': ROS_WHEELS,
         'test': ['pytest>=8', 'pytest-timeout>=2.3', 'hypothesis>=6.100', 'ruff>=0.6', 'mypy>=1.10'],
@@ -46,6 +48,8 @@ setup(
             'flop_recorder = flop_ros.nodes.recorder:main',
             'flop_player = flop_ros.nodes.player:main',
             'flop_bag = flop_ros.bags.cli:main',
+            'flop_analyze = flop_ros.bags.analyze:main',
+            'flop_identify = flop_ros.bags.identify:main',
         ],
     },
 )
