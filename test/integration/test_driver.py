@@ -261,8 +261,8 @@ def test_lockstep_advances_one_period_per_tagged_command(ros):
     commands.publish(pressure_msg([2e4, 0.0, 0.0], lockstep_ns=0))  # answers an old period: ignored
     wait_for(lambda: driver.health.counts.get('stale_commands', 0) == 1)
     assert driver.k == 20 and driver.command[0] == 1e4
-    wait_for(lambda: driver.missed_periods >= 1, 5.0, 'a missed period after the timeout')
-    assert driver.k >= 24
+    # the timeout counts the missed period, then advances: wait for both
+    wait_for(lambda: driver.missed_periods >= 1 and driver.k >= 24, 5.0, 'a missed period after the timeout')
     values = diagnostics_of(ros, driver)
     assert int(values['missed_periods']) >= 1 and values['mode'] == 'lockstep'
 
