@@ -11,6 +11,10 @@ start fast). Per case the median over REPEATS solves is taken, then the median o
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -18,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from flop_ros.model import Equilibrium, Manipulator, ModuleParams
+from flop_ros.model import Equilibrium, Manipulator, ModuleParams, _kernels
+from flop_ros.model.cosserat import MAX_EVALUATIONS
 
 Array = NDArray[np.float64]
 
@@ -42,6 +47,10 @@ COLD_MS = {1: 0.5, 2: 2.0}
 WARM_MS = 0.1
 SPEEDUP = 100.0
 ERROR_PCT = {3: 0.1, 5: 0.02}
+#: issue 8 item 1: a list or tuple call may cost at most this multiple of the float64 call
+FORM_RATIO = 1.5
+#: calls per timed batch and batches (median) of the input-form comparison
+FORM_CALLS, FORM_BATCHES = 200, 5
 
 
 @dataclass(frozen=True)
@@ -278,9 +287,134 @@ def run() -> None:
     for n in (1, 2):
         cases, rows = measure(n)
         checks += report(n, cases, rows)
+    checks += input_forms()
+    worst_cases()
+    cold_start()
     print('\ntargets')
     for what, value, target, ok in checks:
         unit = '%' if 'error' in what else ('x' if 'speed-up' in what else 'ms')
         print(f'  {what:50s} {value:9.4g} {unit:2s}  target {target:10s}  {_verdict(ok)}')
     n_pass = sum(ok for *_, ok in checks)
     print(f'{n_pass}/{len(checks)} targets met; statics benchmark took {time.perf_counter() - t_start:.0f} s')
+
+
+def _per_call(call: Callable[[], object]) -> float:
+    """Median time of one call [s] over FORM_BATCHES batches of FORM_CALLS calls (after a warm-up)."""
+    call()
+    batches = []
+    for _ in range(FORM_BATCHES):
+        t0 = time.perf_counter()
+        for _ in range(FORM_CALLS):
+            call()
+        batches.append((time.perf_counter() - t0) / FORM_CALLS)
+    return float(np.median(batches))
+
+
+def _bare_kernel(robot: Manipulator, pressures: Array, force: Array, points: int) -> Callable[[], object]:
+    """The compiled Newton solve of ritz_galerkin with every array prepared once: the floor of a solve."""
+    grid = robot.series_grid(points)
+    case = robot.load_case(pressures, force)
+    n_mod, n_grid = grid.psi_grid.shape[:2]
+    outputs = (np.empty((n_mod, n_grid, 3)), np.empty((n_mod, n_grid, 3, 3)), np.empty((n_mod, n_grid, 3)))
+    jac = np.empty((grid.n_q, grid.n_q))
+    start = grid.straight_q()
+
+    def call() -> object:
+        return _kernels.solve_newton(
+            _kernels.GALERKIN, start, case.force, case.torque, case.gravity, grid.mu_half, grid.ptip_half,
+            grid.pgrav_half, grid.psi_grid, grid.weights, grid.galerkin_matrix, grid.node_grid, case.kv, case.ku,
+            case.fp, case.tp, grid.steps, case.softening, 1e-11, 50, grid.fd_step, jac, False, *outputs)
+    return call
+
+
+def input_forms() -> list[tuple[str, float, str, bool]]:
+    """Public solve_static with each input form beside the float64 call and the bare compiled kernel."""
+    print(f'\ninput forms (issue 8 item 1): ritz_galerkin cold solve through Manipulator.solve_static, '
+          f'median of {FORM_BATCHES} x {FORM_CALLS} calls')
+    checks = []
+    for n_modules in (1, 2):
+        robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)
+        flat = [100e3, 0.0, 40e3, 0.0, 80e3, 0.0][:3 * n_modules]
+        force = [0.2, 0.1, 0.0]
+        forms: dict[str, tuple[object, object]] = {
+            'float64 (n*3,)': (np.array(flat), np.array(force)),
+            'list': (flat, force),
+            'tuple': (tuple(flat), tuple(force)),
+            '(n, 3) array': (np.array(flat).reshape(n_modules, 3), np.array(force)),
+            'int array': (np.array(flat, dtype=np.int64), np.array(force)),
+        }
+        for points in (3, 5):
+            bare = _per_call(_bare_kernel(robot, np.array(flat), np.array(force), points))
+            times = {}
+            results = {}
+            for name, (p, f) in forms.items():
+                def call(p: object = p, f: object = f, robot: Manipulator = robot, points: int = points) -> Equilibrium:
+                    return robot.solve_static(p, f, points_per_module=points)  # type: ignore[arg-type]
+                times[name] = _per_call(call)
+                eq = call()
+                results[name] = np.concatenate([eq.q, eq.points.ravel()])
+            base = times['float64 (n*3,)']
+            same = all(np.array_equal(r, results['float64 (n*3,)']) for r in results.values())
+            print(f'  {n_modules} module(s), {points} pts: bare kernel {bare * 1e6:7.1f} us; '
+                  f'bit-identical over forms: {same}')
+            for name, t in times.items():
+                print(f'    {name:16s} {t * 1e6:8.1f} us  {t / base:5.2f}x float64  {t / bare:5.2f}x bare kernel')
+            for name in ('list', 'tuple'):
+                ratio = times[name] / base
+                checks.append((f'{n_modules} mod {points} pts solve_static({name}) / float64', ratio,
+                               f'<= {FORM_RATIO:g} x', ratio <= FORM_RATIO and same))
+    return checks
+
+
+def worst_cases() -> None:
+    """Wall time and work of the costliest accepted problems found (bounded by the iteration caps)."""
+    print('\nbounded time: the costliest accepted problems found, per method (one solve each)')
+    soft = ModuleParams.stiff_flop(length=1.0, youngs_modulus=1e3)
+    table_one = ModuleParams.stiff_flop()
+    problems = [
+        ('2 x (1 m, 1 kPa), g across, 1 N', Manipulator([soft, soft], gravity=(9.81, 0.0, 0.0)),
+         [1e5, 0, 0, 0, 1e5, 0], (0.0, 1.0, 0.0)),
+        ('2 x Table I, no softening, 10 MPa', Manipulator([table_one] * 2, stretch_softening=False),
+         [0, 1e7, 0, 0, 0, 1e7], (0.0, 0.0, 0.0)),
+        ('3 x Table I, no softening, 20 N lateral', Manipulator([table_one] * 3, stretch_softening=False),
+         [0.0] * 9, (20.0, 0.0, 0.0)),
+    ]
+    for label, robot, pressures, force in problems:
+        for method in ('ritz_galerkin', 'ritz', 'constant_curvature', 'cosserat'):
+            for points in ((3, 5) if method in SERIES else (3,)):
+                t0 = time.perf_counter()
+                eq = robot.solve_static(pressures, force, method=method, points_per_module=points)
+                wall = time.perf_counter() - t0
+                work = (f'{int(eq.extras["evaluations"])}/{MAX_EVALUATIONS} evaluations' if method == 'cosserat'
+                        else f'{eq.iterations} iterations')
+                name = f'{method} ({points} pts)' if method in SERIES else method
+                print(f'  {label:40s} {name:22s} {wall:7.3f} s  {work:28s} converged={eq.converged}  '
+                      f'{eq.message[:60]}')
+
+
+COLD_SCRIPT = """
+import time
+t0 = time.perf_counter()
+from flop_ros.model import Manipulator, ModuleParams
+t1 = time.perf_counter()
+robot = Manipulator([ModuleParams.stiff_flop()])
+out = [f'import {t1 - t0:.2f} s']
+for method in ('ritz_galerkin', 'cosserat', 'constant_curvature'):
+    t = time.perf_counter()
+    robot.solve_static([50e3, 0.0, 0.0], method=method)
+    out.append(f'first {method} {time.perf_counter() - t:.2f} s')
+print('; '.join(out))
+"""
+
+
+def cold_start() -> None:
+    """First static solves in fresh processes on an empty, then a filled, throw-away numba cache."""
+    print('\nstart-up in fresh processes (throw-away NUMBA_CACHE_DIR): first solve per method')
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, 'NUMBA_CACHE_DIR': cache}
+        for label in ('cold cache', 'warm cache'):
+            t0 = time.perf_counter()
+            out = subprocess.run([sys.executable, '-c', COLD_SCRIPT], env=env, capture_output=True, text=True,
+                                 check=False)
+            lines = (out.stdout.strip() or out.stderr.strip()[-200:])
+            print(f'  {label}: process {time.perf_counter() - t0:.1f} s; {lines}')

@@ -19,8 +19,9 @@ Array = NDArray[np.float64]
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
 SAMPLES_PER_MODULE = 32
-#: Residual evaluations of the hybrid Powell solve per unknown (MINPACK's default); bounds its time.
-EVALUATIONS_PER_UNKNOWN = 200
+#: Residual evaluations of the hybrid Powell solve per unknown (scipy defaults to 100-200): a solve that
+#: converges takes 15-60 in all; 20 per unknown bounds a three-module failure at about 400 (2-3 s).
+EVALUATIONS_PER_UNKNOWN = 20
 
 
 def _arc_integral(u: Array, s: float) -> Array:

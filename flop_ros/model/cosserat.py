@@ -23,7 +23,7 @@ ATOL = 1e-13
 SAMPLES_PER_MODULE = 64
 #: Rod-equation evaluations one solve may spend (all Newton iterations and continuation steps).
 #: A resolved solve takes 1e3-5e4 (about 10 us each); the cap bounds the worst case at a few seconds.
-MAX_EVALUATIONS = 300_000
+MAX_EVALUATIONS = 200_000
 #: Evaluations one base-to-tip integration may spend. A resolved shape needs 100-500; a Newton trial
 #: moment that coils the rod into many turns would need far more, and is treated as a failed trial.
 MAX_EVALUATIONS_PER_INTEGRATION = 2_000
@@ -170,7 +170,8 @@ def _newton(shooter: _Shooter, m0: Array, scale: float, target: Array, moment_sc
 
 
 def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float = 1e-12,
-                   max_iter: int = 30, max_evaluations: int = MAX_EVALUATIONS) -> Equilibrium:
+                   max_iter: int = 30, max_evaluations: int = MAX_EVALUATIONS,
+                   base_moment: Array | None = None) -> Equilibrium:
     """Cosserat-rod equilibrium by shooting on the base moment.
 
     Args:
@@ -180,6 +181,8 @@ def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float =
         tol: tolerance on the tip-moment residual, expressed as a tip deflection [m].
         max_iter: Newton iterations per continuation step.
         max_evaluations: rod-equation evaluations the whole solve may spend (bounds its time).
+        base_moment: first guess of m(0) in `flop_base`, shape (3,) [N m]; None takes the straight arm's.
+            Where several equilibria exist, Newton finds the one nearest the guess.
     """
     shooter = _Shooter(lengths, case, max_evaluations)
     total = float(np.sum(lengths))
@@ -187,7 +190,10 @@ def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float =
     moment_scale = bend / total  # a moment error of moment_scale bends the tip by about one length
     # initial guess: the straight arm's base moment
     weight = (np.sum(case.cap_mass) + np.sum(case.line_mass * lengths)) * case.gravity
-    m_guess = case.torque + np.cross([0.0, 0.0, total], case.force) + np.cross([0.0, 0.0, 0.5 * total], weight)
+    if base_moment is None:
+        m_guess = case.torque + np.cross([0.0, 0.0, total], case.force) + np.cross([0.0, 0.0, 0.5 * total], weight)
+    else:
+        m_guess = np.array(base_moment, dtype=float)
     tol_rel = tol / total
     iterations = 0
     try:

@@ -13,45 +13,11 @@ from flop_ros.model import ConfigError, Manipulator, ModuleParams
 from flop_ros.model.constant_curvature import EVALUATIONS_PER_UNKNOWN
 from flop_ros.model.cosserat import MAX_EVALUATIONS
 from flop_ros.model.statics import MAX_TOTAL_ITERATIONS
+from test.model.statics_rules import assert_valid_or_reported
 
 ALL_METHODS = ('ritz', 'ritz_galerkin', 'cosserat', 'constant_curvature')
 SERIES_METHODS = ('ritz', 'ritz_galerkin')
-#: A frame further than this from SO(3) (max-norm of R^T R - I) is not a rotation.
-ROTATION_ATOL = 1e-4
 TABLE_ONE = ModuleParams.stiff_flop()
-
-
-def reach_bound(arm, pressures, force):
-    """Longest backbone any section load of the case can stretch the arm to [m] (loose, from Eq. 7).
-
-    |v| <= 2 + 4 |f| / min(K_v) under stretch softening (lambda <= 2), 1 + |f| / min(K_v) without,
-    with |f| <= |F| + (whole arm's weight) + the largest pressure force of the module.
-    """
-    weight = float(np.sum(arm.cap_mass) + np.sum(arm.line_mass * arm.lengths)) * float(np.linalg.norm(arm.gravity))
-    p = np.asarray(pressures, dtype=float).reshape(arm.n_modules, 3)
-    total = 0.0
-    for k, module in enumerate(arm.modules):
-        load = float(np.linalg.norm(force)) + weight + module.pressure_area * float(np.sum(np.abs(p[k])))
-        kv = float(np.min(module.linear_stiffness))
-        stretch = 2.0 + 4.0 * load / kv if arm.stretch_softening else 1.0 + load / kv
-        total += module.length * stretch
-    return total * (1.0 + 1e-6)
-
-
-def assert_valid_or_reported(eq, arm, pressures, force=(0.0, 0.0, 0.0)):
-    """Converged implies a valid answer; not converged implies a message saying so."""
-    if not eq.converged:
-        assert eq.message and eq.message != 'converged'
-        return
-    for name in ('q', 'points', 'tangents', 'tip_frame'):
-        assert np.all(np.isfinite(getattr(eq, name))), name
-    assert math.isfinite(eq.residual)
-    rot = eq.tip_frame
-    assert np.max(np.abs(rot.T @ rot - np.eye(3))) <= ROTATION_ATOL
-    assert np.linalg.det(rot) > 0.0
-    polyline = float(np.sum(np.linalg.norm(np.diff(eq.points, axis=0), axis=1)))
-    assert polyline <= reach_bound(arm, pressures, force)
-    assert np.linalg.norm(eq.tip_position) <= reach_bound(arm, pressures, force)
 
 
 # --- class 1: converged=True with a non-finite result --------------------------------------------
@@ -137,7 +103,7 @@ def test_the_costliest_accepted_arm_finishes_within_its_iteration_budget(method)
     if method == 'cosserat':
         assert int(eq.extras['evaluations']) <= MAX_EVALUATIONS
     elif method == 'constant_curvature':
-        assert eq.iterations <= EVALUATIONS_PER_UNKNOWN * (6 * arm.n_modules + 1) + 1
+        assert eq.iterations <= (EVALUATIONS_PER_UNKNOWN + 1) * (6 * arm.n_modules + 1)  # + one difference Jacobian
     else:
         assert eq.iterations <= MAX_TOTAL_ITERATIONS
 
