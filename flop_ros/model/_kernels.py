@@ -166,8 +166,12 @@ def _residual(method, q, force, torque, gravity, mu_half, ptip_half, pgrav_half,
                     out[idx] = points[k, node_grid[j], c] - q[idx]
     else:
         # Eq. 21: int Psi^T (rho*' - R v) ds = 0, each coordinate weighted by its own shape function
-        out[:] = galerkin_matrix @ q
         n_q = q.shape[0]
+        for a in range(n_q):
+            acc = 0.0
+            for b in range(n_q):
+                acc += galerkin_matrix[a, b] * q[b]
+            out[a] = acc
         n_grid = points.shape[1]
         for k in range(n_mod):
             for i in range(n_grid):
@@ -204,12 +208,14 @@ def solve_newton(method, q0, force, torque, gravity, mu_half, ptip_half, pgrav_h
     r = np.empty(n_q)
     r_trial = np.empty(n_q)
     q_trial = np.empty(n_q)
+    step = np.empty(n_q)
+    lu = np.empty((n_q, n_q))
     status = _residual(method, q, force, torque, gravity, mu_half, ptip_half, pgrav_half, psi_grid, weights,
                        galerkin_matrix, node_grid, kv, ku, fp, tp, steps, softening,
                        n_half, m_half, points, frames, tangents, r)
     if status != OK:
         return q, status, 0, np.inf
-    norm = np.max(np.abs(r))
+    norm = _max_abs(r)
     have_jac = jac_valid
     fresh = False
     it = 0
@@ -229,8 +235,7 @@ def solve_newton(method, q0, force, torque, gravity, mu_half, ptip_half, pgrav_h
             for c in range(n_q):
                 if not math.isfinite(jac[a, c]):
                     return q, NON_FINITE, it, norm
-        step = np.linalg.solve(jac, -r)
-        if not np.all(np.isfinite(step)):
+        if not _solve_linear(jac, r, lu, step):
             return q, SINGULAR, it, norm
         alpha = 1.0
         accepted = False
@@ -240,7 +245,7 @@ def solve_newton(method, q0, force, torque, gravity, mu_half, ptip_half, pgrav_h
             st = _residual(method, q_trial, force, torque, gravity, mu_half, ptip_half, pgrav_half,
                            psi_grid, weights, galerkin_matrix, node_grid, kv, ku, fp, tp, steps, softening,
                            n_half, m_half, points, frames, tangents, r_trial)
-            if st == OK and np.max(np.abs(r_trial)) < norm:
+            if st == OK and _max_abs(r_trial) < norm:
                 accepted = True
                 break
             if not fresh:
@@ -248,13 +253,11 @@ def solve_newton(method, q0, force, torque, gravity, mu_half, ptip_half, pgrav_h
             alpha *= 0.5
         if accepted:
             if alpha == 1.0:
-                # Broyden: J += ((r+ - r) - J s) s^T / (s^T s)
-                y = r_trial - r - jac @ step
-                jac += np.outer(y, step) / (step @ step)
+                _broyden_update(jac, step, r_trial, r)
                 fresh = False
             q[:] = q_trial
             r[:] = r_trial
-            norm = np.max(np.abs(r))
+            norm = _max_abs(r)
             continue
         # rejected: put the geometry back at q
         _residual(method, q, force, torque, gravity, mu_half, ptip_half, pgrav_half, psi_grid, weights,
@@ -284,3 +287,72 @@ def _fd_jacobian(method, q, r, force, torque, gravity, mu_half, ptip_half, pgrav
         for a in range(n_q):
             jac[a, c] = (r_work[a] - r[a]) / fd_step
     return OK
+
+
+@njit(cache=True)
+def _max_abs(v):  # type: ignore[no-untyped-def]
+    """Max-norm of v; NaN when any entry is NaN (so that `not norm <= tol` catches it)."""
+    out = 0.0
+    for a in range(v.shape[0]):
+        x = abs(v[a])
+        if math.isnan(x):
+            return x
+        if x > out:
+            out = x
+    return out
+
+
+@njit(cache=True)
+def _solve_linear(jac, r, lu, step):  # type: ignore[no-untyped-def]
+    """Solve jac step = -r by Gaussian elimination with partial pivoting (jac is left unchanged).
+
+    Written out rather than np.linalg.solve: LAPACK's binding costs seconds of compilation and raises
+    on a singular matrix. Returns False when a pivot vanishes or the step is not finite.
+    """
+    n = r.shape[0]
+    for a in range(n):
+        step[a] = -r[a]
+        for b in range(n):
+            lu[a, b] = jac[a, b]
+    for col in range(n):
+        pivot = col
+        for a in range(col + 1, n):
+            if abs(lu[a, col]) > abs(lu[pivot, col]):
+                pivot = a
+        if not abs(lu[pivot, col]) > 0.0:
+            return False
+        if pivot != col:
+            for b in range(n):
+                lu[col, b], lu[pivot, b] = lu[pivot, b], lu[col, b]
+            step[col], step[pivot] = step[pivot], step[col]
+        for a in range(col + 1, n):
+            factor = lu[a, col] / lu[col, col]
+            for b in range(col, n):
+                lu[a, b] -= factor * lu[col, b]
+            step[a] -= factor * step[col]
+    for a in range(n - 1, -1, -1):
+        acc = step[a]
+        for b in range(a + 1, n):
+            acc -= lu[a, b] * step[b]
+        step[a] = acc / lu[a, a]
+        if not math.isfinite(step[a]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _broyden_update(jac, step, r_new, r_old):  # type: ignore[no-untyped-def]
+    """Broyden's rank-one update J += ((r+ - r) - J s) s^T / (s^T s), in place."""
+    n = step.shape[0]
+    ss = 0.0
+    for a in range(n):
+        ss += step[a] * step[a]
+    if not ss > 0.0:
+        return
+    for a in range(n):
+        js = 0.0
+        for b in range(n):
+            js += jac[a, b] * step[b]
+        y = (r_new[a] - r_old[a] - js) / ss
+        for b in range(n):
+            jac[a, b] += y * step[b]

@@ -31,28 +31,30 @@ MAX_EVALUATIONS_PER_INTEGRATION = 2_000
 
 @njit(cache=True)
 def _rod_rhs(y, n, kv, ku, fp, tp, softening, out):  # type: ignore[no-untyped-def]
-    """d/ds of (p, R, m): p' = R v, R' = R [u]x, m' = -p' x n (Eq. 1, 2, 4; no distributed torque)."""
+    """d/ds of (p, R, m): p' = R v, R' = R [u]x, m' = -p' x n (Eq. 1, 2, 4; no distributed torque).
+
+    Products written out (no `@`): numpy's matmul binding would add seconds of compilation.
+    """
     rot = y[3:12].reshape(3, 3)
-    m = y[12:15]
-    lf = rot.T @ n + fp
-    lm = rot.T @ m + tp
+    lf = np.empty(3)
+    lm = np.empty(3)
+    for b in range(3):
+        lf[b] = rot[0, b] * n[0] + rot[1, b] * n[1] + rot[2, b] * n[2] + fp[b]
+        lm[b] = rot[0, b] * y[12] + rot[1, b] * y[13] + rot[2, b] * y[14] + tp[b]
     ok, v0, v1, v2, u0, u1, u2 = strain_from_load(lf[0], lf[1], lf[2], lm[0], lm[1], lm[2],
                                                   kv[0], kv[1], kv[2], ku[0], ku[1], ku[2], softening)
     if not ok:
         out[:] = np.nan
         return
-    u = np.array([u0, u1, u2])
-    dp = rot @ np.array([v0, v1, v2])
-    out[0:3] = dp
-    drot = np.empty((3, 3))
     for i in range(3):
-        drot[i, 0] = rot[i, 1] * u[2] - rot[i, 2] * u[1]
-        drot[i, 1] = rot[i, 2] * u[0] - rot[i, 0] * u[2]
-        drot[i, 2] = rot[i, 0] * u[1] - rot[i, 1] * u[0]
-    out[3:12] = drot.ravel()
-    out[12] = -(dp[1] * n[2] - dp[2] * n[1])
-    out[13] = -(dp[2] * n[0] - dp[0] * n[2])
-    out[14] = -(dp[0] * n[1] - dp[1] * n[0])
+        out[i] = rot[i, 0] * v0 + rot[i, 1] * v1 + rot[i, 2] * v2
+        # R [u]x, column b is R (u x e_b)
+        out[3 + 3 * i] = rot[i, 1] * u2 - rot[i, 2] * u1
+        out[4 + 3 * i] = rot[i, 2] * u0 - rot[i, 0] * u2
+        out[5 + 3 * i] = rot[i, 0] * u1 - rot[i, 1] * u0
+    out[12] = -(out[1] * n[2] - out[2] * n[1])
+    out[13] = -(out[2] * n[0] - out[0] * n[2])
+    out[14] = -(out[0] * n[1] - out[1] * n[0])
 
 
 class _IntegrationError(Exception):

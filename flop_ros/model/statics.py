@@ -316,14 +316,11 @@ class SeriesGrid:
         tangents = np.empty((n_mod, n_grid, 3))
         stored = self._jacobians.get(method)
         jac, jac_valid = stored if stored is not None else (np.empty((self.n_q, self.n_q)), False)
-        try:
-            q, status, iterations, residual = _kernels.solve_newton(
-                code, start, case.force, case.torque, case.gravity, self.mu_half, self.ptip_half,
-                self.pgrav_half, self.psi_grid, self.weights, self.galerkin_matrix, self.node_grid,
-                case.kv, case.ku, case.fp, case.tp, self.steps, case.softening, tol, max_iter,
-                self.fd_step, jac, jac_valid and warm, points, frames, tangents)
-        except np.linalg.LinAlgError:  # LAPACK found the Jacobian singular to machine precision
-            q, status, iterations, residual = start, _kernels.SINGULAR, max_iter, np.inf
+        q, status, iterations, residual = _kernels.solve_newton(
+            code, start, case.force, case.torque, case.gravity, self.mu_half, self.ptip_half,
+            self.pgrav_half, self.psi_grid, self.weights, self.galerkin_matrix, self.node_grid,
+            case.kv, case.ku, case.fp, case.tp, self.steps, case.softening, tol, max_iter,
+            self.fd_step, jac, jac_valid and warm, points, frames, tangents)
         # a warm start next time reuses this Jacobian
         self._jacobians[method] = (jac, status == _kernels.OK)
         if status in (_kernels.SOFTENING_LIMIT, _kernels.NON_FINITE, _kernels.SINGULAR):

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from flop_ros.model import ConfigError, Manipulator, ModuleParams
+from flop_ros.model._kernels import _solve_linear
 from flop_ros.model.constant_curvature import EVALUATIONS_PER_UNKNOWN
 from flop_ros.model.cosserat import MAX_EVALUATIONS
 from flop_ros.model.statics import MAX_TOTAL_ITERATIONS
@@ -173,3 +174,16 @@ def test_every_input_form_gives_bit_identical_results(method, n_modules):
     first = next(iter(results.values()))
     for key, value in results.items():
         assert np.array_equal(value, first), key
+
+
+# --- the compiled linear solve that replaced LAPACK inside the Newton loop -------------------------
+def test_newton_linear_solve_matches_numpy_and_refuses_a_singular_matrix():
+    rng = np.random.default_rng(3)
+    jac, r = rng.normal(size=(12, 12)), rng.normal(size=12)
+    step, lu = np.empty(12), np.empty((12, 12))
+    assert _solve_linear(jac, r, lu, step)
+    np.testing.assert_allclose(step, np.linalg.solve(jac, -r), rtol=1e-10)
+    jac[:, 4] = 0.0  # exactly singular: a zero pivot
+    assert not _solve_linear(jac, r, lu, step)
+    jac[3, 3] = np.nan
+    assert not _solve_linear(jac, r, lu, step)
