@@ -19,8 +19,14 @@ def orthonormalize(rot: Array) -> Array:
 
 
 def quaternion_from_matrix(rot: Array) -> Array:
-    """Unit quaternion (x, y, z, w) with w >= 0 of a rotation matrix, shape (4,)."""
-    r = orthonormalize(np.asarray(rot, dtype=float))
+    """Unit quaternion (x, y, z, w) with w >= 0 of a rotation matrix, shape (4,); NaN for a non-finite one.
+
+    A failed solve reports NaN geometry; its orientation is NaN too rather than an SVD error.
+    """
+    rot = np.asarray(rot, dtype=float)
+    if not np.all(np.isfinite(rot)):
+        return np.full(4, np.nan)
+    r = orthonormalize(rot)
     trace = np.trace(r)
     if trace > 0.0:
         s = 2.0 * np.sqrt(trace + 1.0)

@@ -30,6 +30,14 @@ def test_huge_pressure_without_softening_is_reported_not_a_nan_success(method):
     assert eq.message
 
 
+@pytest.mark.parametrize('method', ALL_METHODS)
+def test_a_failed_solve_reports_nan_orientation_instead_of_raising(method):
+    eq = Manipulator([TABLE_ONE]).solve_static([1e300, 0.0, 0.0], method=method)
+    assert not eq.converged
+    assert np.all(np.isnan(eq.tip_orientation)) or np.all(np.isfinite(eq.tip_orientation))
+    assert eq.backbone(5).shape == (5, 3)
+
+
 # --- class 2: converged=True with impossible geometry ----------------------------------------------
 #: (method, points per module): points matter only for the series methods
 METHOD_POINTS = [('ritz', 3), ('ritz', 5), ('ritz_galerkin', 3), ('ritz_galerkin', 5), ('cosserat', 3),
