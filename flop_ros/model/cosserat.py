@@ -95,6 +95,9 @@ class _Shooter:
         sampled: list[Array] = []
         allowance = [MAX_EVALUATIONS_PER_INTEGRATION]
         self.failure = ''
+        if not np.all(np.isfinite(m0)):  # a Newton step that overflowed; solve_ivp would raise ValueError
+            self.failure = 'the base moment overflowed to a non-finite value'
+            return np.full(15, np.nan), sampled
         for k, length in enumerate(self.lengths):
             fp, tp = scale * case.fp[k], scale * case.tp[k]
             buf = np.empty(15)

@@ -9,7 +9,7 @@ of test/conftest.py, with smaller explicit budgets where one example can cost a 
 """
 
 import numpy as np
-from hypothesis import event, given, settings
+from hypothesis import event, given, note, settings
 from hypothesis import strategies as st
 
 from flop_ros.model import ConfigError, Manipulator, ModuleParams
@@ -92,6 +92,7 @@ def any_problem(draw, n_max=3):
 
 def solve(problem, method, points=3):
     arm = problem['arm']
+    note(f'modules={arm.modules!r}, gravity={arm.gravity.tolist()}, stretch_softening={arm.stretch_softening}')
     return arm.solve_static(as_form(problem['pressures'], problem['form'], arm.n_modules), problem['force'],
                             problem['torque'], method=method, points_per_module=points)
 

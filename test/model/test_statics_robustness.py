@@ -12,7 +12,7 @@ import pytest
 from flop_ros.model import ConfigError, Manipulator, ModuleParams
 from flop_ros.model._kernels import _solve_linear
 from flop_ros.model.constant_curvature import EVALUATIONS_PER_UNKNOWN
-from flop_ros.model.cosserat import MAX_EVALUATIONS
+from flop_ros.model.cosserat import MAX_EVALUATIONS, _Shooter
 from flop_ros.model.statics import MAX_TOTAL_ITERATIONS
 from test.model.statics_rules import assert_valid_or_reported
 
@@ -97,6 +97,16 @@ def test_twisting_tip_torque_leaves_the_backbone_straight_or_is_reported(method,
     twist_angle = twist / (TABLE_ONE.angular_stiffness[2]) * TABLE_ONE.length
     c, s = math.cos(twist_angle), math.sin(twist_angle)
     np.testing.assert_allclose(eq.tip_frame, [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], atol=1e-6)
+
+
+def test_cosserat_shooting_from_an_overflowed_base_moment_reports_instead_of_raising():
+    # found by test_properties_statics (a 10 N m torque on a stiff, heavy-capped module over a Table I
+    # one): a Newton iterate of the base moment overflowed to inf and solve_ivp raised ValueError
+    arm = Manipulator([TABLE_ONE])
+    shooter = _Shooter(arm.lengths, arm.load_case([0.0, 0.0, 0.0]), MAX_EVALUATIONS)
+    state, _ = shooter.integrate(np.array([np.inf, 0.0, 0.0]), 1.0)
+    assert np.all(np.isnan(state))
+    assert 'non-finite' in shooter.failure
 
 
 # --- class 4: bounded time -------------------------------------------------------------------------
