@@ -9,6 +9,7 @@ of test/conftest.py, with smaller explicit budgets where one example can cost a 
 """
 
 import numpy as np
+import pytest
 from hypothesis import event, given, note, settings
 from hypothesis import strategies as st
 
@@ -113,20 +114,13 @@ def test_series_solve_is_valid_or_reported_within_its_iteration_cap(problem, met
     assert_within_work_cap(eq, method, problem['arm'].n_modules)
 
 
-@FEWER
-@given(problem=any_problem(n_max=2))
-def test_constant_curvature_solve_is_valid_or_reported_within_its_evaluation_cap(problem):
-    eq = solve(problem, 'constant_curvature')
-    assert_valid_or_reported(eq, problem['arm'], problem['pressures'], problem['force'])
-    assert_within_work_cap(eq, 'constant_curvature', problem['arm'].n_modules)
-
-
+@pytest.mark.parametrize('method', ['constant_curvature', 'cosserat'])
 @FEWEST
 @given(problem=any_problem(n_max=2))
-def test_cosserat_solve_is_valid_or_reported_within_its_evaluation_cap(problem):
-    eq = solve(problem, 'cosserat')
+def test_reference_solve_is_valid_or_reported_within_its_evaluation_cap(method, problem):
+    eq = solve(problem, method)
     assert_valid_or_reported(eq, problem['arm'], problem['pressures'], problem['force'])
-    assert_within_work_cap(eq, 'cosserat', problem['arm'].n_modules)
+    assert_within_work_cap(eq, method, problem['arm'].n_modules)
 
 
 @given(problem=any_problem(n_max=2), method=SERIES, points=POINTS, form=FORMS)
