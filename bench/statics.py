@@ -292,7 +292,7 @@ def run() -> None:
     cold_start()
     print('\ntargets')
     for what, value, target, ok in checks:
-        unit = '%' if 'error' in what else ('x' if 'speed-up' in what else 'ms')
+        unit = '%' if 'error' in what else ('x' if 'speed-up' in what or '/' in what else 'ms')
         print(f'  {what:50s} {value:9.4g} {unit:2s}  target {target:10s}  {_verdict(ok)}')
     n_pass = sum(ok for *_, ok in checks)
     print(f'{n_pass}/{len(checks)} targets met; statics benchmark took {time.perf_counter() - t_start:.0f} s')
@@ -394,15 +394,14 @@ def worst_cases() -> None:
 
 COLD_SCRIPT = """
 import time
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 from flop_ros.model import Manipulator, ModuleParams
-t1 = time.perf_counter()
+out = [f'import {time.perf_counter() - t0:.2f} s']
 robot = Manipulator([ModuleParams.stiff_flop()])
-out = [f'import {t1 - t0:.2f} s']
 for method in ('ritz_galerkin', 'cosserat', 'constant_curvature'):
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     robot.solve_static([50e3, 0.0, 0.0], method=method)
-    out.append(f'first {method} {time.perf_counter() - t:.2f} s')
+    out.append(f'first {method} {time.perf_counter() - t:.2f} s (cpu {time.process_time() - c:.2f} s)')
 print('; '.join(out))
 """
 

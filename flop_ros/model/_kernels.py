@@ -20,6 +20,16 @@ NON_FINITE = 5
 RITZ = 0
 GALERKIN = 1
 
+# verdicts of `check_geometry`
+GEOMETRY_OK = 0
+GEOMETRY_NON_FINITE = 1
+GEOMETRY_NOT_ROTATION = 2
+GEOMETRY_UNREACHABLE = 3
+#: Largest |R^T R - I| (max-norm) of a frame accepted as a rotation. RK4 on Eq. 2 leaves SO(3) by about
+#: N theta^6/144 over N steps that each turn the frame by theta, while its frame error is about
+#: N theta^5/120: a drift of 1e-4 keeps that error near 1e-4 rad, below the series' own error.
+ROTATION_TOL = 1e-4
+
 
 @njit(cache=True)
 def strain_from_load(f0, f1, f2, m0, m1, m2, kv0, kv1, kv2, ku0, ku1, ku2, softening):  # type: ignore[no-untyped-def]
@@ -356,3 +366,51 @@ def _broyden_update(jac, step, r_new, r_old):  # type: ignore[no-untyped-def]
         y = (r_new[a] - r_old[a] - js) / ss
         for b in range(n):
             jac[a, b] += y * step[b]
+
+
+@njit(cache=True)
+def check_geometry(q, points, tangents, frames, bounds):  # type: ignore[no-untyped-def]
+    """Whether a solve's geometry is one a rod can take (the checks of `statics.invalid_answer`).
+
+    Args:
+        q: coordinates, shape (n_q,); points, tangents: backbone samples, shape (n_mod, n_s, 3).
+        frames: section frames to check, shape (n_f, 3, 3); bounds: longest backbone per module, (n_mod,).
+
+    Returns:
+        (GEOMETRY_OK, 0, -1), (GEOMETRY_NON_FINITE, 0, -1), (GEOMETRY_NOT_ROTATION, max |R^T R - I|, -1)
+        or (GEOMETRY_UNREACHABLE, polyline length [m], module).
+    """
+    for a in range(q.shape[0]):
+        if not math.isfinite(q[a]):
+            return GEOMETRY_NON_FINITE, 0.0, -1
+    n_mod, n_s = points.shape[0], points.shape[1]
+    for k in range(n_mod):
+        for i in range(n_s):
+            for c in range(3):
+                if not (math.isfinite(points[k, i, c]) and math.isfinite(tangents[k, i, c])):
+                    return GEOMETRY_NON_FINITE, 0.0, -1
+    defect = 0.0
+    for f in range(frames.shape[0]):
+        for a in range(3):
+            for b in range(3):
+                g = frames[f, 0, a] * frames[f, 0, b] + frames[f, 1, a] * frames[f, 1, b] \
+                    + frames[f, 2, a] * frames[f, 2, b] - (1.0 if a == b else 0.0)
+                if not abs(g) <= defect:
+                    defect = abs(g)  # a NaN entry makes the defect NaN, and the check below fails
+        r = frames[f]
+        det = (r[0, 0] * (r[1, 1] * r[2, 2] - r[1, 2] * r[2, 1]) - r[0, 1] * (r[1, 0] * r[2, 2] - r[1, 2] * r[2, 0])
+               + r[0, 2] * (r[1, 0] * r[2, 1] - r[1, 1] * r[2, 0]))
+        if not det > 0.0:
+            return GEOMETRY_NOT_ROTATION, defect, -1
+    if not defect <= ROTATION_TOL:
+        return GEOMETRY_NOT_ROTATION, defect, -1
+    for k in range(n_mod):
+        length = 0.0
+        for i in range(n_s - 1):
+            d0 = points[k, i + 1, 0] - points[k, i, 0]
+            d1 = points[k, i + 1, 1] - points[k, i, 1]
+            d2 = points[k, i + 1, 2] - points[k, i, 2]
+            length += math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if not length <= bounds[k]:
+            return GEOMETRY_UNREACHABLE, length, k
+    return GEOMETRY_OK, 0.0, -1

@@ -9,6 +9,7 @@ Ritz-Galerkin asks the weighted residual of Eq. 21 to vanish. Both report the in
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -30,10 +31,6 @@ STATUS_MESSAGES = {
     _kernels.NON_FINITE: 'the residual or its Jacobian overflowed to a non-finite value',
 }
 
-#: Largest |R^T R - I| (max-norm) of a frame accepted as a rotation. RK4 on Eq. 2 leaves SO(3) by about
-#: N theta^6/144 over N steps that each turn the frame by theta, while its frame error is about
-#: N theta^5/120: a drift of 1e-4 keeps that error near 1e-4 rad, below the series' own error.
-ROTATION_TOL = 1e-4
 #: Relative slack on the reachability bound (rounding in the integrated arc length).
 REACH_RTOL = 1e-6
 
@@ -161,10 +158,10 @@ def max_stretch(lengths: Array, case: LoadCase) -> Array:
     |R^T n + f_p| <= |F| + mu_max |g| + |f_p| for a proper rotation R; the constitutive law then bounds
     |v| by 1 + f/min(K_v) without stretch softening and by 2 + 4 f/min(K_v) with it (lambda <= 2).
     """
-    n_mod = len(lengths)
-    distal = np.array([np.sum(case.cap_mass[k:]) + np.sum(case.line_mass[k:] * lengths[k:]) for k in range(n_mod)])
-    load = (float(np.linalg.norm(case.force)) + distal * float(np.linalg.norm(case.gravity))
-            + np.linalg.norm(case.fp, axis=1))
+    # mass distal to each module's base: caps and bodies of this module and every later one
+    distal = np.cumsum((case.cap_mass + case.line_mass * lengths)[::-1])[::-1]
+    load = (math.sqrt(float(case.force @ case.force)) + distal * math.sqrt(float(case.gravity @ case.gravity))
+            + np.sqrt(np.einsum('ki,ki->k', case.fp, case.fp)))
     kv_min = np.min(case.kv, axis=1)
     out: Array = 2.0 + 4.0 * load / kv_min if case.softening else 1.0 + load / kv_min
     return out
@@ -173,28 +170,27 @@ def max_stretch(lengths: Array, case: LoadCase) -> Array:
 def invalid_answer(eq: Equilibrium, lengths: Array, case: LoadCase, frames: Array | None = None) -> str:
     """Why a solve's answer is not a valid equilibrium of the rod, or '' when it is.
 
-    Checks that everything reported is finite, that the tip frame (and `frames`, shape (..., 3, 3),
-    when given) is a proper rotation, and that each module's sampled backbone is no longer than the
-    longest rod its section loads can stretch it to (`max_stretch`).
+    Checks (compiled, `_kernels.check_geometry`) that everything reported is finite, that the tip frame
+    (and `frames`, shape (..., 3, 3), when given) is a proper rotation, and that each module's sampled
+    backbone is no longer than the longest rod its section loads can stretch it to (`max_stretch`).
     """
-    arrays = {'residual': np.array([eq.residual]), 'q': eq.q, 'backbone': eq.points,
-              'tangents': eq.tangents, 'tip frame': eq.tip_frame}
-    for name, arr in arrays.items():
-        if not np.all(np.isfinite(arr)):
-            return f'the {name} is not finite'
-    rots = eq.tip_frame[None] if frames is None else np.concatenate([frames.reshape(-1, 3, 3), eq.tip_frame[None]])
-    defect = float(np.max(np.abs(np.einsum('nji,njk->nik', rots, rots) - np.eye(3))))
-    if not defect <= ROTATION_TOL or not np.all(np.linalg.det(rots) > 0.0):
-        return (f'the integrated frame is not a rotation (|R^T R - I| = {defect:.2g}): the curvature is '
-                'too high for the grid to resolve (more points_per_module, or method="cosserat")')
-    bounds = lengths * max_stretch(lengths, case) * (1.0 + REACH_RTOL)
+    if not math.isfinite(eq.residual):
+        return 'the residual is not finite'
     n_mod = len(lengths)
-    per_module = len(eq.arc) // n_mod
-    chords = np.linalg.norm(np.diff(eq.points.reshape(n_mod, per_module, 3), axis=1), axis=2).sum(axis=1)
-    for k in range(n_mod):
-        if not chords[k] <= bounds[k]:
-            return (f'module {k} would be {chords[k]:.3g} m long, beyond the {bounds[k]:.3g} m its '
-                    'section loads can stretch it to: unreachable geometry')
+    rots = eq.tip_frame.reshape(1, 3, 3) if frames is None else frames.reshape(-1, 3, 3)
+    bounds = lengths * max_stretch(lengths, case) * (1.0 + REACH_RTOL)
+    contiguous = np.ascontiguousarray
+    verdict, value, module = _kernels.check_geometry(
+        contiguous(eq.q), contiguous(eq.points).reshape(n_mod, -1, 3), contiguous(eq.tangents).reshape(n_mod, -1, 3),
+        contiguous(rots), bounds)
+    if verdict == _kernels.GEOMETRY_NON_FINITE:
+        return 'the backbone or its coordinates are not finite'
+    if verdict == _kernels.GEOMETRY_NOT_ROTATION:
+        return (f'the integrated frame is not a rotation (|R^T R - I| = {value:.2g}): the curvature is '
+                'too high for the grid to resolve (more points_per_module, or method="cosserat")')
+    if verdict == _kernels.GEOMETRY_UNREACHABLE:
+        return (f'module {module} would be {value:.3g} m long, beyond the {bounds[module]:.3g} m its '
+                'section loads can stretch it to: unreachable geometry')
     return ''
 
 
