@@ -23,7 +23,7 @@ ATOL = 1e-13
 SAMPLES_PER_MODULE = 64
 #: Rod-equation evaluations one solve may spend (all Newton iterations and continuation steps).
 #: A resolved solve takes 1e3-5e4 (about 10 us each); the cap bounds the worst case at a few seconds.
-MAX_EVALUATIONS = 300_000
+MAX_EVALUATIONS = 200_000
 #: Evaluations one base-to-tip integration may spend. A resolved shape needs 100-500; a Newton trial
 #: moment that coils the rod into many turns would need far more, and is treated as a failed trial.
 MAX_EVALUATIONS_PER_INTEGRATION = 2_000
@@ -31,28 +31,30 @@ MAX_EVALUATIONS_PER_INTEGRATION = 2_000
 
 @njit(cache=True)
 def _rod_rhs(y, n, kv, ku, fp, tp, softening, out):  # type: ignore[no-untyped-def]
-    """d/ds of (p, R, m): p' = R v, R' = R [u]x, m' = -p' x n (Eq. 1, 2, 4; no distributed torque)."""
+    """d/ds of (p, R, m): p' = R v, R' = R [u]x, m' = -p' x n (Eq. 1, 2, 4; no distributed torque).
+
+    Products written out (no `@`): numpy's matmul binding would add seconds of compilation.
+    """
     rot = y[3:12].reshape(3, 3)
-    m = y[12:15]
-    lf = rot.T @ n + fp
-    lm = rot.T @ m + tp
+    lf = np.empty(3)
+    lm = np.empty(3)
+    for b in range(3):
+        lf[b] = rot[0, b] * n[0] + rot[1, b] * n[1] + rot[2, b] * n[2] + fp[b]
+        lm[b] = rot[0, b] * y[12] + rot[1, b] * y[13] + rot[2, b] * y[14] + tp[b]
     ok, v0, v1, v2, u0, u1, u2 = strain_from_load(lf[0], lf[1], lf[2], lm[0], lm[1], lm[2],
                                                   kv[0], kv[1], kv[2], ku[0], ku[1], ku[2], softening)
     if not ok:
         out[:] = np.nan
         return
-    u = np.array([u0, u1, u2])
-    dp = rot @ np.array([v0, v1, v2])
-    out[0:3] = dp
-    drot = np.empty((3, 3))
     for i in range(3):
-        drot[i, 0] = rot[i, 1] * u[2] - rot[i, 2] * u[1]
-        drot[i, 1] = rot[i, 2] * u[0] - rot[i, 0] * u[2]
-        drot[i, 2] = rot[i, 0] * u[1] - rot[i, 1] * u[0]
-    out[3:12] = drot.ravel()
-    out[12] = -(dp[1] * n[2] - dp[2] * n[1])
-    out[13] = -(dp[2] * n[0] - dp[0] * n[2])
-    out[14] = -(dp[0] * n[1] - dp[1] * n[0])
+        out[i] = rot[i, 0] * v0 + rot[i, 1] * v1 + rot[i, 2] * v2
+        # R [u]x, column b is R (u x e_b)
+        out[3 + 3 * i] = rot[i, 1] * u2 - rot[i, 2] * u1
+        out[4 + 3 * i] = rot[i, 2] * u0 - rot[i, 0] * u2
+        out[5 + 3 * i] = rot[i, 0] * u1 - rot[i, 1] * u0
+    out[12] = -(out[1] * n[2] - out[2] * n[1])
+    out[13] = -(out[2] * n[0] - out[0] * n[2])
+    out[14] = -(out[0] * n[1] - out[1] * n[0])
 
 
 class _IntegrationError(Exception):
@@ -93,6 +95,9 @@ class _Shooter:
         sampled: list[Array] = []
         allowance = [MAX_EVALUATIONS_PER_INTEGRATION]
         self.failure = ''
+        if not np.all(np.isfinite(m0)):  # a Newton step that overflowed; solve_ivp would raise ValueError
+            self.failure = 'the base moment overflowed to a non-finite value'
+            return np.full(15, np.nan), sampled
         for k, length in enumerate(self.lengths):
             fp, tp = scale * case.fp[k], scale * case.tp[k]
             buf = np.empty(15)
@@ -170,7 +175,8 @@ def _newton(shooter: _Shooter, m0: Array, scale: float, target: Array, moment_sc
 
 
 def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float = 1e-12,
-                   max_iter: int = 30, max_evaluations: int = MAX_EVALUATIONS) -> Equilibrium:
+                   max_iter: int = 30, max_evaluations: int = MAX_EVALUATIONS,
+                   base_moment: Array | None = None) -> Equilibrium:
     """Cosserat-rod equilibrium by shooting on the base moment.
 
     Args:
@@ -180,6 +186,8 @@ def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float =
         tol: tolerance on the tip-moment residual, expressed as a tip deflection [m].
         max_iter: Newton iterations per continuation step.
         max_evaluations: rod-equation evaluations the whole solve may spend (bounds its time).
+        base_moment: first guess of m(0) in `flop_base`, shape (3,) [N m]; None takes the straight arm's.
+            Where several equilibria exist, Newton finds the one nearest the guess.
     """
     shooter = _Shooter(lengths, case, max_evaluations)
     total = float(np.sum(lengths))
@@ -187,7 +195,10 @@ def solve_cosserat(lengths: Array, case: LoadCase, node_arc: Array, tol: float =
     moment_scale = bend / total  # a moment error of moment_scale bends the tip by about one length
     # initial guess: the straight arm's base moment
     weight = (np.sum(case.cap_mass) + np.sum(case.line_mass * lengths)) * case.gravity
-    m_guess = case.torque + np.cross([0.0, 0.0, total], case.force) + np.cross([0.0, 0.0, 0.5 * total], weight)
+    if base_moment is None:
+        m_guess = case.torque + np.cross([0.0, 0.0, total], case.force) + np.cross([0.0, 0.0, 0.5 * total], weight)
+    else:
+        m_guess = np.array(base_moment, dtype=float)
     tol_rel = tol / total
     iterations = 0
     try:

@@ -10,48 +10,15 @@ import numpy as np
 import pytest
 
 from flop_ros.model import ConfigError, Manipulator, ModuleParams
+from flop_ros.model._kernels import _solve_linear
 from flop_ros.model.constant_curvature import EVALUATIONS_PER_UNKNOWN
-from flop_ros.model.cosserat import MAX_EVALUATIONS
+from flop_ros.model.cosserat import MAX_EVALUATIONS, _Shooter
 from flop_ros.model.statics import MAX_TOTAL_ITERATIONS
+from test.model.statics_rules import assert_valid_or_reported
 
 ALL_METHODS = ('ritz', 'ritz_galerkin', 'cosserat', 'constant_curvature')
 SERIES_METHODS = ('ritz', 'ritz_galerkin')
-#: A frame further than this from SO(3) (max-norm of R^T R - I) is not a rotation.
-ROTATION_ATOL = 1e-4
 TABLE_ONE = ModuleParams.stiff_flop()
-
-
-def reach_bound(arm, pressures, force):
-    """Longest backbone any section load of the case can stretch the arm to [m] (loose, from Eq. 7).
-
-    |v| <= 2 + 4 |f| / min(K_v) under stretch softening (lambda <= 2), 1 + |f| / min(K_v) without,
-    with |f| <= |F| + (whole arm's weight) + the largest pressure force of the module.
-    """
-    weight = float(np.sum(arm.cap_mass) + np.sum(arm.line_mass * arm.lengths)) * float(np.linalg.norm(arm.gravity))
-    p = np.asarray(pressures, dtype=float).reshape(arm.n_modules, 3)
-    total = 0.0
-    for k, module in enumerate(arm.modules):
-        load = float(np.linalg.norm(force)) + weight + module.pressure_area * float(np.sum(np.abs(p[k])))
-        kv = float(np.min(module.linear_stiffness))
-        stretch = 2.0 + 4.0 * load / kv if arm.stretch_softening else 1.0 + load / kv
-        total += module.length * stretch
-    return total * (1.0 + 1e-6)
-
-
-def assert_valid_or_reported(eq, arm, pressures, force=(0.0, 0.0, 0.0)):
-    """Converged implies a valid answer; not converged implies a message saying so."""
-    if not eq.converged:
-        assert eq.message and eq.message != 'converged'
-        return
-    for name in ('q', 'points', 'tangents', 'tip_frame'):
-        assert np.all(np.isfinite(getattr(eq, name))), name
-    assert math.isfinite(eq.residual)
-    rot = eq.tip_frame
-    assert np.max(np.abs(rot.T @ rot - np.eye(3))) <= ROTATION_ATOL
-    assert np.linalg.det(rot) > 0.0
-    polyline = float(np.sum(np.linalg.norm(np.diff(eq.points, axis=0), axis=1)))
-    assert polyline <= reach_bound(arm, pressures, force)
-    assert np.linalg.norm(eq.tip_position) <= reach_bound(arm, pressures, force)
 
 
 # --- class 1: converged=True with a non-finite result --------------------------------------------
@@ -61,6 +28,14 @@ def test_huge_pressure_without_softening_is_reported_not_a_nan_success(method):
     eq = arm.solve_static([1e300, 0.0, 0.0], method=method)
     assert not eq.converged
     assert eq.message
+
+
+@pytest.mark.parametrize('method', ALL_METHODS)
+def test_a_failed_solve_reports_nan_orientation_instead_of_raising(method):
+    eq = Manipulator([TABLE_ONE]).solve_static([1e300, 0.0, 0.0], method=method)
+    assert not eq.converged
+    assert np.all(np.isnan(eq.tip_orientation)) or np.all(np.isfinite(eq.tip_orientation))
+    assert eq.backbone(5).shape == (5, 3)
 
 
 # --- class 2: converged=True with impossible geometry ----------------------------------------------
@@ -124,6 +99,16 @@ def test_twisting_tip_torque_leaves_the_backbone_straight_or_is_reported(method,
     np.testing.assert_allclose(eq.tip_frame, [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], atol=1e-6)
 
 
+def test_cosserat_shooting_from_an_overflowed_base_moment_reports_instead_of_raising():
+    # found by test_properties_statics (a 10 N m torque on a stiff, heavy-capped module over a Table I
+    # one): a Newton iterate of the base moment overflowed to inf and solve_ivp raised ValueError
+    arm = Manipulator([TABLE_ONE])
+    shooter = _Shooter(arm.lengths, arm.load_case([0.0, 0.0, 0.0]), MAX_EVALUATIONS)
+    state, _ = shooter.integrate(np.array([np.inf, 0.0, 0.0]), 1.0)
+    assert np.all(np.isnan(state))
+    assert 'non-finite' in shooter.failure
+
+
 # --- class 4: bounded time -------------------------------------------------------------------------
 #: A one-metre, very soft arm under gravity across it: the longest work found for each method.
 WORST_MODULE = ModuleParams.stiff_flop(length=1.0, youngs_modulus=1e3)
@@ -137,7 +122,7 @@ def test_the_costliest_accepted_arm_finishes_within_its_iteration_budget(method)
     if method == 'cosserat':
         assert int(eq.extras['evaluations']) <= MAX_EVALUATIONS
     elif method == 'constant_curvature':
-        assert eq.iterations <= EVALUATIONS_PER_UNKNOWN * (6 * arm.n_modules + 1) + 1
+        assert eq.iterations <= (EVALUATIONS_PER_UNKNOWN + 1) * (6 * arm.n_modules + 1)  # + one difference Jacobian
     else:
         assert eq.iterations <= MAX_TOTAL_ITERATIONS
 
@@ -207,3 +192,16 @@ def test_every_input_form_gives_bit_identical_results(method, n_modules):
     first = next(iter(results.values()))
     for key, value in results.items():
         assert np.array_equal(value, first), key
+
+
+# --- the compiled linear solve that replaced LAPACK inside the Newton loop -------------------------
+def test_newton_linear_solve_matches_numpy_and_refuses_a_singular_matrix():
+    rng = np.random.default_rng(3)
+    jac, r = rng.normal(size=(12, 12)), rng.normal(size=12)
+    step, lu = np.empty(12), np.empty((12, 12))
+    assert _solve_linear(jac, r, lu, step)
+    np.testing.assert_allclose(step, np.linalg.solve(jac, -r), rtol=1e-10)
+    jac[:, 4] = 0.0  # exactly singular: a zero pivot
+    assert not _solve_linear(jac, r, lu, step)
+    jac[3, 3] = np.nan
+    assert not _solve_linear(jac, r, lu, step)
