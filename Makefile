@@ -8,14 +8,15 @@ STAMP := $(VENV)/.installed
 # Keep every ROS participant on loopback, on a domain of its own.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
-# numba's cache tracks each file's own source, not the compiled functions it calls from other files:
-# key the cache by the model sources so that an edit anywhere in flop_ros/model recompiles everything
-MODEL_HASH := $(shell cat $(CURDIR)/flop_ros/model/*.py | sha1sum | cut -c1-12)
-export NUMBA_CACHE_DIR ?= $(CURDIR)/.venv/numba_cache/$(MODEL_HASH)
+# numba's cache: flop_ros chooses it itself (flop_ros/model/_cache.py: NUMBA_CACHE_DIR if set, else
+# ~/.cache/flop_ros/numba/<hash of the model sources>); flop_warmup fills it once per version of the
+# model sources, so that `make test` and `make demo` never compile twice
+MODEL_HASH := $(shell find $(CURDIR)/flop_ros/model -name '*.py' | sort | xargs cat | sha1sum | cut -c1-12)
+WARM_STAMP := $(VENV)/.warm-$(MODEL_HASH)
 
 .PHONY: venv test lint typecheck unit demo bench clean
 
-venv: $(STAMP)
+venv: $(STAMP) $(WARM_STAMP)
 
 $(STAMP): requirements-dev.txt setup.py
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "make: $(PYTHON) not found (set PYTHON=...)"; exit 1; }
@@ -23,6 +24,11 @@ $(STAMP): requirements-dev.txt setup.py
 	$(BIN)/python -m pip install -q -r requirements-dev.txt 2>&1 | { grep -v 'is ignored: it is neither' || true; }
 	$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e . 2>&1 | { grep -v 'is ignored: it is neither' || true; }
 	touch $(STAMP)
+
+$(WARM_STAMP): $(STAMP)
+	$(BIN)/flop_warmup
+	rm -f $(VENV)/.warm-*
+	touch $(WARM_STAMP)
 
 lint: venv
 	$(BIN)/ruff check flop_ros msg_bridges test bench

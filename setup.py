@@ -42,6 +42,7 @@ setup(
     entry_points={
         'console_scripts': [
             'flop_demo = flop_ros.demo:main',
+            'flop_warmup = flop_ros.warmup:main',
         ],
     },
 )

@@ -1,9 +1,10 @@
 """Dynamics benchmark: cost of the Ritz EOM, real-time factor of the 1 ms driver step, linearised modes.
 
-- EOM evaluation: one call of the compiled kernel on the packed model (`_packed.evaluate`, M, Q and C
-  in one pass, what the steppers call) from Python with preallocated outputs, i.e. including numba's
-  dispatch; time.perf_counter over CALLS calls after a warm-up, median of REPEATS such blocks.
-  Also the same calls from a compiled loop: the arithmetic alone, as the steppers see it. Both the
+- EOM evaluation: one evaluation of the packed model (`_packed.evaluate_kirchhoff` / `evaluate_sheared`,
+  M, Q and C in one pass, what the steppers call) by a compiled call from Python with preallocated
+  outputs, i.e. including numba's dispatch; time.perf_counter over CALLS calls after a warm-up, median
+  of REPEATS such blocks. Also the same evaluations in a compiled loop: the arithmetic alone, as the
+  steppers see it. Both the
   positions-only (paper) model and the sheared one (shear and twist coordinates, `shear=True`).
 - Real-time factor: `RitzDynamics.step` (the production ROS2 Rosenbrock-W and the linearly implicit
   Euler, dt = 1 ms, input validation included) over a 2 s pressure step from the straight arm at
@@ -50,9 +51,15 @@ def _robot(n_modules: int) -> Manipulator:
 
 
 @njit(cache=True)
-def _eom_loop(n, model, n_mod, n_g, q, v, loads, softening, law, want_matrices, m, f, c):  # type: ignore[no-untyped-def]
+def _eom_loop_kirchhoff(n, model, n_mod, n_g, q, v, loads, softening, law, want_matrices, m, f, c):  # type: ignore[no-untyped-def]
     for _ in range(n):
-        _packed.evaluate(model, n_mod, n_g, q, v, loads, softening, law, want_matrices, m, f, c)
+        _packed.evaluate_kirchhoff(model, n_mod, n_g, q, v, loads, softening, law, want_matrices, m, f, c)
+
+
+@njit(cache=True)
+def _eom_loop_sheared(n, model, n_mod, n_g, q, v, loads, softening, law, want_matrices, m, f, c):  # type: ignore[no-untyped-def]
+    for _ in range(n):
+        _packed.evaluate_sheared(model, n_mod, n_g, q, v, loads, softening, law, want_matrices, m, f, c)
 
 
 def eom_time(n_modules: int, points: int, shear: bool = False) -> tuple[float, float, int]:
@@ -65,18 +72,17 @@ def eom_time(n_modules: int, points: int, shear: bool = False) -> tuple[float, f
     n_q, n_g = system.n_q, system.weights.shape[1]
     args = (system.model, n_modules, n_g, q, v, loads, system.softening, system.law, MASS_AND_DAMPING,
             np.empty((n_q, n_q)), np.empty(n_q), np.empty((n_q, n_q)))
-    evaluate = _packed.evaluate
-    evaluate(*args)
-    _eom_loop(1, *args)
+    loop = _eom_loop_sheared if shear else _eom_loop_kirchhoff
+    loop(1, *args)
     calls = CALLS if not shear else CALLS // 10
     times, inner = [], []
     for _ in range(REPEATS):
         t0 = time.perf_counter()
         for _ in range(calls):
-            evaluate(*args)
+            loop(1, *args)
         times.append((time.perf_counter() - t0) / calls)
         t0 = time.perf_counter()
-        _eom_loop(calls, *args)
+        loop(calls, *args)
         inner.append((time.perf_counter() - t0) / calls)
     return float(np.median(times)), float(np.median(inner)), n_q
 
@@ -106,7 +112,7 @@ ACCURACY_T = 0.3
 
 def step_response(n_modules: int, method: str, dt: float) -> Array:
     """Tip positions [m] every dt after a 100 kPa step on input 1 of every module, from rest, shape (T, 3)."""
-    dyn = RitzDynamics(_robot(n_modules), 3, method=method)  # type: ignore[arg-type]
+    dyn = RitzDynamics(_robot(n_modules), 3, method=method, max_substep=None)  # type: ignore[arg-type]
     dyn.reset(dyn.equilibrium(np.zeros(3 * n_modules)).q)
     pressures = np.tile([100e3, 0.0, 0.0], n_modules)
     tips = []
@@ -239,7 +245,7 @@ def run() -> None:
     print(f'\nAccuracy at dt = 1 ms: largest tip deviation from RK4 (dt = 10 us) in the first {ACCURACY_T:g} s '
           'after a 100 kPa step on input 1 (3 points)')
     for n in (1, 2):
-        reference = step_response(n, 'rk4', 1e-5)[::100]
+        reference = step_response(n, 'rk4', 1e-5)[99::100]  # at the times of the 1 ms steps
         for method in ('rosenbrock2', 'implicit_euler'):
             deviation = np.max(np.linalg.norm(step_response(n, method, DT) - reference, axis=1))
             print(f'  {n} module(s) {method:>14s}: {deviation * 1e3:7.3f} mm')

@@ -1,5 +1,6 @@
 """The STIFF-FLOP reduced-order model: plain numpy/scipy/numba, no ROS."""
 
+from flop_ros.model import _cache  # noqa: F401  (first: numba's cache directory, before any kernel is decorated)
 from flop_ros.model.dynamics import DynamicsError, RitzDynamics, RitzSystem, Trajectory
 from flop_ros.model.errors import ConfigError, FlopError, StaticSolveError
 from flop_ros.model.manipulator import STATIC_METHODS, Manipulator

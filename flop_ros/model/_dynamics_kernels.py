@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 from numpy.lib.stride_tricks import as_strided
 
 # status codes
@@ -58,6 +58,12 @@ N_COEF = 14
 
 #: 1 + t_z below which a module's tangent has turned back on its base axis (shortest arc undefined)
 _FRAME_EPS = 1e-9
+
+#: float64 arrays of any layout (C arrays and the strided views of the steppers both convert to them)
+A1, A2, A3, A4 = (types.Array(types.float64, ndim, 'A') for ndim in (1, 2, 3, 4))
+#: the one signature `eom` is compiled for (`flop_ros.model._packed.prepare_kernel`)
+EOM_SIGNATURE = types.int64(A1, A1, A1, A4, A2, A2, A2, A1, types.boolean, types.int64, types.int64, types.boolean,
+                            A2, A1, A2, A3, A4)
 
 
 @njit(cache=True)

@@ -32,9 +32,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 from flop_ros.model._dynamics_kernels import (
+    A1,
+    A2,
+    A3,
+    A4,
     CU,
     CV,
     EA,
@@ -47,6 +51,10 @@ from flop_ros.model._dynamics_kernels import (
     SJ,
     SOFTENING_LIMIT,
 )
+
+#: the one signature `eom` is compiled for (`flop_ros.model._packed.prepare_kernel`)
+EOM_SIGNATURE = types.int64(A1, A1, A1, A4, A4, A3, A4, A4, A2, A2, A2, A1, A2, types.boolean, types.int64,
+                            types.boolean, A2, A1, A2, A3, A1)
 
 GA = N_COEF  #: G a_c [N]
 GJ = N_COEF + 1  #: G J_polar [N m^2]

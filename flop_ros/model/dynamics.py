@@ -49,6 +49,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
@@ -56,7 +57,13 @@ from flop_ros.model import _dynamics_kernels as _k
 from flop_ros.model import _packed
 from flop_ros.model import _shear_kernels as _s
 from flop_ros.model.errors import ConfigError, FlopError
-from flop_ros.model.integrators import compiled_stepper, sim_views, simulator_buffer
+from flop_ros.model.integrators import (
+    DRIVER_MAX_SUBSTEP,
+    MAX_SUBSTEPS,
+    compiled_stepper,
+    sim_views,
+    simulator_buffer,
+)
 from flop_ros.model.kinematics import quaternion_from_matrix
 from flop_ros.model.series import Series
 from flop_ros.model.validation import as_vector3, check_points_per_module, is_integer, positive_seconds
@@ -91,8 +98,8 @@ _OK = _k.OK
 _EXACT_GAUSS = 8
 
 
-@njit(cache=True)
-def _force_and_inputs_kernel(model, n_mod, n_g, q, v, softening, law, m_out, q0_out, b_out):  # type: ignore[no-untyped-def]
+@register_jitable
+def _force_and_inputs(evaluate, model, n_mod, n_g, q, v, softening, law, m_out, q0_out, b_out):  # type: ignore[no-untyped-def]
     """`RitzSystem.force_and_inputs` in one compiled call: M, Q0 at zero loads, then B column by column.
 
     Q is linear in the loads, so column j is Q(e_j) - Q0; in the Kirchhoff model the tip force enters
@@ -103,7 +110,7 @@ def _force_and_inputs_kernel(model, n_mod, n_g, q, v, softening, law, m_out, q0_
     n_loads = b_out.shape[1]
     loads = np.zeros(n_loads)
     c_scratch = np.empty((n_q, n_q))
-    status = _packed.evaluate(model, n_mod, n_g, q, v, loads, softening, law, _k.MASS, m_out, q0_out, c_scratch)
+    status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, _k.MASS, m_out, q0_out, c_scratch)
     if status != _k.OK:
         return status
     f_j = np.empty(n_q)
@@ -114,14 +121,23 @@ def _force_and_inputs_kernel(model, n_mod, n_g, q, v, softening, law, m_out, q0_
             b_out[n_q - 3 + j, j] = 1.0
             continue
         loads[j] = 1.0
-        status = _packed.evaluate(model, n_mod, n_g, q, v, loads, softening, law, _k.FORCE_ONLY, m_out, f_j,
-                                  c_scratch)
+        status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, _k.FORCE_ONLY, m_out, f_j, c_scratch)
         loads[j] = 0.0
         if status != _k.OK:
             return status
         for i in range(n_q):
             b_out[i, j] = f_j[i] - q0_out[i]
     return _k.OK
+
+
+@njit(cache=True)
+def _force_and_inputs_kirchhoff(model, n_mod, n_g, q, v, softening, law, m_out, q0_out, b_out):  # type: ignore[no-untyped-def]
+    return _force_and_inputs(_packed.evaluate_kirchhoff, model, n_mod, n_g, q, v, softening, law, m_out, q0_out, b_out)  # type: ignore[no-untyped-call]
+
+
+@njit(cache=True)
+def _force_and_inputs_sheared(model, n_mod, n_g, q, v, softening, law, m_out, q0_out, b_out):  # type: ignore[no-untyped-def]
+    return _force_and_inputs(_packed.evaluate_sheared, model, n_mod, n_g, q, v, softening, law, m_out, q0_out, b_out)  # type: ignore[no-untyped-call]
 
 
 class DynamicsError(FlopError, RuntimeError):
@@ -399,6 +415,11 @@ class RitzSystem:
             self.model = _packed.pack(_packed.KIRCHHOFF, 0, 0, gauss_points, self.softening, self.law, self.coef,
                                       self.basis, self.weights, self.mass_t, self.gravity_force)
         self.fd_step = 1e-7 * float(np.sum(robot.lengths))
+        #: the packed model's kind, and its compiled entry points (only this kind's kernel is compiled)
+        self.kind = _packed.SHEARED if shear else _packed.KIRCHHOFF
+        self._stiffness_kernel = _packed.stiffness_sheared if shear else _packed.stiffness_kirchhoff
+        self._force_and_inputs_kernel = _force_and_inputs_sheared if shear else _force_and_inputs_kirchhoff
+        _packed.prepare_kernel(self.kind)
         self._backbone_maps: dict[int, Array] = {}
 
     def state_names(self) -> list[str]:
@@ -541,8 +562,8 @@ class RitzSystem:
         q_arr, v_arr = self.validated_state(q, 'q'), self.validated_state(v, 'v')
         n_q, n_loads = self.n_q, 6 + 3 * self.n_modules
         m, q0, b_mat = np.empty((n_q, n_q)), np.empty(n_q), np.empty((n_q, n_loads))
-        status = _force_and_inputs_kernel(self._model_for(gravity_scale), self.n_modules, self.weights.shape[1], q_arr,
-                                          v_arr, self.softening, self.law, m, q0, b_mat)
+        status = self._force_and_inputs_kernel(self._model_for(gravity_scale), self.n_modules, self.weights.shape[1],
+                                               q_arr, v_arr, self.softening, self.law, m, q0, b_mat)
         if status != _k.OK:
             raise DynamicsError(STATUS_MESSAGES[status])
         return m, q0, b_mat
@@ -558,8 +579,8 @@ class RitzSystem:
         loads = self.validated_loads(loads)
         base = self.evaluate(q_arr, v_arr, loads, gravity_scale).force
         jac = np.empty((self.n_q, self.n_q))
-        status = _packed.stiffness(self._model_for(gravity_scale), self.n_modules, self.weights.shape[1], q_arr, v_arr,
-                                   loads, self.softening, self.law, base, self.fd_step, jac)
+        status = self._stiffness_kernel(self._model_for(gravity_scale), self.n_modules, self.weights.shape[1], q_arr,
+                                        v_arr, loads, self.softening, self.law, base, self.fd_step, jac)
         if status != _k.OK:
             raise DynamicsError(STATUS_MESSAGES[status])
         return jac
@@ -639,7 +660,10 @@ class RitzDynamics:
         damping: 'lumped' (c = mu l, default) or 'distributed' (c = mu per metre), see the module docstring.
         shear: add shear and twist coordinates (`_shear_kernels`); False is the paper's positions-only form.
         shear_nodes, twist_degree: shear nodes and twist polynomial degree per module (sheared model).
-        jacobian_every: the implicit steppers refresh dQ/dq (finite differences) after this many steps...
+        max_substep: the longest internal step [s]: step(dt) takes ceil(dt / max_substep) equal substeps
+            (default DRIVER_MAX_SUBSTEP = 0.5 ms, driver-grade accuracy at a 1 ms period, see
+            `flop_ros.model.integrators`); None takes dt in one step.
+        jacobian_every: the implicit steppers refresh dQ/dq (finite differences) after this many (sub)steps...
         jacobian_move: ...or when a node has moved by more than this since [m].
 
     Attributes:
@@ -655,7 +679,7 @@ class RitzDynamics:
     def __init__(self, robot: Manipulator, points_per_module: int = 3, method: Method = 'rosenbrock2',
                  axial_law: AxialLaw = 'linear', gauss_points: int | None = None, damping: Damping = 'lumped',
                  jacobian_every: int = 100, jacobian_move: float = 6e-3, shear: bool = False, shear_nodes: int = 1,
-                 twist_degree: int = 2) -> None:
+                 twist_degree: int = 2, max_substep: float | None = DRIVER_MAX_SUBSTEP) -> None:
         if method not in METHODS:
             msg = f'`method` must be one of {METHODS}, got {method!r}'
             raise ConfigError(msg)
@@ -665,6 +689,9 @@ class RitzDynamics:
         if isinstance(jacobian_move, bool) or not (isinstance(jacobian_move, (int, float)) and jacobian_move > 0.0):
             msg = f'`jacobian_move` must be a positive length [m], got {jacobian_move!r}'
             raise ConfigError(msg)
+        if max_substep is not None:
+            max_substep = positive_seconds(max_substep, 'max_substep')
+        self.max_substep = max_substep
         self.system = RitzSystem(robot, points_per_module, axial_law, gauss_points, damping, shear, shear_nodes,
                                  twist_degree)
         self.method = method
@@ -674,9 +701,9 @@ class RitzDynamics:
         # state, tip load, Jacobian state, scratch and model in one buffer (numba's dispatch costs per
         # argument); the views below write into it
         self._sim = simulator_buffer(sys.model, sys.n_q, 3 * sys.n_modules, self.jacobian_every, self.jacobian_move,
-                                     sys.fd_step)
+                                     sys.fd_step, max_substep)
         self._y, self._force, self._torque, self._work, _, _ = sim_views(self._sim)
-        self._stepper = compiled_stepper(method)
+        self._stepper = compiled_stepper(method, sys.kind)
         self._flat_shape, self._grid_shape = (3 * sys.n_modules,), (sys.n_modules, 3)
         self._p_input = np.zeros(3 * sys.n_modules)  # pressures converted from another form (see _pressure_input)
         self._p_grid = self._p_input.reshape(self._grid_shape)
@@ -763,8 +790,12 @@ class RitzDynamics:
         if status == _OK:
             self.t += h
             return
-        if status == _k.BAD_INPUT:  # the stepper checks h and finiteness: name the argument
+        if status == _k.BAD_INPUT:  # the stepper checks h, the substep count and finiteness: name the argument
             positive_seconds(h, 'dt')
+            if self.max_substep is not None and not h <= MAX_SUBSTEPS * self.max_substep:
+                msg = (f'`dt` = {h:g} s would take more than {MAX_SUBSTEPS} substeps of max_substep = '
+                       f'{self.max_substep:g} s')
+                raise ConfigError(msg)
             self.system.pressures_vector(pressures)
             as_vector3(tip_force, 'tip_force')
             as_vector3(tip_torque, 'tip_torque')
@@ -936,7 +967,8 @@ class RitzDynamics:
 def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: Input = _ZERO3,
              tip_torque: Input = _ZERO3, dt: float = 1e-3, q0: ArrayLike | None = None,
              v0: ArrayLike | None = None, method: Method = 'rosenbrock2', points_per_module: int = 3,
-             axial_law: AxialLaw = 'linear', damping: Damping = 'lumped', shear: bool = False) -> Trajectory:
+             axial_law: AxialLaw = 'linear', damping: Damping = 'lumped', shear: bool = False,
+             max_substep: float | None = DRIVER_MAX_SUBSTEP) -> Trajectory:
     """Simulate the Ritz dynamics for `duration` seconds (DESIGN.md section 3, Manipulator.simulate).
 
     Inputs may be constants or functions of t [s]; each is sampled at the start of every step and
@@ -957,6 +989,7 @@ def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: I
         axial_law: 'linear' or 'neo_hookean'.
         damping: 'lumped' or 'distributed' (see the module docstring).
         shear: the sheared model (shear and twist coordinates appended to q, see `_shear_kernels`).
+        max_substep: the longest internal step [s] (`RitzDynamics`); None steps by dt exactly.
 
     Returns:
         The trajectory at t = 0 and after every step; status 'failed' ends it at the last good state.
@@ -971,7 +1004,8 @@ def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: I
         msg = (f'`duration` / `dt` = {duration:g} s / {dt:g} s would take {n_steps} steps; simulate() takes at most '
                f'{MAX_SIMULATE_STEPS} (step a RitzDynamics yourself for longer runs)')
         raise ConfigError(msg)
-    dyn = RitzDynamics(robot, points_per_module, method, axial_law, damping=damping, shear=shear)
+    dyn = RitzDynamics(robot, points_per_module, method, axial_law, damping=damping, shear=shear,
+                       max_substep=max_substep)
     system = dyn.system
     inputs = (pressures, tip_force, tip_torque)
     constant = not any(callable(value) for value in inputs)

@@ -15,16 +15,21 @@
   46 Hz axial mode that implicit Euler damps out at 1 ms (time constant ~25 ms instead of ~34 s)
   while the stiff modes stay stable. Its stability function has R(inf) = (2 g^2 - 4 g + 1)/(2 g^2),
   zero (L-stable) for both roots g = 1 +- 1/sqrt 2, and it is A-stable for g >= 1/4. Verwer et al.
-  take 1 + 1/sqrt 2 for positivity; we take g = 1 - 1/sqrt 2, whose error constant is smaller: the
-  peak tip deviation from fine RK4 after a 100 kPa step drops from 1.72 to 0.56 mm (one module, 1 ms,
-  bench/dynamics.py).
+  take 1 + 1/sqrt 2 for positivity; we take g = 1 - 1/sqrt 2, whose error constant is smaller.
+  Driver-grade accuracy comes from substeps (`substepped`): the simulator splits a step of dt into
+  ceil(dt / max_substep) equal steps; the default max_substep = 0.5 ms (DRIVER_MAX_SUBSTEP) keeps the
+  peak tip deviation from fine RK4 after a 100 kPa step at 1 ms within 0.15 mm (one module, 3 points:
+  0.35 mm with one ROS2 step, 0.14 mm with two; bench/dynamics.py prints the table).
 - `rk4_step`: classical fixed-step RK4, for reference (stable for dt <~ 2.7 ms at 3 points and
   lumped damping, 0.3 ms with distributed damping, one module; less with more points or modules).
 
-The steppers take (sim, h, pressures): the simulator buffer (`simulator_buffer`, `sim_views`) holds
-the state, the tip load, the Jacobian state, scratch (no allocation per step) and the packed model.
-Inputs are held constant over a step (zero-order hold, as the driver does). A step that fails
-(status != OK) leaves y untouched.
+The compiled entry points (`compiled_stepper`: one per method and model kind, e.g.
+`rosenbrock2_kirchhoff`) take (sim, h, pressures): the simulator buffer (`simulator_buffer`,
+`sim_views`) holds the state, the tip load, the Jacobian state, the substep length, scratch (no
+allocation per step) and the packed model. Inputs are held constant over a step (zero-order hold, as
+the driver does). A step that fails (status != OK) leaves y untouched. The steppers themselves are
+kind-generic: they take the kind's `evaluate` (`flop_ros.model._packed`) as their first argument and
+are specialised inside each entry point, so an entry point contains one kernel only.
 """
 
 from __future__ import annotations
@@ -34,8 +39,10 @@ from collections.abc import Callable
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 from numpy.typing import NDArray
 
+from flop_ros.model import _cache
 from flop_ros.model._dynamics_kernels import (
     BAD_INPUT,
     MASS,
@@ -54,11 +61,15 @@ from flop_ros.model._dynamics_kernels import (
     view3,
 )
 from flop_ros.model._packed import (
+    KIRCHHOFF,
+    SHEARED,
     coefficients,
     dimensions,
-    evaluate,
+    evaluate_kirchhoff,
+    evaluate_sheared,
+    forward_difference_stiffness,
     node_count,
-    stiffness,
+    prepare_kernel,
     stretch_ok,
 )
 
@@ -66,8 +77,13 @@ Array = NDArray[np.float64]
 
 
 #: the simulator buffer `sim`, the array a stepper takes besides h and the pressures (each array
-#: argument costs ~0.2 us of numba dispatch): [n_q, n_in, y (2 n_q), force (3), torque (3), work, scratch, model]
-SIM_HEADER = 2
+#: argument costs ~0.2 us of numba dispatch):
+#: [n_q, n_in, max_substep, y (2 n_q), force (3), torque (3), work, scratch, model]
+SIM_HEADER = 3
+#: the substep length the driver uses [s] (see the module docstring)
+DRIVER_MAX_SUBSTEP = 5e-4
+#: the most substeps one step may take (a longer dt is refused: every step ends in bounded time)
+MAX_SUBSTEPS = 10_000
 #: every stepper's one compiled signature, (sim, h, pressures) -> status (see `compiled_stepper`)
 STEP_SIGNATURE = 'int64(float64[::1], float64, float64[::1])'
 
@@ -78,18 +94,20 @@ def work_size(n_q: int) -> int:
 
 
 def scratch_size(n_q: int, n_in: int) -> int:
-    """Length of the steppers' scratch in `sim`: 4 matrices and 12 vectors of n_q, and the loads."""
-    return 4 * n_q * n_q + 12 * n_q + 6 + n_in
+    """Length of the steppers' scratch in `sim`: 4 matrices, 12 vectors of n_q, the loads, the state before substeps."""
+    return 4 * n_q * n_q + 12 * n_q + 6 + n_in + 2 * n_q
 
 
-def simulator_buffer(model: Array, n_q: int, n_in: int, every: int, move_tol: float, fd_step: float) -> Array:
+def simulator_buffer(model: Array, n_q: int, n_in: int, every: int, move_tol: float, fd_step: float,
+                     max_substep: float | None) -> Array:
     """A zeroed simulator buffer for `model` with n_q coordinates and n_in pressure inputs.
 
-    The Jacobian refresh policy of `stepper_work` (every [steps], move_tol [m], fd_step [m]) is stored
-    in it. Read and write its parts through the views of `sim_views`.
+    The Jacobian refresh policy of `stepper_work` (every [steps], move_tol [m], fd_step [m]) and the
+    longest substep [s] (None: a step is never split) are stored in it. Read and write its parts
+    through the views of `sim_views`.
     """
     sim = np.zeros(SIM_HEADER + 2 * n_q + 6 + work_size(n_q) + scratch_size(n_q, n_in) + model.shape[0])
-    sim[0], sim[1] = n_q, n_in
+    sim[0], sim[1], sim[2] = n_q, n_in, 0.0 if max_substep is None else max_substep
     sim[sim.shape[0] - model.shape[0]:] = model
     _, _, _, work, _, _ = sim_views(sim)
     work[:3] = every, move_tol, fd_step
@@ -112,7 +130,7 @@ def sim_views(sim):  # type: ignore[no-untyped-def]
     n_work = 4 + n_q + n_q * n_q
     work = sim[o:o + n_work]
     o += n_work
-    n_scratch = 4 * n_q * n_q + 12 * n_q + 6 + n_in
+    n_scratch = 4 * n_q * n_q + 12 * n_q + 6 + n_in + 2 * n_q
     return y, force, torque, work, sim[o:o + n_scratch], sim[o + n_scratch:]
 
 
@@ -168,8 +186,8 @@ def _accept(q, v, q_new, v_new, model, n_mod, n_g, softening, law, jac_info):  #
     return OK
 
 
-@njit(cache=True)
-def _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,  # type: ignore[no-untyped-def]
+@register_jitable
+def _eom_and_stiffness(evaluate, model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,  # type: ignore[no-untyped-def]
                        move_tol, fd_step):
     """M, Q, C at the start of a step (into m, f, c) and a refreshed K = dQ/dq (into jac).
 
@@ -188,7 +206,8 @@ def _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, 
                 break
     if not refresh:
         return OK
-    status = stiffness(model, n_mod, n_g, q, v, loads, softening, law, f, fd_step, jac)
+    status = forward_difference_stiffness(evaluate, model, n_mod, n_g, q, v, loads, softening, law, f,  # type: ignore[no-untyped-call]
+                                          fd_step, jac)
     if status != OK:
         return status
     jac_info[0] = 0.0
@@ -228,8 +247,8 @@ def _w_solve(a, piv, jac, g, rq, rv, out_q, out_v):  # type: ignore[no-untyped-d
 ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
 
-@njit(cache=True)
-def _acceleration(model, n_mod, n_g, q, v, loads, softening, law, m, c, out):  # type: ignore[no-untyped-def]
+@register_jitable
+def _acceleration(evaluate, model, n_mod, n_g, q, v, loads, softening, law, m, c, out):  # type: ignore[no-untyped-def]
     """Set out = M(q)^-1 Q(q, v) (m and c are scratch); returns a status code."""
     status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, MASS, m, out, c)
     if status != OK:
@@ -239,8 +258,8 @@ def _acceleration(model, n_mod, n_g, q, v, loads, softening, law, m, c, out):  #
     return OK
 
 
-@njit(cache=True)
-def implicit_euler_step(sim, h, pressures):  # type: ignore[no-untyped-def]
+@register_jitable
+def implicit_euler_step(evaluate, sim, h, pressures):  # type: ignore[no-untyped-def]
     """One linearly implicit Euler step of size h [s] on the state of `sim`, in place.
 
     Args:
@@ -261,8 +280,8 @@ def implicit_euler_step(sim, h, pressures):  # type: ignore[no-untyped-def]
     f, rhs, q_new, piv = vecs[0], vecs[1], vecs[2], vecs[3]
     q = y[:n_q]
     v = y[n_q:]
-    status = _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,
-                                move_tol, fd_step)
+    status = _eom_and_stiffness(evaluate, model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info,  # type: ignore[no-untyped-call]
+                                every, move_tol, fd_step)
     if status != OK:
         return status
     # (M + h C - h^2 K) dv = h (Q + h K v)
@@ -281,8 +300,8 @@ def implicit_euler_step(sim, h, pressures):  # type: ignore[no-untyped-def]
     return _accept(q, v, q_new, rhs, model, n_mod, n_g, softening, law, jac_info)
 
 
-@njit(cache=True)
-def rosenbrock2_step(sim, h, pressures):  # type: ignore[no-untyped-def]
+@register_jitable
+def rosenbrock2_step(evaluate, sim, h, pressures):  # type: ignore[no-untyped-def]
     """One ROS2 (Rosenbrock-W, order 2) step of size h [s] on the state of `sim`, in place.
 
     (I - gamma h W) k1 = F(y_n);  (I - gamma h W) k2 = F(y_n + h k1) - 2 k1;
@@ -299,8 +318,8 @@ def rosenbrock2_step(sim, h, pressures):  # type: ignore[no-untyped-def]
     rq, rv, k2q, k2v, piv = vecs[6], vecs[7], vecs[8], vecs[9], vecs[10]
     q = y[:n_q]
     v = y[n_q:]
-    status = _eom_and_stiffness(model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info, every,
-                                move_tol, fd_step)
+    status = _eom_and_stiffness(evaluate, model, n_mod, n_g, q, v, loads, softening, law, m, f, c, jac, jac_info,  # type: ignore[no-untyped-call]
+                                every, move_tol, fd_step)
     if status != OK:
         return status
     g = ROS2_GAMMA * h
@@ -311,7 +330,7 @@ def rosenbrock2_step(sim, h, pressures):  # type: ignore[no-untyped-def]
         q_s[i] = q[i] + h * k1q[i]
         v_s[i] = v[i] + h * k1v[i]
     # (a stage stretch beyond the softening limit fails in the EOM itself: no separate check)
-    status = _acceleration(model, n_mod, n_g, q_s, v_s, loads, softening, law, m2, c, a_s)
+    status = _acceleration(evaluate, model, n_mod, n_g, q_s, v_s, loads, softening, law, m2, c, a_s)  # type: ignore[no-untyped-call]
     if status != OK:
         return status
     # second right-hand side F(y*) - 2 k1, its v part premultiplied by M(y_n)
@@ -329,8 +348,8 @@ def rosenbrock2_step(sim, h, pressures):  # type: ignore[no-untyped-def]
     return _accept(q, v, q_s, v_s, model, n_mod, n_g, softening, law, jac_info)
 
 
-@njit(cache=True)
-def rk4_step(sim, h, pressures):  # type: ignore[no-untyped-def]
+@register_jitable
+def rk4_step(evaluate, sim, h, pressures):  # type: ignore[no-untyped-def]
     """One classical RK4 step of size h [s] on the state of `sim`, in place; returns a status.
 
     Arguments as for `implicit_euler_step` (the Jacobian state is not used).
@@ -351,7 +370,7 @@ def rk4_step(sim, h, pressures):  # type: ignore[no-untyped-def]
             for i in range(n_q):
                 qs[i] += frac * dq[stage - 1, i]
                 vs[i] += frac * dv[stage - 1, i]
-        status = _acceleration(model, n_mod, n_g, qs, vs, loads, softening, law, m, c, dv[stage])
+        status = _acceleration(evaluate, model, n_mod, n_g, qs, vs, loads, softening, law, m, c, dv[stage])  # type: ignore[no-untyped-call]
         if status != OK:
             return status
         for i in range(n_q):
@@ -369,19 +388,92 @@ def rk4_step(sim, h, pressures):  # type: ignore[no-untyped-def]
     return OK
 
 
-_STEPPERS = {'rosenbrock2': rosenbrock2_step, 'implicit_euler': implicit_euler_step, 'rk4': rk4_step}
+@register_jitable
+def substepped(step, evaluate, sim, h, pressures):  # type: ignore[no-untyped-def]
+    """step(evaluate, sim, h / n, pressures) n = ceil(h / max_substep) times (once without a max_substep).
 
-
-def compiled_stepper(method: str) -> Callable[..., int]:
-    """The stepper of `method` ('rosenbrock2', 'implicit_euler', 'rk4'), compiled for STEP_SIGNATURE only.
-
-    Compiled (or loaded from numba's cache) on first use; further compilation is then disabled, so that
-    arguments of any other type (a list, an int array, a 2-D array) raise TypeError at once instead of
-    compiling a new version: the caller validates and converts those, and passes the driver's float64
-    arrays without a check of its own.
+    A substep that fails restores the state before the first one and returns its status; a step of
+    more than MAX_SUBSTEPS substeps (or a non-finite h) is BAD_INPUT.
     """
-    stepper = _STEPPERS[method]
+    max_substep = sim[2]
+    n_sub = 1
+    if max_substep > 0.0 and h > max_substep:
+        if not h <= MAX_SUBSTEPS * max_substep:
+            return BAD_INPUT
+        n_sub = int(math.ceil(h / max_substep * (1.0 - 1e-12)))
+    if n_sub == 1:
+        return step(evaluate, sim, h, pressures)
+    y, _, _, _, scratch, _ = sim_views(sim)
+    n_y = y.shape[0]
+    start = scratch[scratch.shape[0] - n_y:]
+    for i in range(n_y):
+        start[i] = y[i]
+    h_sub = h / n_sub
+    for _ in range(n_sub):
+        status = step(evaluate, sim, h_sub, pressures)
+        if status != OK:
+            for i in range(n_y):
+                y[i] = start[i]
+            return status
+    return OK
+
+
+# the entry points: one per method and model kind, each compiled for STEP_SIGNATURE only
+@njit(cache=True)
+def rosenbrock2_kirchhoff(sim, h, pressures):  # type: ignore[no-untyped-def]
+    """One ROS2 step of h [s] (substeps) on a positions-only model; returns a status."""
+    return substepped(rosenbrock2_step, evaluate_kirchhoff, sim, h, pressures)  # type: ignore[no-untyped-call]
+
+
+@njit(cache=True)
+def rosenbrock2_sheared(sim, h, pressures):  # type: ignore[no-untyped-def]
+    """One ROS2 step of h [s] (substeps) on a sheared model; returns a status."""
+    return substepped(rosenbrock2_step, evaluate_sheared, sim, h, pressures)  # type: ignore[no-untyped-call]
+
+
+@njit(cache=True)
+def implicit_euler_kirchhoff(sim, h, pressures):  # type: ignore[no-untyped-def]
+    """One linearly implicit Euler step of h [s] (substeps) on a positions-only model; returns a status."""
+    return substepped(implicit_euler_step, evaluate_kirchhoff, sim, h, pressures)  # type: ignore[no-untyped-call]
+
+
+@njit(cache=True)
+def implicit_euler_sheared(sim, h, pressures):  # type: ignore[no-untyped-def]
+    """One linearly implicit Euler step of h [s] (substeps) on a sheared model; returns a status."""
+    return substepped(implicit_euler_step, evaluate_sheared, sim, h, pressures)  # type: ignore[no-untyped-call]
+
+
+@njit(cache=True)
+def rk4_kirchhoff(sim, h, pressures):  # type: ignore[no-untyped-def]
+    """One RK4 step of h [s] (substeps) on a positions-only model; returns a status."""
+    return substepped(rk4_step, evaluate_kirchhoff, sim, h, pressures)  # type: ignore[no-untyped-call]
+
+
+@njit(cache=True)
+def rk4_sheared(sim, h, pressures):  # type: ignore[no-untyped-def]
+    """One RK4 step of h [s] (substeps) on a sheared model; returns a status."""
+    return substepped(rk4_step, evaluate_sheared, sim, h, pressures)  # type: ignore[no-untyped-call]
+
+
+_STEPPERS = {
+    ('rosenbrock2', KIRCHHOFF): rosenbrock2_kirchhoff, ('rosenbrock2', SHEARED): rosenbrock2_sheared,
+    ('implicit_euler', KIRCHHOFF): implicit_euler_kirchhoff, ('implicit_euler', SHEARED): implicit_euler_sheared,
+    ('rk4', KIRCHHOFF): rk4_kirchhoff, ('rk4', SHEARED): rk4_sheared,
+}
+
+
+def compiled_stepper(method: str, kind: int) -> Callable[..., int]:
+    """The entry point of `method` ('rosenbrock2', 'implicit_euler', 'rk4') for a model of `kind`.
+
+    Compiled (or loaded from numba's cache) for STEP_SIGNATURE on first use, after the kind's kernel
+    (`prepare_kernel`); further compilation is then disabled, so that arguments of any other type
+    raise TypeError at once instead of compiling a new version (`RitzDynamics.step` converts every
+    input form to this signature before the call).
+    """
+    stepper = _STEPPERS[method, kind]
     if not stepper.signatures:
-        stepper.compile(STEP_SIGNATURE)
+        prepare_kernel(kind)
+        with _cache.compiling(f'the {method} stepper', 'about 10-20 s on 2 cores'):
+            stepper.compile(STEP_SIGNATURE)
         stepper.disable_compile()
     return stepper

@@ -271,13 +271,39 @@ def test_rosenbrock2_converges_at_second_order():
     assert np.all((ratios > 3.5) & (ratios < 4.6)), ratios  # measured 4.07, 4.15
 
 
+def _step_response_tips(dyn, dt, n_steps, every=1):
+    """Tip positions [m] every `every` steps of dt after a 100 kPa step on input 1 of each module, from rest."""
+    n_modules = dyn.system.n_modules
+    dyn.reset(dyn.equilibrium(np.zeros(3 * n_modules)).q)
+    pressures = np.tile([100 * KPA, 0.0, 0.0], n_modules)
+    tips = []
+    for i in range(n_steps):
+        dyn.step(dt, pressures)
+        if i % every == every - 1:
+            tips.append(dyn.tip_position)
+    return np.array(tips)
+
+
+@pytest.mark.parametrize('n_modules', [1, 2])
+def test_default_stepper_is_driver_grade_at_1ms(n_modules):
+    """The default stepper (ROS2 in 0.5 ms substeps) at a 1 ms period stays within 0.15 mm of fine RK4
+    over the 0.3 s after a 100 kPa step, when the lightly damped 46 Hz axial mode rings; one ROS2 step
+    per period does not (positions-only form, 3 points)."""
+    robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)
+    reference = _step_response_tips(RitzDynamics(robot, method='rk4', max_substep=None), 2e-5, 15000, every=50)
+    deviation = np.max(np.linalg.norm(_step_response_tips(RitzDynamics(robot), 1e-3, 300) - reference, axis=1))
+    assert deviation <= 0.15 * MM  # measured 0.138 mm (one module), 0.073 mm (two)
+    one_step = RitzDynamics(robot, max_substep=None)
+    assert np.max(np.linalg.norm(_step_response_tips(one_step, 1e-3, 300) - reference, axis=1)) > 1.5 * deviation
+
+
 def test_implicit_euler_converges_at_first_order():
     robot = Manipulator([ModuleParams.stiff_flop()])
     q0 = RitzDynamics(robot).equilibrium(np.zeros(3)).q
     pressures = [50 * KPA, 0.0, 0.0]
     reference = simulate(robot, 0.04, pressures, q0=q0, dt=2e-5, method='rk4').q[-1]
-    errors = [np.max(np.abs(simulate(robot, 0.04, pressures, q0=q0, dt=dt, method='implicit_euler').q[-1]
-                            - reference)) for dt in (2e-3, 1e-3, 5e-4, 2.5e-4)]
+    errors = [np.max(np.abs(simulate(robot, 0.04, pressures, q0=q0, dt=dt, method='implicit_euler',
+                                     max_substep=None).q[-1] - reference)) for dt in (2e-3, 1e-3, 5e-4, 2.5e-4)]
     ratios = np.array(errors[:-1]) / np.array(errors[1:])
     assert np.all((ratios > 1.7) & (ratios < 2.3)), ratios  # measured 1.90, 1.84, 1.96
     assert errors[1] < 0.5 * MM
@@ -292,7 +318,7 @@ def test_implicit_methods_stable_at_1ms(n_modules, points, damping, method):
     pressures = np.zeros(3 * n_modules)
     pressures[0], pressures[-2] = 100 * KPA, 60 * KPA
     traj = simulate(robot, 2.0, lambda t: pressures * (t >= 0.1), dt=1e-3, points_per_module=points,
-                    damping=damping, method=method)
+                    damping=damping, method=method, max_substep=None)  # one step per ms: the stiff case
     assert traj.status == 'finished' and traj.t.shape == (2001,)
     assert np.all(np.isfinite(traj.q)) and np.all(np.isfinite(traj.v))
     assert np.max(np.abs(traj.q)) < 0.1 * n_modules and np.max(np.abs(traj.v)) < 1.0
@@ -356,7 +382,7 @@ def test_degenerate_state_fails():
     ({'tip_force': (0.0, 0.0)}, 'tip_force'), ({'tip_force': (0.0, np.nan, 0.0)}, 'tip_force'),
     ({'tip_torque': np.zeros((3, 1))}, 'tip_torque'), ({'tip_torque': (np.inf, 0.0, 0.0)}, 'tip_torque'),
     # float64 arrays and float dt go to the compiled stepper unchecked: it must report them
-    ({'dt': -1e-3}, 'dt'), ({'dt': float('inf')}, 'dt'),
+    ({'dt': -1e-3}, 'dt'), ({'dt': float('inf')}, 'dt'), ({'dt': 10.0}, 'dt'),  # 10 s: > MAX_SUBSTEPS substeps
     ({'pressures': np.array([0.0, 0.0, np.nan, 0.0, 0.0, 0.0])}, 'pressures'),
     ({'tip_force': np.array([0.0, np.nan, 0.0])}, 'tip_force'),
     ({'tip_torque': np.array([0.0, 0.0, -np.inf])}, 'tip_torque'),
