@@ -19,11 +19,18 @@ POINTS_PER_MODULE = (3, 4, 5)
 
 
 def as_float_array(value: ArrayLike, name: str) -> Array:
-    """np.asarray(value, dtype=float), raising ConfigError naming the argument when it is not numeric."""
-    if type(value) is np.ndarray and value.dtype == np.float64:
+    """A C-contiguous float64 array of `value`, raising ConfigError naming the argument when it is not numeric.
+
+    Numbers, sequences of numbers and numeric arrays (any integer or float dtype, any layout) are
+    accepted; strings, booleans, complex numbers and objects are refused.
+    """
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.flags.c_contiguous:
         return value  # the common case, without numpy's conversion machinery
     try:
-        return np.asarray(value, dtype=float)
+        raw = np.asarray(value)
+        if raw.dtype.kind not in 'iuf':
+            raise TypeError
+        return np.ascontiguousarray(raw, dtype=np.float64)
     except (TypeError, ValueError):
         msg = f'`{name}` must be an array of numbers, got {value!r}'
         raise ConfigError(msg) from None
