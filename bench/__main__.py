@@ -6,12 +6,13 @@ import sys
 import time
 from collections.abc import Callable
 
-from bench import control, dynamics, elastica_compare, statics
+from bench import control, core_speed, dynamics, elastica_compare, statics
 
 #: (name, run) in the order they run
 SECTIONS: list[tuple[str, Callable[[], None]]] = [
     ('statics', statics.run),
     ('dynamics', dynamics.run),
+    ('core_speed', core_speed.run),
     ('control', control.run),
     ('elastica', elastica_compare.run_side_by_side),
 ]

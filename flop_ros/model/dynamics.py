@@ -92,6 +92,10 @@ STATUS_MESSAGES = {
 _ZERO3 = (0.0, 0.0, 0.0)
 #: the longest run `simulate` takes (its trajectory is held in memory)
 MAX_SIMULATE_STEPS = 1_000_000
+#: the most Newton iterations per stage `equilibrium` takes
+MAX_NEWTON_ITERATIONS = 1000
+#: the largest stretch of a valid rest state (the softened axial force peaks there; beyond, no section law holds)
+MAX_STRETCH = 2.0
 _F64 = np.dtype(np.float64)
 _OK = _k.OK
 #: Gauss-Legendre points for the constant mass matrix and weight: exact for Psi^T Psi (degree <= 10)
@@ -745,11 +749,14 @@ class RitzDynamics:
         n_q = self.system.n_q
         q_new = self.system.straight_q() if q is None else self.system.validated_state(q, 'q')
         v_new = np.zeros(n_q) if v is None else self.system.validated_state(v, 'v')
-        t = float(t)
-        if not math.isfinite(t):
-            msg = f'`t` must be finite, got {t!r}'
+        try:
+            t_new = math.nan if isinstance(t, bool) else float(t)
+        except (TypeError, ValueError):
+            t_new = math.nan
+        if not math.isfinite(t_new):
+            msg = f'`t` must be a finite time [s], got {t!r}'
             raise ConfigError(msg)
-        self._y[:n_q], self._y[n_q:], self.t = q_new, v_new, t
+        self._y[:n_q], self._y[n_q:], self.t = q_new, v_new, t_new
         self._work[3] = self.jacobian_every  # refresh dQ/dq on the next implicit step
         self.status = 'running'
         self.message = ''
@@ -880,26 +887,41 @@ class RitzDynamics:
 
         dQ/dq is a forward difference of the compiled Q. From the straight arm (q0 None) a failed
         direct solve is retried with load continuation (pressures, tip load and weight scaled up in
-        4, then 16 stages). The simulator's state is not changed.
+        4, then 16 stages). The simulator's state is not changed. At most (1 + 4 + 16) max_iter Newton
+        iterations, each with at most 13 trial residuals: bounded time for any accepted input.
+
+        A result is `converged` only when it is a valid rest state: max|Q| <= tol (a test NaN cannot
+        pass), finite, and every Gauss-point stretch in (0, MAX_STRETCH) (a backbone the section laws
+        describe). Anything else, a numerical breakdown included, is converged=False with a message.
 
         Args:
             pressures: gauge pressures, shape (n_modules, 3) or (3 n_modules,) [Pa].
             tip_force: tip force in `flop_base`, shape (3,) [N].
             tip_torque: tip torque in `flop_base`, shape (3,) [N m].
             q0: start, shape (n_q,) [m]; None starts from the straight arm.
-            tol: residual tolerance max|Q| [N].
-            max_iter: Newton iterations per stage.
+            tol: residual tolerance max|Q| [N], positive.
+            max_iter: Newton iterations per stage, 1..MAX_NEWTON_ITERATIONS.
 
         Returns:
             The rest state; check `converged`.
 
         Raises:
-            ConfigError: a malformed or non-finite input.
+            ConfigError: a malformed or non-finite input (named).
         """
         sys = self.system
+        if isinstance(tol, bool) or not (isinstance(tol, (int, float)) and 0.0 < tol < math.inf):
+            msg = f'`tol` must be a positive residual [N], got {tol!r}'
+            raise ConfigError(msg)
+        if not (is_integer(max_iter) and 1 <= max_iter <= MAX_NEWTON_ITERATIONS):
+            msg = f'`max_iter` must be an integer in [1, {MAX_NEWTON_ITERATIONS}], got {max_iter!r}'
+            raise ConfigError(msg)
         loads = sys.loads(pressures, tip_force, tip_torque)
         start = sys.straight_q() if q0 is None else sys.validated_state(q0, 'q0')
-        eq = self._newton(loads, start, 1.0, tol, max_iter)
+        if not np.all(np.isfinite(loads)):
+            return RitzEquilibrium(q=start, converged=False, residual=math.inf, iterations=0,
+                                   message='the inputs are too large: their generalised loads overflow',
+                                   tip_slice=sys.tip_slice)
+        eq = self._newton(loads, start, 1.0, float(tol), int(max_iter))
         iterations = eq.iterations
         for n_stages in (4, 16) if q0 is None else ():
             if eq.converged:
@@ -907,23 +929,43 @@ class RitzDynamics:
             q = sys.straight_q()
             for alpha in np.linspace(1.0 / n_stages, 1.0, n_stages):
                 load_vec = loads * alpha
-                eq = self._newton(load_vec, q, float(alpha), tol, max_iter)
+                eq = self._newton(load_vec, q, float(alpha), float(tol), int(max_iter))
                 iterations += eq.iterations
                 if not eq.converged:
                     break
                 q = eq.q
-        return RitzEquilibrium(q=eq.q, converged=eq.converged, residual=eq.residual, iterations=iterations,
-                               message=eq.message, tip_slice=sys.tip_slice)
+        converged, message = eq.converged, eq.message
+        if converged:
+            converged, message = self._valid_rest_state(eq.q, loads)
+        return RitzEquilibrium(q=eq.q, converged=converged, residual=eq.residual, iterations=iterations,
+                               message=message, tip_slice=sys.tip_slice)
+
+    def _valid_rest_state(self, q: Array, loads: Array) -> tuple[bool, str]:
+        """(True, 'converged') if q is finite with every stretch in (0, MAX_STRETCH), else (False, why)."""
+        if not np.all(np.isfinite(q)):
+            return False, 'the solve ended on a non-finite state'
+        stretch = self.system.evaluate(q, np.zeros(self.system.n_q), loads).stretch
+        worst = float(np.max(np.abs(stretch - 1.0)))
+        if not (np.all(stretch > 0.0) and np.all(stretch < MAX_STRETCH)):
+            return False, (f'the residual vanishes at a stretch of {1.0 + worst:.3g} (or a folded backbone), outside '
+                           f'(0, {MAX_STRETCH:g}) where the section laws hold: not a state this arm can take')
+        return True, 'converged'
 
     def _newton(self, loads: Array, q: Array, gravity_scale: float, tol: float, max_iter: int) -> RitzEquilibrium:
         sys = self.system
         zero = np.zeros(sys.n_q)
 
         def residual(x: Array) -> tuple[Array | None, str]:
+            """Q(x, 0), or None and why: a trial state is not input, so nothing here raises ConfigError."""
+            if not np.all(np.isfinite(x)):
+                return None, 'a Newton step left the finite states'
             try:
-                return sys.evaluate(x, zero, loads, gravity_scale).force, ''
+                force = sys.evaluate(x, zero, loads, gravity_scale).force
             except DynamicsError as err:
                 return None, str(err)
+            if not np.all(np.isfinite(force)):
+                return None, 'the residual is not finite'
+            return force, ''
 
         q = q.copy()
         r, why = residual(q)
