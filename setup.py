@@ -50,6 +50,7 @@ setup(
             'flop_bag = flop_ros.bags.cli:main',
             'flop_analyze = flop_ros.bags.analyze:main',
             'flop_identify = flop_ros.bags.identify:main',
+            'flop_warmup = flop_ros.warmup:main',
         ],
     },
 )

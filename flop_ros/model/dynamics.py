@@ -49,6 +49,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
@@ -56,7 +57,13 @@ from flop_ros.model import _dynamics_kernels as _k
 from flop_ros.model import _packed
 from flop_ros.model import _shear_kernels as _s
 from flop_ros.model.errors import ConfigError, FlopError
-from flop_ros.model.integrators import compiled_stepper, sim_views, simulator_buffer
+from flop_ros.model.integrators import (
+    DRIVER_MAX_SUBSTEP,
+    MAX_SUBSTEPS,
+    compiled_stepper,
+    sim_views,
+    simulator_buffer,
+)
 from flop_ros.model.kinematics import quaternion_from_matrix
 from flop_ros.model.series import Series
 from flop_ros.model.validation import as_vector3, check_points_per_module, is_integer, positive_seconds
@@ -85,14 +92,18 @@ STATUS_MESSAGES = {
 _ZERO3 = (0.0, 0.0, 0.0)
 #: the longest run `simulate` takes (its trajectory is held in memory)
 MAX_SIMULATE_STEPS = 1_000_000
+#: the most Newton iterations per stage `equilibrium` takes
+MAX_NEWTON_ITERATIONS = 1000
+#: the largest stretch of a valid rest state (the softened axial force peaks there; beyond, no section law holds)
+MAX_STRETCH = 2.0
 _F64 = np.dtype(np.float64)
 _OK = _k.OK
 #: Gauss-Legendre points for the constant mass matrix and weight: exact for Psi^T Psi (degree <= 10)
 _EXACT_GAUSS = 8
 
 
-@njit(cache=True)
-def _force_and_inputs_kernel(model, n_mod, n_g, q, v, softening, law, m_out, q0_out, b_out):  # type: ignore[no-untyped-def]
+@register_jitable
+def _force_and_inputs(evaluate, model, n_mod, n_g, q, v, softening, law, m_out, q0_out, b_out):  # type: ignore[no-untyped-def]
     """`RitzSystem.force_and_inputs` in one compiled call: M, Q0 at zero loads, then B column by column.
 
     Q is linear in the loads, so column j is Q(e_j) - Q0; in the Kirchhoff model the tip force enters
@@ -103,7 +114,7 @@ def _force_and_inputs_kernel(model, n_mod, n_g, q, v, softening, law, m_out, q0_
     n_loads = b_out.shape[1]
     loads = np.zeros(n_loads)
     c_scratch = np.empty((n_q, n_q))
-    status = _packed.evaluate(model, n_mod, n_g, q, v, loads, softening, law, _k.MASS, m_out, q0_out, c_scratch)
+    status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, _k.MASS, m_out, q0_out, c_scratch)
     if status != _k.OK:
         return status
     f_j = np.empty(n_q)
@@ -114,14 +125,23 @@ def _force_and_inputs_kernel(model, n_mod, n_g, q, v, softening, law, m_out, q0_
             b_out[n_q - 3 + j, j] = 1.0
             continue
         loads[j] = 1.0
-        status = _packed.evaluate(model, n_mod, n_g, q, v, loads, softening, law, _k.FORCE_ONLY, m_out, f_j,
-                                  c_scratch)
+        status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, _k.FORCE_ONLY, m_out, f_j, c_scratch)
         loads[j] = 0.0
         if status != _k.OK:
             return status
         for i in range(n_q):
             b_out[i, j] = f_j[i] - q0_out[i]
     return _k.OK
+
+
+@njit(cache=True)
+def _force_and_inputs_kirchhoff(model, n_mod, n_g, q, v, softening, law, m_out, q0_out, b_out):  # type: ignore[no-untyped-def]
+    return _force_and_inputs(_packed.evaluate_kirchhoff, model, n_mod, n_g, q, v, softening, law, m_out, q0_out, b_out)  # type: ignore[no-untyped-call]
+
+
+@njit(cache=True)
+def _force_and_inputs_sheared(model, n_mod, n_g, q, v, softening, law, m_out, q0_out, b_out):  # type: ignore[no-untyped-def]
+    return _force_and_inputs(_packed.evaluate_sheared, model, n_mod, n_g, q, v, softening, law, m_out, q0_out, b_out)  # type: ignore[no-untyped-call]
 
 
 class DynamicsError(FlopError, RuntimeError):
@@ -399,6 +419,11 @@ class RitzSystem:
             self.model = _packed.pack(_packed.KIRCHHOFF, 0, 0, gauss_points, self.softening, self.law, self.coef,
                                       self.basis, self.weights, self.mass_t, self.gravity_force)
         self.fd_step = 1e-7 * float(np.sum(robot.lengths))
+        #: the packed model's kind, and its compiled entry points (only this kind's kernel is compiled)
+        self.kind = _packed.SHEARED if shear else _packed.KIRCHHOFF
+        self._stiffness_kernel = _packed.stiffness_sheared if shear else _packed.stiffness_kirchhoff
+        self._force_and_inputs_kernel = _force_and_inputs_sheared if shear else _force_and_inputs_kirchhoff
+        _packed.prepare_kernel(self.kind)
         self._backbone_maps: dict[int, Array] = {}
 
     def state_names(self) -> list[str]:
@@ -541,8 +566,8 @@ class RitzSystem:
         q_arr, v_arr = self.validated_state(q, 'q'), self.validated_state(v, 'v')
         n_q, n_loads = self.n_q, 6 + 3 * self.n_modules
         m, q0, b_mat = np.empty((n_q, n_q)), np.empty(n_q), np.empty((n_q, n_loads))
-        status = _force_and_inputs_kernel(self._model_for(gravity_scale), self.n_modules, self.weights.shape[1], q_arr,
-                                          v_arr, self.softening, self.law, m, q0, b_mat)
+        status = self._force_and_inputs_kernel(self._model_for(gravity_scale), self.n_modules, self.weights.shape[1],
+                                               q_arr, v_arr, self.softening, self.law, m, q0, b_mat)
         if status != _k.OK:
             raise DynamicsError(STATUS_MESSAGES[status])
         return m, q0, b_mat
@@ -558,8 +583,8 @@ class RitzSystem:
         loads = self.validated_loads(loads)
         base = self.evaluate(q_arr, v_arr, loads, gravity_scale).force
         jac = np.empty((self.n_q, self.n_q))
-        status = _packed.stiffness(self._model_for(gravity_scale), self.n_modules, self.weights.shape[1], q_arr, v_arr,
-                                   loads, self.softening, self.law, base, self.fd_step, jac)
+        status = self._stiffness_kernel(self._model_for(gravity_scale), self.n_modules, self.weights.shape[1], q_arr,
+                                        v_arr, loads, self.softening, self.law, base, self.fd_step, jac)
         if status != _k.OK:
             raise DynamicsError(STATUS_MESSAGES[status])
         return jac
@@ -639,7 +664,10 @@ class RitzDynamics:
         damping: 'lumped' (c = mu l, default) or 'distributed' (c = mu per metre), see the module docstring.
         shear: add shear and twist coordinates (`_shear_kernels`); False is the paper's positions-only form.
         shear_nodes, twist_degree: shear nodes and twist polynomial degree per module (sheared model).
-        jacobian_every: the implicit steppers refresh dQ/dq (finite differences) after this many steps...
+        max_substep: the longest internal step [s]: step(dt) takes ceil(dt / max_substep) equal substeps
+            (default DRIVER_MAX_SUBSTEP = 0.5 ms, driver-grade accuracy at a 1 ms period, see
+            `flop_ros.model.integrators`); None takes dt in one step.
+        jacobian_every: the implicit steppers refresh dQ/dq (finite differences) after this many (sub)steps...
         jacobian_move: ...or when a node has moved by more than this since [m].
 
     Attributes:
@@ -655,7 +683,7 @@ class RitzDynamics:
     def __init__(self, robot: Manipulator, points_per_module: int = 3, method: Method = 'rosenbrock2',
                  axial_law: AxialLaw = 'linear', gauss_points: int | None = None, damping: Damping = 'lumped',
                  jacobian_every: int = 100, jacobian_move: float = 6e-3, shear: bool = False, shear_nodes: int = 1,
-                 twist_degree: int = 2) -> None:
+                 twist_degree: int = 2, max_substep: float | None = DRIVER_MAX_SUBSTEP) -> None:
         if method not in METHODS:
             msg = f'`method` must be one of {METHODS}, got {method!r}'
             raise ConfigError(msg)
@@ -665,6 +693,9 @@ class RitzDynamics:
         if isinstance(jacobian_move, bool) or not (isinstance(jacobian_move, (int, float)) and jacobian_move > 0.0):
             msg = f'`jacobian_move` must be a positive length [m], got {jacobian_move!r}'
             raise ConfigError(msg)
+        if max_substep is not None:
+            max_substep = positive_seconds(max_substep, 'max_substep')
+        self.max_substep = max_substep
         self.system = RitzSystem(robot, points_per_module, axial_law, gauss_points, damping, shear, shear_nodes,
                                  twist_degree)
         self.method = method
@@ -674,9 +705,9 @@ class RitzDynamics:
         # state, tip load, Jacobian state, scratch and model in one buffer (numba's dispatch costs per
         # argument); the views below write into it
         self._sim = simulator_buffer(sys.model, sys.n_q, 3 * sys.n_modules, self.jacobian_every, self.jacobian_move,
-                                     sys.fd_step)
+                                     sys.fd_step, max_substep)
         self._y, self._force, self._torque, self._work, _, _ = sim_views(self._sim)
-        self._stepper = compiled_stepper(method)
+        self._stepper = compiled_stepper(method, sys.kind)
         self._flat_shape, self._grid_shape = (3 * sys.n_modules,), (sys.n_modules, 3)
         self._p_input = np.zeros(3 * sys.n_modules)  # pressures converted from another form (see _pressure_input)
         self._p_grid = self._p_input.reshape(self._grid_shape)
@@ -718,11 +749,14 @@ class RitzDynamics:
         n_q = self.system.n_q
         q_new = self.system.straight_q() if q is None else self.system.validated_state(q, 'q')
         v_new = np.zeros(n_q) if v is None else self.system.validated_state(v, 'v')
-        t = float(t)
-        if not math.isfinite(t):
-            msg = f'`t` must be finite, got {t!r}'
+        try:
+            t_new = math.nan if isinstance(t, bool) else float(t)
+        except (TypeError, ValueError):
+            t_new = math.nan
+        if not math.isfinite(t_new):
+            msg = f'`t` must be a finite time [s], got {t!r}'
             raise ConfigError(msg)
-        self._y[:n_q], self._y[n_q:], self.t = q_new, v_new, t
+        self._y[:n_q], self._y[n_q:], self.t = q_new, v_new, t_new
         self._work[3] = self.jacobian_every  # refresh dQ/dq on the next implicit step
         self.status = 'running'
         self.message = ''
@@ -763,8 +797,12 @@ class RitzDynamics:
         if status == _OK:
             self.t += h
             return
-        if status == _k.BAD_INPUT:  # the stepper checks h and finiteness: name the argument
+        if status == _k.BAD_INPUT:  # the stepper checks h, the substep count and finiteness: name the argument
             positive_seconds(h, 'dt')
+            if self.max_substep is not None and not h <= MAX_SUBSTEPS * self.max_substep:
+                msg = (f'`dt` = {h:g} s would take more than {MAX_SUBSTEPS} substeps of max_substep = '
+                       f'{self.max_substep:g} s')
+                raise ConfigError(msg)
             self.system.pressures_vector(pressures)
             as_vector3(tip_force, 'tip_force')
             as_vector3(tip_torque, 'tip_torque')
@@ -849,26 +887,41 @@ class RitzDynamics:
 
         dQ/dq is a forward difference of the compiled Q. From the straight arm (q0 None) a failed
         direct solve is retried with load continuation (pressures, tip load and weight scaled up in
-        4, then 16 stages). The simulator's state is not changed.
+        4, then 16 stages). The simulator's state is not changed. At most (1 + 4 + 16) max_iter Newton
+        iterations, each with at most 13 trial residuals: bounded time for any accepted input.
+
+        A result is `converged` only when it is a valid rest state: max|Q| <= tol (a test NaN cannot
+        pass), finite, and every Gauss-point stretch in (0, MAX_STRETCH) (a backbone the section laws
+        describe). Anything else, a numerical breakdown included, is converged=False with a message.
 
         Args:
             pressures: gauge pressures, shape (n_modules, 3) or (3 n_modules,) [Pa].
             tip_force: tip force in `flop_base`, shape (3,) [N].
             tip_torque: tip torque in `flop_base`, shape (3,) [N m].
             q0: start, shape (n_q,) [m]; None starts from the straight arm.
-            tol: residual tolerance max|Q| [N].
-            max_iter: Newton iterations per stage.
+            tol: residual tolerance max|Q| [N], positive.
+            max_iter: Newton iterations per stage, 1..MAX_NEWTON_ITERATIONS.
 
         Returns:
             The rest state; check `converged`.
 
         Raises:
-            ConfigError: a malformed or non-finite input.
+            ConfigError: a malformed or non-finite input (named).
         """
         sys = self.system
+        if isinstance(tol, bool) or not (isinstance(tol, (int, float)) and 0.0 < tol < math.inf):
+            msg = f'`tol` must be a positive residual [N], got {tol!r}'
+            raise ConfigError(msg)
+        if not (is_integer(max_iter) and 1 <= max_iter <= MAX_NEWTON_ITERATIONS):
+            msg = f'`max_iter` must be an integer in [1, {MAX_NEWTON_ITERATIONS}], got {max_iter!r}'
+            raise ConfigError(msg)
         loads = sys.loads(pressures, tip_force, tip_torque)
         start = sys.straight_q() if q0 is None else sys.validated_state(q0, 'q0')
-        eq = self._newton(loads, start, 1.0, tol, max_iter)
+        if not np.all(np.isfinite(loads)):
+            return RitzEquilibrium(q=start, converged=False, residual=math.inf, iterations=0,
+                                   message='the inputs are too large: their generalised loads overflow',
+                                   tip_slice=sys.tip_slice)
+        eq = self._newton(loads, start, 1.0, float(tol), int(max_iter))
         iterations = eq.iterations
         for n_stages in (4, 16) if q0 is None else ():
             if eq.converged:
@@ -876,23 +929,43 @@ class RitzDynamics:
             q = sys.straight_q()
             for alpha in np.linspace(1.0 / n_stages, 1.0, n_stages):
                 load_vec = loads * alpha
-                eq = self._newton(load_vec, q, float(alpha), tol, max_iter)
+                eq = self._newton(load_vec, q, float(alpha), float(tol), int(max_iter))
                 iterations += eq.iterations
                 if not eq.converged:
                     break
                 q = eq.q
-        return RitzEquilibrium(q=eq.q, converged=eq.converged, residual=eq.residual, iterations=iterations,
-                               message=eq.message, tip_slice=sys.tip_slice)
+        converged, message = eq.converged, eq.message
+        if converged:
+            converged, message = self._valid_rest_state(eq.q, loads)
+        return RitzEquilibrium(q=eq.q, converged=converged, residual=eq.residual, iterations=iterations,
+                               message=message, tip_slice=sys.tip_slice)
+
+    def _valid_rest_state(self, q: Array, loads: Array) -> tuple[bool, str]:
+        """(True, 'converged') if q is finite with every stretch in (0, MAX_STRETCH), else (False, why)."""
+        if not np.all(np.isfinite(q)):
+            return False, 'the solve ended on a non-finite state'
+        stretch = self.system.evaluate(q, np.zeros(self.system.n_q), loads).stretch
+        worst = float(np.max(np.abs(stretch - 1.0)))
+        if not (np.all(stretch > 0.0) and np.all(stretch < MAX_STRETCH)):
+            return False, (f'the residual vanishes at a stretch of {1.0 + worst:.3g} (or a folded backbone), outside '
+                           f'(0, {MAX_STRETCH:g}) where the section laws hold: not a state this arm can take')
+        return True, 'converged'
 
     def _newton(self, loads: Array, q: Array, gravity_scale: float, tol: float, max_iter: int) -> RitzEquilibrium:
         sys = self.system
         zero = np.zeros(sys.n_q)
 
         def residual(x: Array) -> tuple[Array | None, str]:
+            """Q(x, 0), or None and why: a trial state is not input, so nothing here raises ConfigError."""
+            if not np.all(np.isfinite(x)):
+                return None, 'a Newton step left the finite states'
             try:
-                return sys.evaluate(x, zero, loads, gravity_scale).force, ''
+                force = sys.evaluate(x, zero, loads, gravity_scale).force
             except DynamicsError as err:
                 return None, str(err)
+            if not np.all(np.isfinite(force)):
+                return None, 'the residual is not finite'
+            return force, ''
 
         q = q.copy()
         r, why = residual(q)
@@ -936,7 +1009,8 @@ class RitzDynamics:
 def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: Input = _ZERO3,
              tip_torque: Input = _ZERO3, dt: float = 1e-3, q0: ArrayLike | None = None,
              v0: ArrayLike | None = None, method: Method = 'rosenbrock2', points_per_module: int = 3,
-             axial_law: AxialLaw = 'linear', damping: Damping = 'lumped', shear: bool = False) -> Trajectory:
+             axial_law: AxialLaw = 'linear', damping: Damping = 'lumped', shear: bool = False,
+             max_substep: float | None = DRIVER_MAX_SUBSTEP) -> Trajectory:
     """Simulate the Ritz dynamics for `duration` seconds (DESIGN.md section 3, Manipulator.simulate).
 
     Inputs may be constants or functions of t [s]; each is sampled at the start of every step and
@@ -957,6 +1031,7 @@ def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: I
         axial_law: 'linear' or 'neo_hookean'.
         damping: 'lumped' or 'distributed' (see the module docstring).
         shear: the sheared model (shear and twist coordinates appended to q, see `_shear_kernels`).
+        max_substep: the longest internal step [s] (`RitzDynamics`); None steps by dt exactly.
 
     Returns:
         The trajectory at t = 0 and after every step; status 'failed' ends it at the last good state.
@@ -971,7 +1046,8 @@ def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: I
         msg = (f'`duration` / `dt` = {duration:g} s / {dt:g} s would take {n_steps} steps; simulate() takes at most '
                f'{MAX_SIMULATE_STEPS} (step a RitzDynamics yourself for longer runs)')
         raise ConfigError(msg)
-    dyn = RitzDynamics(robot, points_per_module, method, axial_law, damping=damping, shear=shear)
+    dyn = RitzDynamics(robot, points_per_module, method, axial_law, damping=damping, shear=shear,
+                       max_substep=max_substep)
     system = dyn.system
     inputs = (pressures, tip_force, tip_torque)
     constant = not any(callable(value) for value in inputs)
