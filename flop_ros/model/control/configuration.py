@@ -9,7 +9,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from flop_ros.model.control._validation import check_positive, vec3
+from flop_ros.model.control._validation import check_positive, finite_time, vec3
 from flop_ros.model.control.filters import prefilter
 from flop_ros.model.control.linearisation import transmission_zeros
 from flop_ros.model.control.tip import ControllerParams, ControlOutput, TipController
@@ -110,7 +110,7 @@ class ConfigurationController:
     """
 
     def __init__(self, robot: Manipulator, params: ConfigurationParams | None = None, points_per_module: int = 3,
-                 damping: Literal['lumped', 'distributed'] = 'lumped') -> None:
+                 damping: Literal['lumped', 'distributed'] = 'lumped', shear: bool = False) -> None:
         self.params = ConfigurationParams() if params is None else params
         module, node = self.params.node
         n_mod = len(robot.modules)
@@ -123,7 +123,7 @@ class ConfigurationController:
             inner = replace(ControllerParams(model_youngs_scale=0.8) if inner is None else inner, shared_bending=True)
         elif inner is None:
             inner = ControllerParams()
-        self.inner = TipController(robot, inner, points_per_module, damping)
+        self.inner = TipController(robot, inner, points_per_module, damping, shear)
         self.system = self.inner.system
         lin = self.inner.linearisation
         if lin is None:
@@ -164,26 +164,31 @@ class ConfigurationController:
         """One tick: the node setpoint [m] (shape (3,), axes not commanded ignored) and its derivatives.
 
         Returns:
-            The inner tick's output with `error` and `integral` of the node (shape (n_axes,)).
+            The inner tick's output with `error` and `integral` of the node (shape (n_axes,)); a held
+            inner tick (`ControlOutput.held`) leaves this controller's state unchanged too.
 
         Raises:
-            ConfigError: a malformed argument. DynamicsError: the model is undefined at q.
+            ConfigError: a malformed argument (named; the state is unchanged).
         """
+        t = finite_time(t)
         q_arr = self.system.validated_state(q, 'q')
+        v_arr = self.system.validated_state(v, 'v')
         sp = vec3(setpoint, 'setpoint')
         sp_v = None if setpoint_velocity is None else vec3(setpoint_velocity, 'setpoint_velocity')
         sp_a = None if setpoint_acceleration is None else vec3(setpoint_acceleration, 'setpoint_acceleration')
-        t = float(t)
+        if sp_v is None and sp_a is not None:
+            sp_v = np.zeros(3)
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
-        self._ref_state, x_r, v_r, a_r = prefilter(self._ref_state, dt, sp, sp_v, sp_a,
-                                                    self.inner.params.reference_filter)
+        ref_state, x_r, v_r, a_r = prefilter(self._ref_state, dt, sp, sp_v, sp_a, self.inner.params.reference_filter)
         ax, s_map = self._axes, self.static_map
         e = x_r[ax] - q_arr[self.nodes[0]][ax]
         y_ref, y_v, y_a = np.zeros(3), np.zeros(3), np.zeros(3)
         y_ref[ax] = self._y_eq + s_map @ (x_r[ax] - self._x_eq + self.outer_gain * self._integral)
         y_v[ax], y_a[ax] = s_map @ v_r[ax], s_map @ a_r[ax]
-        out = self.inner.update(t, q_arr, v, y_ref, y_v, y_a, tip_force=tip_force, tip_torque=tip_torque)
-        self._t = t
+        out = self.inner.update(t, q_arr, v_arr, y_ref, y_v, y_a, tip_force=tip_force, tip_torque=tip_torque)
+        if out.held:
+            return replace(out, error=e, integral=self._integral.copy())
+        self._t, self._ref_state = t, ref_state
         if dt > 0.0 and out.feasible:  # anti-windup as the inner task: frozen while infeasible
             self._integral = self._integral + dt * e
         return replace(out, error=e, integral=self._integral.copy())
