@@ -24,6 +24,12 @@
   plants (the default 'stiffness' mode identifies E from the pressure-driven stretch), and for
   comparison the 'internal' mode (E fixed at nominal: ~f/s, the stiffness-based estimate's own error)
   and the paper's 'coupled' form (all three tip rows, the tip force the only unknown).
+- Sheared plant (shear=True, 5 points per module, the model and the plant in the same form): the
+  circle (nominal, E -10 %, E +10 %) and the observer (matched, E -10 %, E +10 %), same metrics.
+- Tick cost: `TipController.update` and `ForceObserver.update` as a node calls them (float64 arrays,
+  and lists), median over 2000 ticks on a held state, beside the bare compiled tick
+  (`_kernels.tip_tick` / `observer_tick` with the same prepared arguments), for one module
+  positions-only (3 points), two modules, one module sheared (5 points); targets 60 / 120 / 150 us.
 """
 
 from __future__ import annotations
@@ -45,6 +51,7 @@ from flop_ros.model.control import (
     make_plant,
     run_tip_tracking,
 )
+from flop_ros.model.control import _kernels as _kn
 
 Array = NDArray[np.float64]
 
@@ -60,6 +67,13 @@ RMS_NOMINAL, RMS_STIFFNESS = 0.2, 0.5
 #: configuration control target: node RMS [mm] (any listed plant but the two-module lag rows)
 RMS_CONFIGURATION = 0.05
 OBS_MATCHED, OBS_STIFFNESS = 5.0, 10.0
+#: tick cost targets [us] per configuration (modules, points per module, shear)
+TICK_TARGETS: list[tuple[str, int, int, bool, float]] = [
+    ('1 module, positions-only, 3 points', 1, 3, False, 60.0),
+    ('2 modules, positions-only, 3 points', 2, 3, False, 120.0),
+    ('1 module, sheared, 5 points', 1, 5, True, 150.0),
+]
+TICKS = 2000
 
 PLANTS: list[tuple[str, dict[str, float]]] = [
     ('nominal', {}),
@@ -75,8 +89,10 @@ def _verdict(ok: bool) -> str:
     return 'PASS' if ok else 'MISS'
 
 
-def circle(robot: Manipulator, plant_kw: dict[str, float]) -> dict[str, float]:
-    run = run_tip_tracking(make_plant(**plant_kw), TipController(robot), CIRCLE, DURATION)
+def circle(robot: Manipulator, plant_kw: dict[str, float], shear: bool = False) -> dict[str, float]:
+    points = 5 if shear else 3
+    run = run_tip_tracking(make_plant(**plant_kw, points_per_module=points, shear=shear),  # type: ignore[arg-type]
+                           TipController(robot, points_per_module=points, shear=shear), CIRCLE, DURATION)
     m = run.t >= SETTLE
     err = np.linalg.norm((run.tip - run.reference)[m, :2], axis=1)
     out_of_bounds = int(np.sum((run.command < P_MIN) | (run.command > P_MAX)))
@@ -110,14 +126,15 @@ def _sine(t: float) -> Array:
 
 
 def observer(robot: Manipulator, sinusoid: bool, youngs_scale: float = 1.0, params: ObserverParams | None = None,
-             duration: float = 3.0) -> tuple[float, float, float]:
+             duration: float = 3.0, shear: bool = False) -> tuple[float, float, float]:
     """Lateral RMS and max error [% of amplitude] and the median tick time [us]."""
     force = _sine if sinusoid else _constant
     amplitude = 0.2 if sinusoid else float(np.linalg.norm([0.2, -0.1]))
-    plant = make_plant(youngs_scale=youngs_scale)
+    points = 5 if shear else 3
+    plant = make_plant(youngs_scale=youngs_scale, points_per_module=points, shear=shear)
     p = np.full(3, 50 * KPA)
     plant.settle(p, force(0.0))
-    obs = ForceObserver(robot, params)
+    obs = ForceObserver(robot, params, points_per_module=points, shear=shear)
     obs.reset(pressures=p)
     rng = np.random.default_rng(7)
     n = int(round(duration * 1e3))
@@ -133,6 +150,53 @@ def observer(robot: Manipulator, sinusoid: bool, youngs_scale: float = 1.0, para
         plant.step(1e-3, p, force(t))
     e = np.array(err) / amplitude * 100.0
     return float(np.sqrt(np.mean(e**2))), float(np.max(e)), float(np.median(ticks)) * 1e6
+
+
+def _median_us(call: object, n: int = TICKS) -> float:
+    """Median wall time of `call(i)` over n calls [us]."""
+    times = np.empty(n)
+    for i in range(n):
+        c0 = time.perf_counter()
+        call(i)  # type: ignore[operator]
+        times[i] = time.perf_counter() - c0
+    return float(np.median(times)) * 1e6
+
+
+def tick_costs(n_modules: int, points: int, shear: bool) -> dict[str, float]:
+    """Median tick cost [us] of the controller and the observer: public API (arrays, lists) and the bare kernel."""
+    robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)
+    plant = make_plant(n_modules=n_modules, points_per_module=points, shear=shear)
+    p_ref = np.full(3 * n_modules, 75 * KPA)
+    plant.settle(p_ref)
+    q, v = plant.q.copy(), plant.v.copy()
+    q_list, v_list = q.tolist(), v.tolist()
+    setpoint = q[plant.dynamics.system.tip_slice] + np.array([1 * MM, 0.0, 0.0])
+    sp_tuple = tuple(setpoint.tolist())
+    ctl = TipController(robot, points_per_module=points, shear=shear)
+    out: dict[str, float] = {}
+    out['ctl_array'] = _median_us(lambda i: ctl.update(1e-3 * i, q, v, setpoint))
+    ctl.reset(p_ref)
+    out['ctl_list'] = _median_us(lambda i: ctl.update(1e-3 * i, q_list, v_list, sp_tuple))
+    sp_rows = setpoint[ctl._ref_index]
+    zero = ctl._no_derivative
+    forces = np.zeros(13)
+    args = (ctl.system.model, ctl._cfg, ctl._task_q, ctl._is_force, ctl._p_cols, ctl._load_map, ctl._per_p,
+            ctl._lower, ctl._upper, ctl._p_ref, ctl._extra, ctl._extra_e, q, v, sp_rows, zero, zero, False, forces)
+    out['ctl_kernel'] = _median_us(lambda i: _kn.tip_tick(*args, 1e-3, ctl._state, ctl._out))
+    obs = ForceObserver(robot, points_per_module=points, shear=shear)
+    p_obs = np.full(3 * n_modules, 50 * KPA)
+    obs.reset(pressures=p_obs)
+    tip = obs.q_hat[obs.tip].copy()
+    tip_list, p_list = tip.tolist(), p_obs.tolist()
+    out['obs_array'] = _median_us(lambda i: obs.update(1e-3 * i, tip, p_obs))
+    obs.reset(pressures=p_obs)
+    out['obs_list'] = _median_us(lambda i: obs.update(1e-3 * i, tip_list, p_list))
+    tau = np.zeros(3)
+    o_args = (obs.system.model, obs._cfg, obs._columns, obs._combine, obs.system.gravity_force, obs._tip_q,
+              obs._load_map, tip, p_obs, tau)
+    out['obs_kernel'] = _median_us(lambda i: _kn.observer_tick(*o_args, 1e-3, False, obs._phi, obs._a_q, obs._a_v,
+                                                               obs._state, obs._out))
+    return out
 
 
 def run() -> None:
@@ -188,6 +252,35 @@ def run() -> None:
             verdict = ('(comparison, no target)' if target is None
                        else f'{_verdict(rms <= target)} (<= {target:g} %)')
             print(f'  {name:31s} {kind:15s} {rms:6.2f} % / {peak:6.2f} %   tick {tick:4.0f} us  {verdict}')
+
+    print('sheared plant and model (shear=True, 5 points per module): circle as above')
+    print(f'{"plant":26s} {"RMS mm":>8s} {"max mm":>8s} {"out-of-bounds":>13s} {"infeasible":>10s} '
+          f'{"p range kPa":>13s} {"z mm":>6s} {"tick us (med/p99)":>18s}  verdict')
+    for name, kw in PLANTS[:3]:
+        r = circle(robot, kw, shear=True)
+        target = RMS_NOMINAL if not kw else RMS_STIFFNESS
+        ok = not r['failed'] and r['rms'] <= target and r['oob'] == 0
+        print(f'{name:26s} {r["rms"]:8.4f} {r["max"]:8.4f} {r["oob"]:13d} {r["infeasible"]:10d} '
+              f'{r["p_lo"]:6.1f}-{r["p_hi"]:<6.1f} {r["z"]:6.2f} {r["tick_med"]:8.0f}/{r["tick_p99"]:<8.0f}  '
+              f'{_verdict(ok)} (RMS <= {target:g} mm, 0 out of bounds)')
+    print('sheared observer: lateral error in % of the amplitude (RMS / max over t >= 0.5 s)')
+    for name, scale, _, target in cases[:3]:
+        for sinusoid in (False, True):
+            rms, peak, tick = observer(robot, sinusoid, scale, None, shear=True)
+            kind = '0.5 Hz sinusoid' if sinusoid else 'constant'
+            print(f'  {name:31s} {kind:15s} {rms:6.2f} % / {peak:6.2f} %   tick {tick:4.0f} us  '
+                  f'{_verdict(target is not None and rms <= target)} (<= {target:g} %)')
+
+    print(f'tick cost: median over {TICKS} ticks [us], public update() with float64 arrays / lists, bare '
+          'compiled tick; verdict on the slower public form')
+    print(f'{"configuration":38s} {"controller arrays/lists/kernel":>31s} {"observer arrays/lists/kernel":>29s}  '
+          'verdict')
+    for name, n_modules, points, shear, target in TICK_TARGETS:
+        c = tick_costs(n_modules, points, shear)
+        worst = max(c['ctl_array'], c['ctl_list'], c['obs_array'], c['obs_list'])
+        print(f'{name:38s} {c["ctl_array"]:9.1f} {c["ctl_list"]:9.1f} {c["ctl_kernel"]:9.1f}   '
+              f'{c["obs_array"]:8.1f} {c["obs_list"]:8.1f} {c["obs_kernel"]:9.1f}  '
+              f'{_verdict(worst <= target)} (<= {target:g} us)')
 
 
 if __name__ == '__main__':
