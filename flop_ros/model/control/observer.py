@@ -213,11 +213,19 @@ class ForceObserver:
     eps Lambda A1 M^-1 (gravity - Q(q_hat, 0, 0)) (one more evaluation; axially 0 in 'decoupled'),
     the conditioning of the model's estimate whether or not 'stiffness' mode identifies E.
 
+    The tick after the argument checks is one compiled call (`_kernels.observer_tick`). Bad input:
+    a malformed or non-finite argument (t included) raises ConfigError and changes nothing; an
+    outlier (`outlier_distance`), a measurement beyond twice the arm's length or a model step that
+    fails returns the previous estimate with `ObserverOutput.held`, changing nothing; a gap between
+    ticks advances the model by at most `max_step`.
+
     Args:
         robot: the nominal arm (the observer's model).
         params: filters and gains.
         points_per_module: series points per module of the model.
         damping: damping reading of the model.
+        shear: the sheared kinematic form (as the driver's, e.g. 5 points per module); its model step
+            is linearly implicit (see `ObserverParams.max_step`).
 
     Attributes:
         system: the model.
@@ -376,11 +384,11 @@ class ForceObserver:
             tip_torque: known tip torque, shape (3,) [N m].
 
         Returns:
-            The estimate.
+            The estimate; a rejected tick (an outlier, a failed model step) returns the previous one
+            with `held` set and its `message`, the observer state unchanged.
 
         Raises:
-            ConfigError: a malformed argument (the observer state is unchanged).
-            DynamicsError: the model became undefined (q_hat degenerate).
+            ConfigError: a malformed or non-finite argument (named; the observer state is unchanged).
         """
         par, system = self.params, self.system
         t = finite_time(t)

@@ -217,11 +217,20 @@ class TipController:
     x, y of the node plus the common-mode rows by default. The integral is frozen while the task is
     infeasible (anti-windup), so a setpoint outside the workspace leaves no wound-up integral behind.
 
+    The whole tick after the argument checks is one compiled call (`_kernels.tip_tick`): M, h and
+    C_p by exact differences of the EOM, the bounded solve by a small active-set method, PID, the
+    exactly discretised prefilter and the anti-windup. Bad input: a malformed or non-finite argument
+    (t included) raises ConfigError and changes nothing; a tick the model cannot compute returns the
+    previous pressures with `ControlOutput.held`, also changing nothing. Pressures are always finite
+    and inside [p_min, p_max].
+
     Args:
         robot: the nominal arm (the controller's model).
         params: gains, bounds and options.
         points_per_module: series points per module of the model (3, 4 or 5).
         damping: damping reading of the model ('lumped' default).
+        shear: the sheared kinematic form (`RitzSystem` shear=True: shear and twist coordinates after
+            the nodes; the tip is `RitzSystem.tip_slice`), to match a sheared driver; e.g. with 5 points.
 
     Attributes:
         system: the nominal `RitzSystem`.
