@@ -214,3 +214,24 @@ def test_observer_bad_tick_raises_and_changes_nothing(robot):
 def test_observer_params_refuse_malformed_fields(kw, field):
     with pytest.raises(ConfigError, match=f'`{field}`'):
         ObserverParams(**kw)
+
+
+@pytest.mark.parametrize('form', [list, tuple, lambda a: np.repeat(np.asarray(a), 2)[::2]])  # strided views too
+def test_every_input_form_gives_bit_identical_ticks(robot, rest_state, form):
+    """Lists, tuples and float64 arrays through the public update(): the same pressures and estimates, bit for bit."""
+    q, v = rest_state
+    ctl_a, ctl_b = TipController(robot), TipController(robot)
+    obs_a, obs_b = ForceObserver(robot), ForceObserver(robot)
+    p = np.full(3, 50 * KPA)
+    for o in (obs_a, obs_b):
+        o.reset(pressures=p)
+    tip = obs_a.q_hat[obs_a.tip] + np.array([0.2 * MM, 0.0, 0.0])
+    sp = np.array([1 * MM, -0.5 * MM, 0.0])
+    for i in range(5):
+        t = 1e-3 * i
+        a = ctl_a.update(t, q, v, sp, tip_force=np.zeros(3))
+        b = ctl_b.update(t, form(q.tolist()), form(v.tolist()), form(sp.tolist()), tip_force=form([0.0, 0.0, 0.0]))
+        np.testing.assert_array_equal(a.pressures, b.pressures)
+        fa = obs_a.update(t, tip, p).force
+        fb = obs_b.update(t, form(tip.tolist()), form(p.tolist())).force
+        np.testing.assert_array_equal(fa, fb)
