@@ -314,6 +314,18 @@ def prefilter_step(x, v, setpoint, dt, w):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
+def state_variable_step(x, v, u, dt, phi, w, zeta):  # type: ignore[no-untyped-def]
+    """One step of x'' = w^2 (u - x) - 2 zeta w x' with u held: (x, v, a) after dt, phi = exp(A dt) row-major.
+
+    `filters.second_order_transition` gives phi; dt = 0 keeps (x, v). Exact at any dt.
+    """
+    if dt > 0.0:
+        y = x - u
+        x, v = u + phi[0] * y + phi[1] * v, phi[2] * y + phi[3] * v
+    return x, v, w * w * (u - x) - 2.0 * zeta * w * v
+
+
+@njit(cache=True)
 def tip_offsets(n_t, n_in, n_q):  # type: ignore[no-untyped-def]
     """Offsets into `tip_tick`'s state and out arrays, and their sizes (see `tip_tick`)."""
     # state: integral, v_filt, ref_x, ref_v, force_integral, p_prev, the two flags
@@ -634,13 +646,10 @@ def observer_tick(model, cfg, columns, combine, gravity, tip_q, load_map, x_m, p
     q_hat, v_hat = state[S_Q:S_Q + n_q], state[S_Q + n_q:S_Q + 2 * n_q]
     for c in range(3):
         if state[S_FILTER_SET] == 0.0 or restart:
-            new[S_XF + c], new[S_VF + c] = x_m[c], 0.0
-        elif dt > 0.0:
-            y = state[S_XF + c] - x_m[c]
-            new[S_XF + c] = x_m[c] + phi[0] * y + phi[1] * state[S_VF + c]
-            new[S_VF + c] = phi[2] * y + phi[3] * state[S_VF + c]
-        a_f = 0.0 if (state[S_FILTER_SET] == 0.0 or restart) else \
-            w * w * (x_m[c] - new[S_XF + c]) - 2.0 * z * w * new[S_VF + c]
+            new[S_XF + c], new[S_VF + c], a_f = x_m[c], 0.0, 0.0
+        else:
+            new[S_XF + c], new[S_VF + c], a_f = state_variable_step(state[S_XF + c], state[S_VF + c], x_m[c], dt,
+                                                                    phi, w, z)
         new[S_AF + c] = a_f
         if state[S_AFILT_SET] == 0.0 or cfg[OBS_ACCEL_FILTER] <= 0.0 or dt <= 0.0 or restart:
             new[S_AFILT + c] = a_f

@@ -7,6 +7,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from flop_ros.model.control._kernels import prefilter_step, state_variable_step
 from flop_ros.model.control._validation import check_positive
 
 Array = NDArray[np.float64]
@@ -26,14 +27,10 @@ def prefilter(state: Array | None, dt: float, setpoint: Array, velocity: Array |
         return None, setpoint, v, a
     if state is None:
         return np.array([setpoint, np.zeros_like(setpoint)]), setpoint, np.zeros_like(setpoint), np.zeros_like(setpoint)
-    w = 1.0 / tau
-    x_r, v_r = state
-    y = x_r - setpoint
-    c = v_r + w * y
-    decay = math.exp(-w * dt)
-    y_new, v_new = (y + c * dt) * decay, (v_r - w * c * dt) * decay
-    x_new = setpoint + y_new
-    return np.array([x_new, v_new]), x_new, v_new, -w * w * y_new - 2.0 * w * v_new
+    new = np.empty((3, setpoint.shape[0]))
+    for i in range(setpoint.shape[0]):
+        new[:, i] = prefilter_step(float(state[0, i]), float(state[1, i]), float(setpoint[i]), dt, 1.0 / tau)
+    return new[:2], new[0], new[1], new[2]
 
 
 def second_order_transition(w: float, zeta: float, dt: float) -> tuple[float, float, float, float]:
@@ -56,7 +53,8 @@ class StateVariableFilter:
     """Critically damped / Butterworth 2nd-order low-pass with its derivatives, per component.
 
     x_f'' = w^2 (x - x_f) - 2 zeta w x_f', discretised exactly for a zero-order-held input
-    (`second_order_transition`): stable and exact at any step. It gives a consistent filtered
+    (`second_order_transition`, `_kernels.state_variable_step`, the observer's tip filter): stable
+    and exact at any step. It gives a consistent filtered
     position, velocity and acceleration of a measured signal. `update` advances; `preview` computes
     the step without keeping it, `commit` keeps the last preview (a caller that may reject the tick).
 
@@ -71,7 +69,7 @@ class StateVariableFilter:
         check_positive('damping', damping, allow_zero=False)
         self.cutoff, self.damping, self.size = float(cutoff), float(damping), size
         self._dt = -1.0
-        self._phi = (1.0, 0.0, 0.0, 1.0)
+        self._phi = np.array([1.0, 0.0, 0.0, 1.0])
         self.x = np.zeros(size)
         self.v = np.zeros(size)
         self.a = np.zeros(size)
@@ -89,22 +87,13 @@ class StateVariableFilter:
             zero = np.zeros(self.size)
             self._pending = (np.array(x, dtype=float), zero, zero.copy())
             return self._pending
-        w, z = self.cutoff, self.damping
-        xs, vs = self.x, self.v
-        if dt > 0.0:
-            if dt != self._dt:
-                self._phi, self._dt = second_order_transition(w, z, dt), dt
-            p11, p12, p21, p22 = self._phi
-            y = self.x - x
-            xs = p11 * y
-            xs += x
-            xs += p12 * self.v
-            vs = p21 * y
-            vs += p22 * self.v
-        acc = x - xs
-        acc *= w * w
-        acc -= (2.0 * z * w) * vs
-        self._pending = (xs, vs, acc)
+        if dt > 0.0 and dt != self._dt:
+            self._phi, self._dt = np.array(second_order_transition(self.cutoff, self.damping, dt)), dt
+        new = np.empty((3, self.size))
+        for i in range(self.size):
+            new[:, i] = state_variable_step(float(self.x[i]), float(self.v[i]), float(x[i]), dt, self._phi,
+                                            self.cutoff, self.damping)
+        self._pending = (new[0], new[1], new[2])
         return self._pending
 
     def commit(self) -> None:
