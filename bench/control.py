@@ -6,7 +6,7 @@
   first-order pressure lag, and all of E -10 %, mass +20 %, lag together. The circle: 5 mm radius in
   x-y about the axis, period 3 s, the radius ramped in over 1 s; z is not commanded, the 75 kPa
   common mode sets the height (~47.4 mm, 3.3 mm above rest) and keeps every chamber between ~25 and
-  ~125 kPa around the circle. Metrics over t >= 1.5 s (two full turns): lateral RMS and max error,
+  ~125 kPa around the circle, for 12 s. Metrics over t >= 1.5 s: lateral RMS and max error,
   commanded pressures outside the bounds (samples), infeasible ticks, controller wall time per tick
   (median and 99th percentile, `TipController.update` including its model evaluations).
 - Configuration control (Sec. IV, the mid point): `ConfigurationController` (defaults: Eq. 23 on the
@@ -60,6 +60,8 @@ KPA = 1e3
 P_MIN, P_MAX = 0.0, 150 * KPA
 CIRCLE = CircleReference(radius=5 * MM, period=3.0, ramp=1.0)
 DURATION = 7.0
+#: the tip circle runs 12 s: long enough to show a slowly growing oscillation (see ControllerParams.axial_damping)
+CIRCLE_DURATION = 12.0
 SETTLE = 1.5
 NOISE = 0.02 * MM
 #: targets: circle RMS [mm] nominal / with +-10 % stiffness; observer lateral error [%] matched / 10 % stiffness
@@ -92,7 +94,7 @@ def _verdict(ok: bool) -> str:
 def circle(robot: Manipulator, plant_kw: dict[str, float], shear: bool = False) -> dict[str, float]:
     points = 5 if shear else 3
     run = run_tip_tracking(make_plant(**plant_kw, points_per_module=points, shear=shear),  # type: ignore[arg-type]
-                           TipController(robot, points_per_module=points, shear=shear), CIRCLE, DURATION)
+                           TipController(robot, points_per_module=points, shear=shear), CIRCLE, CIRCLE_DURATION)
     m = run.t >= SETTLE
     err = np.linalg.norm((run.tip - run.reference)[m, :2], axis=1)
     out_of_bounds = int(np.sum((run.command < P_MIN) | (run.command > P_MAX)))
@@ -181,7 +183,8 @@ def tick_costs(n_modules: int, points: int, shear: bool) -> dict[str, float]:
     zero = ctl._no_derivative
     forces = np.zeros(13)
     args = (ctl.system.model, ctl._cfg, ctl._task_q, ctl._is_force, ctl._p_cols, ctl._load_map, ctl._per_p,
-            ctl._lower, ctl._upper, ctl._p_ref, ctl._extra, ctl._extra_e, q, v, sp_rows, zero, zero, False, forces)
+            ctl._lower, ctl._upper, ctl._p_ref, ctl._extra, ctl._extra_e, ctl._extra_vz, q, v, sp_rows, zero, zero,
+            False, forces)
     out['ctl_kernel'] = _median_us(lambda i: _kn.tip_tick(*args, 1e-3, ctl._state, ctl._out))
     obs = ForceObserver(robot, points_per_module=points, shear=shear)
     p_obs = np.full(3 * n_modules, 50 * KPA)

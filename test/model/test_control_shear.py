@@ -24,16 +24,22 @@ def test_sheared_controller_picks_the_tip_by_the_systems_slice(robot):
     assert ctl.system.n_q > 3 * (POINTS - 1)  # shear and twist coordinates after the nodes
 
 
-@pytest.mark.parametrize(('youngs_scale', 'limit'), [(1.0, 0.2 * MM), (1.1, 0.5 * MM)])
-def test_sheared_controller_tracks_circle_within_bounds(robot, youngs_scale, limit):
-    """The 5 mm circle against a sheared plant: RMS <= 0.2 mm nominal, <= 0.5 mm with E +10 %, pressures in bounds."""
+@pytest.mark.parametrize(('youngs_scale', 'limit', 'duration'), [(1.0, 0.2 * MM, 9.0), (1.1, 0.5 * MM, 4.0)])
+def test_sheared_controller_tracks_circle_within_bounds(robot, youngs_scale, limit, duration):
+    """The 5 mm circle against a sheared plant: RMS <= 0.2 mm nominal, <= 0.5 mm with E +10 %, pressures in bounds.
+
+    The nominal run lasts 9 s: without the axial damping of the common mode a 38 Hz oscillation grew
+    from ~5 s on and the plant failed at 7.5 s (`ControllerParams.axial_damping`).
+    """
     ctl = TipController(robot, points_per_module=POINTS, shear=True)
     plant = make_plant(youngs_scale=youngs_scale, points_per_module=POINTS, shear=True)
-    run = run_tip_tracking(plant, ctl, CircleReference(radius=5 * MM, period=3.0, ramp=1.0), 4.0)
+    run = run_tip_tracking(plant, ctl, CircleReference(radius=5 * MM, period=3.0, ramp=1.0), duration)
     assert run.status == 'finished'
     m = run.t >= 1.5
     err = np.linalg.norm((run.tip - run.reference)[m, :2], axis=1)
     assert np.sqrt(np.mean(err**2)) <= limit
+    late = run.t >= duration - 1.0
+    assert np.max(np.linalg.norm((run.tip - run.reference)[late, :2], axis=1)) <= 1.1 * limit  # no growth
     assert np.all(run.command >= 0.0) and np.all(run.command <= P_MAX)
     assert np.all(np.isfinite(run.command))
 

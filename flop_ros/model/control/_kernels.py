@@ -293,8 +293,8 @@ def finish_task(sol, gain, target, u, qdd, task_res):  # type: ignore[no-untyped
 
 #: `cfg` entries of `tip_tick`
 KP, KD, KI, VELOCITY_FILTER, REFERENCE_FILTER, ANTI_WINDUP, TRACKING_TIME, INTEGRAL_LIMIT, FEASIBILITY_TOL, \
-    EXTRA_WEIGHT, TIKHONOV, FORCE_MODE, FORCE_KP, FORCE_KI, CONTACT_KP, CONTACT_KD = range(16)
-N_CFG = 16
+    EXTRA_WEIGHT, TIKHONOV, FORCE_MODE, FORCE_KP, FORCE_KI, CONTACT_KP, CONTACT_KD, AXIAL_DAMPING = range(17)
+N_CFG = 17
 #: anti-windup codes (`cfg[ANTI_WINDUP]`)
 FREEZE, BACK_CALCULATION, NO_ANTI_WINDUP = 0, 1, 2
 
@@ -349,16 +349,19 @@ def tip_offsets(n_t, n_in, n_q):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def tip_tick(model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, hi, u_ref, extra, extra_rhs,  # type: ignore[no-untyped-def]
+def tip_tick(model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, hi, u_ref, extra, extra_rhs, extra_vz,  # type: ignore[no-untyped-def]
              q, v, sp, sp_v, sp_a, has_derivatives, forces, dt, state, out):
     """One `TipController` tick: reference, PID, the model at (q, v), the bounded solve and the state update.
 
     Task row r controls q[task_q[r]]; sp, sp_v, sp_a are its reference components (the derivatives
     are used when has_derivatives, else the prefilter makes them); forces = [f_known, tau, f_sp,
     f_meas, has_f_meas] (13,); is_force: per task row, then per component x, y, z, 1 on a
-    force-controlled axis. Layouts of state and out: `tip_offsets`. The state is written only when
-    the tick succeeds (status >= 0, `tip_commit`): a failed model evaluation (-100 - EOM status) or
-    solve (NOT_DEFINITE, NOT_CONVERGED: the caller solves hess, grad0 and commits) leaves it unchanged.
+    force-controlled axis. extra_vz: per extra row the q index of its module tip's z (-1: none): a
+    common-mode row's target is lowered by cfg[AXIAL_DAMPING] times that axial velocity (damping of
+    the axial mode, which the lateral task leaves free). Layouts of state and out: `tip_offsets`.
+    The state is written only when the tick succeeds (status >= 0, `tip_commit`): a failed model
+    evaluation (-100 - EOM status) or solve (NOT_DEFINITE; NOT_CONVERGED: the caller solves hess,
+    grad0 and commits) leaves it unchanged.
     """
     n_t, n_q, n_in = task_q.shape[0], q.shape[0], lo.shape[0]
     (s_int, s_vf, s_rx, s_rv, s_fi, s_pp, s_flags, _, o_err, o_dem, o_fc, o_res, o_qdd, o_tr, o_h, o_g, o_sol,
@@ -409,10 +412,14 @@ def tip_tick(model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, hi, u_re
     if status != _k.OK:
         return -100 - status
     c_p = b_cols @ per_p
+    e_rhs = extra_rhs.copy()
+    for r in range(e_rhs.shape[0]):
+        if extra_vz[r] >= 0:
+            e_rhs[r] -= cfg[AXIAL_DAMPING] * v[extra_vz[r]]
     a1 = np.zeros((n_t, n_q))
     for r in range(n_t):
         a1[r, task_q[r]] = 1.0
-    status = task_solve(mass, h, c_p, a1, out[o_dem:o_dem + n_t], lo, hi, extra, extra_rhs, cfg[EXTRA_WEIGHT],
+    status = task_solve(mass, h, c_p, a1, out[o_dem:o_dem + n_t], lo, hi, extra, e_rhs, cfg[EXTRA_WEIGHT],
                         cfg[TIKHONOV], u_ref, state[s_pp:s_pp + n_in], True, out[:n_in], out[o_qdd:o_tr],
                         out[o_tr:o_h], out[o_h:o_g].reshape((n_in, n_in)), out[o_g:o_sol],
                         out[o_sol:o_gain].reshape((n_q, n_in + 1)), out[o_gain:o_tg].reshape((n_t, n_in + 1)),

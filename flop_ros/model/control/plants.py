@@ -193,8 +193,9 @@ def run_tip_tracking(plant: LaggedPlant, controller: TipController | Configurati
         tip_force: t -> external tip force on the plant [N] (unknown to the controller).
 
     Returns:
-        The samples, with the plant's controlled nodes in extra['nodes'], shape (T, n_nodes, 3) [m];
-        a plant failure ends the run early with status set.
+        The samples, with the plant's controlled nodes in extra['nodes'], shape (T, n_nodes, 3) [m], and
+        the held controller ticks in extra['held'] (T,) (`ControlOutput.held`); a plant failure ends
+        the run early with status set.
     """
     n_steps = int(round(duration / dt))
     p0 = controller._p_ref.copy() if initial_pressures is None else controller.system.pressures_vector(
@@ -207,17 +208,15 @@ def run_tip_tracking(plant: LaggedPlant, controller: TipController | Configurati
     cmds, feas, sat, tick = np.zeros((n_steps, n_in)), np.zeros(n_steps, bool), np.zeros(n_steps, bool), \
         np.zeros(n_steps)
     nodes = np.zeros((n_steps, len(controller.nodes), 3))
+    held = np.zeros(n_steps, bool)
     status, done = 'finished', 0
     for i in range(n_steps):
         t = i * dt
         pos, vel, acc = reference(t)
         c0 = time.perf_counter()
-        try:
-            out = controller.update(t, plant.q, plant.v, pos, vel, acc)
-        except DynamicsError as err:
-            status = f'controller failed at t = {t:.3f} s: {err}'
-            break
+        out = controller.update(t, plant.q, plant.v, pos, vel, acc)
         tick[i] = time.perf_counter() - c0
+        held[i] = out.held
         ts[i], tips[i], refs[i], cmds[i], feas[i], sat[i] = t, plant.tip_position, pos, out.pressures, \
             out.feasible, out.saturated
         q_now = plant.q
@@ -229,4 +228,4 @@ def run_tip_tracking(plant: LaggedPlant, controller: TipController | Configurati
             break
     return ClosedLoopRun(t=ts[:done], tip=tips[:done], reference=refs[:done], command=cmds[:done],
                          feasible=feas[:done], saturated=sat[:done], tick_time=tick[:done], status=status,
-                         extra={'nodes': nodes[:done]})
+                         extra={'nodes': nodes[:done], 'held': held[:done]})

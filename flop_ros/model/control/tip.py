@@ -97,6 +97,11 @@ class ControllerParams:
             plant bursts to 2.4 mm (83 infeasible ticks in 7 s; the lightly damped plant, integrated
             without numerical damping, shows what a damped integrator hid); with 0.95 the RMS error is
             0.12 mm nominal, 0.12 / 0.34 mm at E -/+10 % and no tick is infeasible (bench/control.py).
+        axial_damping: the common-mode target of each module is lowered by this times its tip's axial
+            velocity [Pa s/m]. The lateral task leaves the axial mode (~235 rad/s) free, and its zero
+            dynamics have almost no damping (transmission zeros -0.03 +- 235j rad/s): without this
+            the 5 mm circle grows an oscillation at 38 Hz after ~10 s positions-only and after ~5 s
+            on the sheared form (the plant fails at 7.5 s); 3000 Pa s/m holds both flat for 12 s.
         mode: 'position' or 'force' (tip-force control for a known position profile, Sec. IV).
         force_axes: force-controlled components ('force' mode), a subset of `axes`.
         force_kp: proportional gain on the force error [N/N] (force mode). Default 0: the model's tip
@@ -138,9 +143,10 @@ class ControllerParams:
     contact_kd: float = 1000.0
     shared_bending: bool = False
     model_youngs_scale: float = 0.95
+    axial_damping: float = 3000.0
 
     def __post_init__(self) -> None:
-        for name in ('kp', 'kd', 'ki', 'common_mode_weight', 'regularization', 'velocity_filter',
+        for name in ('kp', 'kd', 'ki', 'axial_damping', 'common_mode_weight', 'regularization', 'velocity_filter',
                      'reference_filter', 'tracking_time', 'integral_limit', 'feasibility_tol', 'force_kp',
                      'force_ki', 'contact_kp', 'contact_kd'):
             check_positive(name, getattr(self, name))
@@ -363,6 +369,12 @@ class TipController:
         self._cfg = cfg
         self._extra = np.zeros((0, n_in)) if self._extra_rows is None else np.ascontiguousarray(self._extra_rows)
         self._extra_e = np.zeros(0) if self._extra_rhs is None else np.ascontiguousarray(self._extra_rhs)
+        # the common-mode rows (first, one per module) damp their module tip's axial velocity
+        self._extra_vz = np.full(self._extra.shape[0], -1, dtype=np.int64)
+        if self._cm_rows is not None:
+            self._extra_vz[:system.n_modules] = [system.series.node_index(k, system.points_per_module - 1).start + 2
+                                                 for k in range(system.n_modules)]
+        cfg[_kn.AXIAL_DAMPING] = par.axial_damping
         offsets = _kn.tip_offsets(n_t, n_in, n_q)
         self._offsets = offsets
         self._state = np.zeros(offsets[7])
@@ -444,7 +456,8 @@ class TipController:
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
         out = self._out
         status = _kn.tip_tick(system.model, self._cfg, self._task_q, self._is_force, self._p_cols, self._load_map,
-                              self._per_p, self._lower, self._upper, self._p_ref, self._extra, self._extra_e, q_arr,
+                              self._per_p, self._lower, self._upper, self._p_ref, self._extra, self._extra_e,
+                              self._extra_vz, q_arr,
                               v_arr, sp, sp_v, sp_a, has_derivatives, forces, dt, self._state, out)
         if status == _kn.NOT_CONVERGED:
             status = self._fallback_solve(dt)
