@@ -2,52 +2,28 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from flop_ros.model.dynamics import Trajectory, simulate
 from flop_ros.model.errors import ConfigError
 from flop_ros.model.params import ModuleParams
 from flop_ros.model.statics import Equilibrium, LoadCase, SeriesGrid
-
-if TYPE_CHECKING:
-    from flop_ros.model.dynamics import Trajectory
+from flop_ros.model.validation import (
+    POINTS_PER_MODULE,
+    all_finite,
+    as_float_array,
+    as_vector3,
+    check_points_per_module,
+)
 
 Array = NDArray[np.float64]
 StaticMethod = Literal['ritz', 'ritz_galerkin', 'cosserat', 'constant_curvature']
 STATIC_METHODS: tuple[str, ...] = ('ritz', 'ritz_galerkin', 'cosserat', 'constant_curvature')
-POINTS_PER_MODULE = (3, 4, 5)
-
-
-def as_float_array(value: ArrayLike, name: str) -> Array:
-    """np.asarray(value, dtype=float), raising ConfigError naming the argument when it is not numeric."""
-    if type(value) is np.ndarray and value.dtype == np.float64:
-        return value  # the common case, without numpy's conversion machinery
-    try:
-        return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        msg = f'`{name}` must be an array of numbers, got {value!r}'
-        raise ConfigError(msg) from None
-
-
-def _all_finite(arr: Array) -> bool:
-    """Whether every entry is finite (for the few entries of an input, cheaper than np.isfinite)."""
-    return all(map(math.isfinite, arr.ravel().tolist()))
-
-
-def as_vector3(value: ArrayLike, name: str) -> Array:
-    """Coerce a finite 3-vector, or raise ConfigError naming the argument."""
-    arr = as_float_array(value, name)
-    if arr.shape != (3,):
-        msg = f'`{name}` must have shape (3,), got {arr.shape}'
-        raise ConfigError(msg)
-    if not _all_finite(arr):
-        msg = f'`{name}` must be finite, got {arr.tolist()}'
-        raise ConfigError(msg)
-    return arr
+__all__ = ['POINTS_PER_MODULE', 'STATIC_METHODS', 'Manipulator', 'as_float_array', 'as_vector3']
 
 
 class Manipulator:
@@ -98,9 +74,7 @@ class Manipulator:
 
     def series_grid(self, points_per_module: int = 3) -> SeriesGrid:
         """The (cached) series of Eq. 22 with `points_per_module` points per module."""
-        if points_per_module not in POINTS_PER_MODULE:
-            msg = f'`points_per_module` must be one of {POINTS_PER_MODULE}, got {points_per_module!r}'
-            raise ConfigError(msg)
+        points_per_module = check_points_per_module(points_per_module)
         if points_per_module not in self._grids:
             self._grids[points_per_module] = SeriesGrid(self.lengths, self.line_mass, self.cap_mass,
                                                         points_per_module)
@@ -113,7 +87,7 @@ class Manipulator:
             msg = (f'`pressures` must have shape ({self.n_modules}, 3) or ({self.n_inputs},) for '
                    f'{self.n_modules} module(s), got {arr.shape}')
             raise ConfigError(msg)
-        if not _all_finite(arr):
+        if not all_finite(arr):
             msg = f'`pressures` must be finite, got {arr.ravel().tolist()}'
             raise ConfigError(msg)
         return arr.reshape(self.n_modules, 3)
@@ -149,14 +123,14 @@ class Manipulator:
             ConfigError: a malformed or non-finite input, or an unknown method.
         """
         case = self.load_case(pressures, tip_force, tip_torque)
-        if method not in STATIC_METHODS:
+        if not isinstance(method, str) or method not in STATIC_METHODS:
             msg = f'`method` must be one of {STATIC_METHODS}, got {method!r}'
             raise ConfigError(msg)
         grid = self.series_grid(points_per_module)
         start = None
         if q0 is not None:
             start = as_float_array(q0, 'q0')
-            if start.shape != (grid.n_q,) or not _all_finite(start):
+            if start.shape != (grid.n_q,) or not all_finite(start):
                 msg = f'`q0` must be a finite array of shape ({grid.n_q},), got shape {start.shape}'
                 raise ConfigError(msg)
         if method in ('ritz', 'ritz_galerkin'):
@@ -183,5 +157,4 @@ class Manipulator:
         Returns:
             The trajectory: t (T,), q (T, n_states), tip_position (T, 3).
         """
-        from flop_ros.model.dynamics import simulate
         return simulate(self, duration, pressures, tip_force, tip_torque, dt=dt, q0=q0, **options)
