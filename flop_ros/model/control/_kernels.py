@@ -293,8 +293,8 @@ def finish_task(sol, gain, target, u, qdd, task_res):  # type: ignore[no-untyped
 
 #: `cfg` entries of `tip_tick`
 KP, KD, KI, VELOCITY_FILTER, REFERENCE_FILTER, ANTI_WINDUP, TRACKING_TIME, INTEGRAL_LIMIT, FEASIBILITY_TOL, \
-    EXTRA_WEIGHT, TIKHONOV, FORCE_MODE, FORCE_KP, FORCE_KI, CONTACT_KP, CONTACT_KD = range(16)
-N_CFG = 16
+    EXTRA_WEIGHT, TIKHONOV, FORCE_MODE, FORCE_KP, FORCE_KI, CONTACT_KP, CONTACT_KD, AXIAL_DAMPING = range(17)
+N_CFG = 17
 #: anti-windup codes (`cfg[ANTI_WINDUP]`)
 FREEZE, BACK_CALCULATION, NO_ANTI_WINDUP = 0, 1, 2
 
@@ -311,6 +311,18 @@ def prefilter_step(x, v, setpoint, dt, w):  # type: ignore[no-untyped-def]
     y_new = (y + c * dt) * e
     v_new = (v - w * c * dt) * e
     return setpoint + y_new, v_new, -w * w * y_new - 2.0 * w * v_new
+
+
+@njit(cache=True)
+def state_variable_step(x, v, u, dt, phi, w, zeta):  # type: ignore[no-untyped-def]
+    """One step of x'' = w^2 (u - x) - 2 zeta w x' with u held: (x, v, a) after dt, phi = exp(A dt) row-major.
+
+    `filters.second_order_transition` gives phi; dt = 0 keeps (x, v). Exact at any dt.
+    """
+    if dt > 0.0:
+        y = x - u
+        x, v = u + phi[0] * y + phi[1] * v, phi[2] * y + phi[3] * v
+    return x, v, w * w * (u - x) - 2.0 * zeta * w * v
 
 
 @njit(cache=True)
@@ -337,16 +349,19 @@ def tip_offsets(n_t, n_in, n_q):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def tip_tick(model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, hi, u_ref, extra, extra_rhs,  # type: ignore[no-untyped-def]
+def tip_tick(model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, hi, u_ref, extra, extra_rhs, extra_vz,  # type: ignore[no-untyped-def]
              q, v, sp, sp_v, sp_a, has_derivatives, forces, dt, state, out):
     """One `TipController` tick: reference, PID, the model at (q, v), the bounded solve and the state update.
 
     Task row r controls q[task_q[r]]; sp, sp_v, sp_a are its reference components (the derivatives
     are used when has_derivatives, else the prefilter makes them); forces = [f_known, tau, f_sp,
     f_meas, has_f_meas] (13,); is_force: per task row, then per component x, y, z, 1 on a
-    force-controlled axis. Layouts of state and out: `tip_offsets`. The state is written only when
-    the tick succeeds (status >= 0, `tip_commit`): a failed model evaluation (-100 - EOM status) or
-    solve (NOT_DEFINITE, NOT_CONVERGED: the caller solves hess, grad0 and commits) leaves it unchanged.
+    force-controlled axis. extra_vz: per extra row the q index of its module tip's z (-1: none): a
+    common-mode row's target is lowered by cfg[AXIAL_DAMPING] times that axial velocity (damping of
+    the axial mode, which the lateral task leaves free). Layouts of state and out: `tip_offsets`.
+    The state is written only when the tick succeeds (status >= 0, `tip_commit`): a failed model
+    evaluation (-100 - EOM status) or solve (NOT_DEFINITE; NOT_CONVERGED: the caller solves hess,
+    grad0 and commits) leaves it unchanged.
     """
     n_t, n_q, n_in = task_q.shape[0], q.shape[0], lo.shape[0]
     (s_int, s_vf, s_rx, s_rv, s_fi, s_pp, s_flags, _, o_err, o_dem, o_fc, o_res, o_qdd, o_tr, o_h, o_g, o_sol,
@@ -397,10 +412,14 @@ def tip_tick(model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, hi, u_re
     if status != _k.OK:
         return -100 - status
     c_p = b_cols @ per_p
+    e_rhs = extra_rhs.copy()
+    for r in range(e_rhs.shape[0]):
+        if extra_vz[r] >= 0:
+            e_rhs[r] -= cfg[AXIAL_DAMPING] * v[extra_vz[r]]
     a1 = np.zeros((n_t, n_q))
     for r in range(n_t):
         a1[r, task_q[r]] = 1.0
-    status = task_solve(mass, h, c_p, a1, out[o_dem:o_dem + n_t], lo, hi, extra, extra_rhs, cfg[EXTRA_WEIGHT],
+    status = task_solve(mass, h, c_p, a1, out[o_dem:o_dem + n_t], lo, hi, extra, e_rhs, cfg[EXTRA_WEIGHT],
                         cfg[TIKHONOV], u_ref, state[s_pp:s_pp + n_in], True, out[:n_in], out[o_qdd:o_tr],
                         out[o_tr:o_h], out[o_h:o_g].reshape((n_in, n_in)), out[o_g:o_sol],
                         out[o_sol:o_gain].reshape((n_q, n_in + 1)), out[o_gain:o_tg].reshape((n_t, n_in + 1)),
@@ -634,13 +653,10 @@ def observer_tick(model, cfg, columns, combine, gravity, tip_q, load_map, x_m, p
     q_hat, v_hat = state[S_Q:S_Q + n_q], state[S_Q + n_q:S_Q + 2 * n_q]
     for c in range(3):
         if state[S_FILTER_SET] == 0.0 or restart:
-            new[S_XF + c], new[S_VF + c] = x_m[c], 0.0
-        elif dt > 0.0:
-            y = state[S_XF + c] - x_m[c]
-            new[S_XF + c] = x_m[c] + phi[0] * y + phi[1] * state[S_VF + c]
-            new[S_VF + c] = phi[2] * y + phi[3] * state[S_VF + c]
-        a_f = 0.0 if (state[S_FILTER_SET] == 0.0 or restart) else \
-            w * w * (x_m[c] - new[S_XF + c]) - 2.0 * z * w * new[S_VF + c]
+            new[S_XF + c], new[S_VF + c], a_f = x_m[c], 0.0, 0.0
+        else:
+            new[S_XF + c], new[S_VF + c], a_f = state_variable_step(state[S_XF + c], state[S_VF + c], x_m[c], dt,
+                                                                    phi, w, z)
         new[S_AF + c] = a_f
         if state[S_AFILT_SET] == 0.0 or cfg[OBS_ACCEL_FILTER] <= 0.0 or dt <= 0.0 or restart:
             new[S_AFILT + c] = a_f
