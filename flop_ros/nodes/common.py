@@ -6,6 +6,8 @@
   `/**:`), so the driver integrates, and the controller, observer and static solver invert, one form.
 - `Health`: counters of rejected inputs and throttled warnings, for the diagnostics.
 - `RollingStats`: percentiles of the last N samples (step times, latencies).
+- `SerializedMessage`: a message kept as CDR bytes whose numbers and stamps are rewritten in place, so
+  a fast publisher skips rclpy's field-by-field conversion (`publisher.publish(serialized.data)`).
 - `run_node(factory, args)`: the main() of every node (own SIGINT/SIGTERM handling, one
   SingleThreadedExecutor, clean finalisation, exit code).
 - `find_config(name)`: a shipped config file (ament index, sys.prefix/share/flop_ros, source tree).
@@ -31,6 +33,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 
 from flop_ros.model import ConfigError, Manipulator, ModuleParams, RitzDynamics, RitzSystem
@@ -413,6 +416,120 @@ class RollingStats:
         if self._n == 0:
             return math.nan
         return float(np.percentile(self._buf[:min(self._n, self._buf.size)], q))
+
+
+# --- publishing without rclpy's message conversion -------------------------------------------------
+
+class SerializedMessage:
+    """A message kept as serialized (CDR) bytes whose float64 fields and stamp are rewritten in place.
+
+    rclpy converts a Python message field by field on every publish (~15 us for a PoseStamped, ~350 us
+    for the driver's 21-pose Path on this machine); `publisher.publish(bytes)` skips that. The slots are
+    found once: the msg_bridges `fill` function writes random sentinel values into msg, msg is
+    serialized (rclpy.serialization: the bytes a normal publish sends), and every occurrence of each
+    sentinel's bytes is a slot of that value (the header shared by a Path's poses is one stamp written
+    22 times). Two independent sentinel sets must give the same slots, so a chance match cannot pass.
+    Constant fields (frame ids, names, sequence lengths, zero efforts, colours) stay as serialized:
+    only use it for messages whose strings and sequence lengths do not change.
+
+    Args:
+        msg: a pre-allocated message (its constant fields are kept; its variable ones end as `initial`).
+        fill: a msg_bridges `fill_*(msg, *values)` function that writes the variable float64 fields.
+        initial: the first values given to fill (their shapes fix the slots), e.g. (q, v).
+        stamp: the Time object inside msg that holds the message's stamp(s) (a header's stamp), if any.
+
+    Raises:
+        ValueError: a value fill writes is not found in the serialized bytes (fill writes it converted or
+            not at all) or the sentinel sets disagree.
+    """
+
+    def __init__(self, msg: Any, fill: Callable[..., None] | None = None, initial: Sequence[Any] = (),
+                 stamp: Any = None) -> None:
+        self._fill = fill
+        self._shapes = [np.shape(v) for v in initial]
+        self._sizes = [int(np.prod(shape)) for shape in self._shapes]
+        self._stamp = stamp
+        rng = np.random.default_rng(20260901)
+        data, value_slots, stamp_slots = self._locate(msg, rng)
+        if self._locate(msg, rng)[1:] != (value_slots, stamp_slots):
+            text = f'SerializedMessage: two sentinel sets found different slots in a {type(msg).__name__}'
+            raise ValueError(text)
+        self._buffer = bytearray(data)
+        # slots as indices into typed views of the buffer, one view per alignment class of the offsets
+        self._value_index = [self._indices(slots, np.float64) for slots in value_slots]
+        self._stamp_index = [(view, sec, sec + 1) for view, sec, _ in self._indices([stamp_slots], np.uint32)]
+        if stamp is not None:
+            self.set_stamp(int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec))
+        if fill is not None:
+            self.fill(*initial)
+            fill(msg, *initial)
+
+    def _locate(self, msg: Any, rng: np.random.Generator) -> tuple[bytes, list[list[list[int]]], list[int]]:
+        """Serialize msg with sentinels in every slot: (bytes, per value per entry its offsets, stamp offsets)."""
+        sentinels = [rng.uniform(1.0, 2.0, shape) for shape in self._shapes]  # 52 random mantissa bits each
+        if self._fill is not None:
+            self._fill(msg, *sentinels)
+        pattern = b''
+        if self._stamp is not None:
+            saved = (self._stamp.sec, self._stamp.nanosec)
+            self._stamp.sec, self._stamp.nanosec = int(rng.integers(2**20, 2**31)), int(rng.integers(0, 10**9))
+            pattern = np.array([self._stamp.sec, self._stamp.nanosec], dtype=np.uint32).tobytes()
+        data = serialize_message(msg)
+        if self._stamp is not None:
+            self._stamp.sec, self._stamp.nanosec = saved
+        what = type(msg).__name__
+        value_offsets = [[_occurrences(data, entry.tobytes(), f'{what} value {i} entry {j}')
+                          for j, entry in enumerate(values.reshape(-1))] for i, values in enumerate(sentinels)]
+        stamp_offsets = _occurrences(data, pattern, f'{what} stamp') if pattern else []
+        return data, value_offsets, stamp_offsets
+
+    def _indices(self, slots: list[list[int]], dtype: type) -> list[tuple[Any, Any, Any]]:
+        """(typed view, element index, entry index) per alignment class of the byte offsets slots[entry]."""
+        width = np.dtype(dtype).itemsize
+        classes: dict[int, tuple[list[int], list[int]]] = {}
+        for entry, offsets in enumerate(slots):
+            for offset in offsets:
+                elements, entries = classes.setdefault(offset % width, ([], []))
+                elements.append(offset // width)
+                entries.append(entry)
+        return [(np.frombuffer(self._buffer, dtype=dtype, count=(len(self._buffer) - rest) // width, offset=rest),
+                 np.array(elements, dtype=np.intp), np.array(entries, dtype=np.intp))
+                for rest, (elements, entries) in classes.items()]
+
+    def fill(self, *values: Any) -> None:
+        """Write float64 values (as many as `initial`, same sizes) into their slots."""
+        for value, size, index in zip(values, self._sizes, self._value_index, strict=True):
+            flat = np.ascontiguousarray(value, dtype=np.float64).reshape(-1)
+            if flat.size != size:
+                text = f'SerializedMessage.fill: a value of {flat.size} entries for a slot of {size}'
+                raise ValueError(text)
+            for view, elements, entries in index:
+                view[elements] = flat[entries]
+
+    def set_stamp(self, t_ns: int) -> None:
+        """Write the stamp t_ns [ns] into every stamp slot (nothing when built without a stamp)."""
+        sec, nanosec = divmod(t_ns, 1_000_000_000)
+        for view, elements, next_elements in self._stamp_index:
+            view[elements] = sec
+            view[next_elements] = nanosec
+
+    @property
+    def data(self) -> bytes:
+        """The serialized message as it is now, for `publisher.publish(data)`."""
+        return bytes(self._buffer)
+
+
+def _occurrences(data: bytes, pattern: bytes, what: str) -> list[int]:
+    """Every offset of pattern in data; ValueError naming `what` when there is none."""
+    found = []
+    start = data.find(pattern)
+    while start >= 0:
+        found.append(start)
+        start = data.find(pattern, start + 1)
+    if not found:
+        text = f'SerializedMessage: {what} is not in the serialized bytes (the fill function must write it as float64)'
+        raise ValueError(text)
+    return found
 
 
 # --- running a node -------------------------------------------------------------------------------

@@ -3,7 +3,9 @@
 It integrates the suite's model (`ModelConfig.dynamics()`) at `dt` behind a first-order pressure lag
 and publishes what a real arm's drivers would: `tip_pose`, `state`, `applied_pressure`,
 `applied_wrench` every control period (1/`rate_hz`), `backbone` and `markers` at `visual_rate_hz`,
-`diagnostics` at 1 Hz (wall clock), and `/clock` when it owns time.
+`diagnostics` at 1 Hz (wall clock), and `/clock` when it owns time. Outputs are kept serialized and
+refilled in place (common.SerializedMessage: the bytes rclpy would send, without its per-field
+conversion); tip_pose and the visuals are computed only while someone subscribes to them.
 
 Time (one integer step counter k, sim time k dt; stamps are exact nanoseconds):
 - real time (default): a steady-clock timer at rate_hz; each tick steps the model to the wall-clock
@@ -56,6 +58,7 @@ from flop_ros.nodes.common import (
     Param,
     ParameterGuard,
     RollingStats,
+    SerializedMessage,
     declare_model_parameters,
     declare_parameters,
     run_node,
@@ -88,6 +91,7 @@ MAX_CATCH_UP = 0.1  # [s] of backlog a real-time tick still steps through; more 
 MAX_PERIODS_PER_TICK = 10  # sim time with realtime_factor > 0: periods one tick may catch up; more are dropped
 DEPTH = 10  # subscriptions
 PUBLISHER_DEPTH = 100  # history kept for reliable delivery through a stalled reader
+IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])  # quaternion (x, y, z, w)
 
 PARAMS = [
     BASE_FRAME,
@@ -227,21 +231,26 @@ class StiffFlopDriver(LifecycleNode):
         self._frozen: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         self.dyn.reset(self.rest_q)
 
+        # every output is kept serialized and refilled in place (SerializedMessage: no rclpy conversion)
         frame = self.p['base_frame']
-        self.header = Header(frame_id=frame)
-        self.msg_pose = pose_from_tip(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), self.header)
-        self.msg_state = joint_state(self.state_names, np.zeros(len(self.state_names)),
-                                     np.zeros(len(self.state_names)), self.header)
-        self.msg_pressure = pressure_msg(np.zeros(n))
-        self.msg_wrench = wrench_msg(self.force, self.torque, self.header)
-        self.msg_clock = ClockMsg()
-        for msg in (self.msg_pose, self.msg_state, self.msg_wrench):
-            msg.header = self.header  # one header object: one stamp write per period
-        self.visual_header = Header(frame_id=frame)  # shared by the path, its poses and the markers
+        header = Header(frame_id=frame)
+        zeros_q = np.zeros(len(self.state_names))
+        self.raw_state = SerializedMessage(joint_state(self.state_names, zeros_q, zeros_q, header), fill_joint_state,
+                                           (zeros_q, zeros_q), header.stamp)
+        self.raw_pose = SerializedMessage(pose_from_tip(np.zeros(3), IDENTITY, header), fill_pose,
+                                          (np.zeros(3), IDENTITY), header.stamp)
+        self.raw_pressure = SerializedMessage(pressure_msg(np.zeros(n)), fill_pressure_msg, (np.zeros(n),))
+        self.raw_wrench = SerializedMessage(wrench_msg(self.force, self.torque, header), fill_wrench,
+                                            (self.force, self.torque), header.stamp)
+        clock = ClockMsg()
+        self.raw_clock = SerializedMessage(clock, stamp=clock.clock)
+        visual_header = Header(frame_id=frame)  # shared by the path, its poses and the markers
         blank = np.zeros((self.p['backbone_points'], 3))
-        self.msg_backbone = path_from_points(blank, self.visual_header)
-        self.msg_markers = backbone_markers(blank, self.visual_header, namespace=self.get_namespace().strip('/')
-                                            or 'stiff_flop', radius=self.model_config.module.outer_radius)
+        self.raw_backbone = SerializedMessage(path_from_points(blank, visual_header), fill_path, (blank,),
+                                              visual_header.stamp)
+        markers = backbone_markers(blank, visual_header, namespace=self.get_namespace().strip('/') or 'stiff_flop',
+                                   radius=self.model_config.module.outer_radius)
+        self.raw_markers = SerializedMessage(markers, fill_backbone_markers, (blank,), visual_header.stamp)
 
         pub = self.create_lifecycle_publisher
         self.pub_pose = pub(PoseStamped, 'tip_pose', PUBLISHER_DEPTH)
@@ -431,25 +440,28 @@ class StiffFlopDriver(LifecycleNode):
     # --- the model -------------------------------------------------------------------------------
     def _step(self) -> bool:
         """One dt: actuator lag towards the (fault-modified) command, then the dynamics. False on failure."""
-        target = self._target
-        target[:] = self.command
-        leak = self.p['fault_leak_input']
-        if leak >= 0:
-            target[leak] *= 1.0 - self.p['fault_leak_fraction']
+        p = self.p
         applied, delta = self.applied, self._delta
-        np.subtract(target, applied, out=delta)
+        leak = p['fault_leak_input']
+        if leak >= 0:
+            target = self._target
+            target[:] = self.command
+            target[leak] *= 1.0 - p['fault_leak_fraction']
+            np.subtract(target, applied, out=delta)
+        else:
+            np.subtract(self.command, applied, out=delta)
         delta *= self._lag
         applied += delta
-        stuck = self.p['fault_stuck_input']
+        stuck = p['fault_stuck_input']
         if stuck >= 0:
             applied[stuck] = self._stuck_value
         dyn = self.dyn
         assert dyn is not None
         start = time.perf_counter_ns()
         if self._loaded:
-            dyn.step(self.p['dt'], applied, self.force, self.torque)
+            dyn.step(p['dt'], applied, self.force, self.torque)
         else:
-            dyn.step(self.p['dt'], applied)
+            dyn.step(p['dt'], applied)
         self.step_time.add((time.perf_counter_ns() - start) * 1e-3)
         self.k += 1
         if dyn.status == 'failed':
@@ -462,11 +474,15 @@ class StiffFlopDriver(LifecycleNode):
 
     # --- outputs ---------------------------------------------------------------------------------
     def _publish_period(self) -> None:
-        """/clock, then state, tip_pose, applied_pressure, applied_wrench of the current state; visuals when due."""
+        """/clock, then state, tip_pose, applied_pressure, applied_wrench of the current state; visuals when due.
+
+        tip_pose (its orientation is the costly part, a kinematics evaluation) and the visuals are only
+        computed when someone subscribes: a message nobody has matched is never delivered (volatile QoS).
+        """
         t_ns = self.sim_time_ns
         if self.pub_clock is not None:
-            set_stamp(self.msg_clock.clock, t_ns)
-            self.pub_clock.publish(self.msg_clock)
+            self.raw_clock.set_stamp(t_ns)
+            self.pub_clock.publish(self.raw_clock.data)
         self.awaiting_ns = t_ns
         if self.failed:
             return
@@ -476,42 +492,53 @@ class StiffFlopDriver(LifecycleNode):
             return
         dyn = self.dyn
         assert dyn is not None
-        set_stamp(self.header.stamp, t_ns)
-        if self.p['fault_freeze_output']:
-            if self._frozen is None:
-                self._frozen = (dyn.tip_position, dyn.tip_orientation, dyn.q, dyn.v, dyn.backbone(
-                    self.p['backbone_points']))
-            position, quaternion, q, v, _ = self._frozen
+        frozen = self._frozen
+        if self.p['fault_freeze_output'] and frozen is None:
+            frozen = self._frozen = (dyn.tip_position, dyn.tip_orientation, dyn.q, dyn.v,
+                                     dyn.backbone(self.p['backbone_points']))
+        raw = self.raw_state
+        raw.set_stamp(t_ns)
+        if frozen is None:
+            raw.fill(dyn.q, dyn.v)
         else:
-            q, v = dyn.q, dyn.v
-        fill_joint_state(self.msg_state, q, v)
-        self.pub_state.publish(self.msg_state)  # first: in lockstep the controller answers it
-        if self._frozen is None:
-            position, quaternion = dyn.tip_position, dyn.tip_orientation
-            if self.p['noise_std'] > 0.0:
-                position += self.rng.normal(0.0, self.p['noise_std'], 3)
-        fill_pose(self.msg_pose, position, quaternion)
-        fill_pressure_msg(self.msg_pressure, self.applied)
-        self.pub_pose.publish(self.msg_pose)
-        self.pub_pressure.publish(self.msg_pressure)
-        self.pub_wrench.publish(self.msg_wrench)
+            raw.fill(frozen[2], frozen[3])
+        self.pub_state.publish(raw.data)  # first: in lockstep the controller answers it
+        if self.pub_pose.get_subscription_count():
+            raw = self.raw_pose
+            raw.set_stamp(t_ns)
+            if frozen is None:
+                position = dyn.tip_position
+                if self.p['noise_std'] > 0.0:
+                    position += self.rng.normal(0.0, self.p['noise_std'], 3)
+                raw.fill(position, dyn.tip_orientation)
+            else:
+                raw.fill(frozen[0], frozen[1])
+            self.pub_pose.publish(raw.data)
+        self.raw_pressure.fill(self.applied)
+        self.pub_pressure.publish(self.raw_pressure.data)
+        self.raw_wrench.set_stamp(t_ns)
+        self.pub_wrench.publish(self.raw_wrench.data)
         self.published_periods += 1
         visual = self.p['visual_rate_hz']
         if visual > 0.0:
             slot = (self.k * self.dt_ns * visual) // 1e9
-            if slot != getattr(self, '_visual_slot', None):
+            if slot != self._visual_slot:
                 self._visual_slot = slot
                 self._publish_visuals()
 
+    _visual_slot = -1.0  # the visual period last published
+
     def _publish_visuals(self) -> None:
+        if not (self.pub_backbone.get_subscription_count() or self.pub_markers.get_subscription_count()):
+            return
         dyn = self.dyn
         assert dyn is not None
         points = self._frozen[4] if self._frozen is not None else dyn.backbone(self.p['backbone_points'])
-        set_stamp(self.visual_header.stamp, self.sim_time_ns)
-        fill_path(self.msg_backbone, points)
-        fill_backbone_markers(self.msg_markers, points)
-        self.pub_backbone.publish(self.msg_backbone)
-        self.pub_markers.publish(self.msg_markers)
+        t_ns = self.sim_time_ns
+        for raw, publisher in ((self.raw_backbone, self.pub_backbone), (self.raw_markers, self.pub_markers)):
+            raw.set_stamp(t_ns)
+            raw.fill(points)
+            publisher.publish(raw.data)
 
     def diagnostics_callback(self) -> None:
         """1 Hz (wall clock): counters, timing and model status."""
@@ -545,7 +572,7 @@ class StiffFlopDriver(LifecycleNode):
             'tick_time_us_p99': self.tick_time.percentile(99),
             'faults': self._faults_text(),
         }
-        header = Header(frame_id=self.header.frame_id)
+        header = Header(frame_id=self.p['base_frame'])
         set_stamp(header.stamp, self.sim_time_ns)
         name = f'{self.get_fully_qualified_name().lstrip("/")}: simulation'
         self.pub_diagnostics.publish(diagnostic_array(header, [diagnostic_status(name, level, message, values,
@@ -595,7 +622,7 @@ class StiffFlopDriver(LifecycleNode):
             return
         self.force, self.torque = force, torque
         self._loaded = bool(np.any(force) or np.any(torque))
-        fill_wrench(self.msg_wrench, force, torque)
+        self.raw_wrench.fill(force, torque)
 
     def reset_callback(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         """~/reset: the rest state, no pressure, no load, counters cleared, a failure cleared; time goes on."""
@@ -607,7 +634,7 @@ class StiffFlopDriver(LifecycleNode):
         self.applied[:] = 0.0
         self._stuck_value = 0.0
         self.force, self.torque, self._loaded = np.zeros(3), np.zeros(3), False
-        fill_wrench(self.msg_wrench, self.force, self.torque)
+        self.raw_wrench.fill(self.force, self.torque)
         self.failed = ''
         self._frozen = None
         self._reset_counters()

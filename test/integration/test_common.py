@@ -1,15 +1,36 @@
+import numpy as np
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.typesys import Stores, get_typestore
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header
 
 from flop_ros.model import ConfigError, ModuleParams
 from flop_ros.nodes.common import (
     ModelConfig,
     Param,
     ParameterGuard,
+    SerializedMessage,
     declare_model_parameters,
     declare_parameters,
     find_config,
+)
+from msg_bridges import (
+    backbone_markers,
+    fill_backbone_markers,
+    fill_joint_state,
+    fill_path,
+    fill_pose,
+    fill_pressure_msg,
+    fill_wrench,
+    joint_state,
+    path_from_points,
+    pose_from_tip,
+    pressure_msg,
+    set_stamp,
+    wrench_msg,
 )
 
 RATE = Param('rate_hz', 250.0, 'publish rate', 'Hz', 1.0, 2000.0)
@@ -75,3 +96,52 @@ def test_an_int_for_a_double_at_start_is_a_clear_error(ros):
     node = ros.add(Node('typed', context=ros.context, parameter_overrides=[Parameter('rate_hz', value=250)]))
     with pytest.raises(ConfigError, match='decimal point'):
         declare_parameters(node, [RATE])
+
+
+RNG = np.random.default_rng(3)
+NAMES = ['m0_mid_x', 'm0_mid_y', 'm0_mid_z', 'm0_tip_x', 'm0_tip_y', 'm0_tip_z', 'm0_twist_1']
+# (what, message builder (header -> msg), fill, shapes of its values): every output of the driver
+SERIALIZED = [
+    ('state', lambda h: joint_state(NAMES, np.zeros(7), np.zeros(7), h), fill_joint_state, [(7,), (7,)]),
+    ('tip_pose', lambda h: pose_from_tip(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), h), fill_pose, [(3,), (4,)]),
+    ('pressure', lambda h: pressure_msg(np.zeros(3)), fill_pressure_msg, [(3,)]),
+    ('wrench', lambda h: wrench_msg(np.zeros(3), np.zeros(3), h), fill_wrench, [(3,), (3,)]),
+    ('backbone', lambda h: path_from_points(np.zeros((21, 3)), h), fill_path, [(21, 3)]),
+    ('markers', lambda h: backbone_markers(np.zeros((21, 3)), h), fill_backbone_markers, [(21, 3)]),
+]
+
+
+@pytest.mark.parametrize(('what', 'build', 'fill', 'shapes'), SERIALIZED, ids=[s[0] for s in SERIALIZED])
+def test_a_serialized_message_refilled_in_place_is_the_message_rclpy_would_send(what, build, fill, shapes):
+    header = Header(frame_id='flop_base')
+    msg = build(header)
+    stamped = what != 'pressure'
+    raw = SerializedMessage(msg, fill, [np.zeros(s) for s in shapes], header.stamp if stamped else None)
+    for t_ns in (1_700_000_000_123_456_789, 4_000_000):
+        values = [RNG.normal(size=s) for s in shapes]
+        raw.fill(*values)
+        fill(msg, *values)
+        if stamped:
+            raw.set_stamp(t_ns)
+            set_stamp(header.stamp, t_ns)
+        assert deserialize_message(raw.data, type(msg)) == deserialize_message(serialize_message(msg), type(msg))
+    typename = '/'.join(type(msg).__module__.split('.')[:2]) + '/' + type(msg).__name__  # e.g. nav_msgs/msg/Path
+    get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(raw.data, typename)  # readable in a bag
+
+
+def test_a_serialized_clock_carries_its_stamp():
+    msg = Clock()
+    raw = SerializedMessage(msg, stamp=msg.clock)
+    raw.set_stamp(12_000_000_001)
+    clock = deserialize_message(raw.data, Clock).clock
+    assert (clock.sec, clock.nanosec) == (12, 1)
+
+
+def test_a_serialized_message_refuses_what_it_cannot_place():
+    header = Header(frame_id='flop_base')
+    msg = pose_from_tip(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), header)
+    with pytest.raises(ValueError, match='not in the serialized bytes'):
+        SerializedMessage(msg, lambda m, v: None, [np.zeros(3)])
+    raw = SerializedMessage(msg, fill_pose, [np.zeros(3), np.zeros(4)], header.stamp)
+    with pytest.raises(ValueError, match='2 entries for a slot of 3'):
+        raw.fill(np.zeros(2), np.zeros(4))
