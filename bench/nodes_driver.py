@@ -5,6 +5,11 @@
   (RitzDynamics.equilibrium, what the driver settles at) and the static solver (solve_static,
   'ritz_galerkin' and 'cosserat'), and the cost of one public RitzDynamics.step at 1 ms. Target: the
   default form within 0.1 mm.
+- Work per control period, in-process: a StiffFlopDriver with its timers stopped and a matched
+  subscriber on every output, its step, its `_publish_period` (state, tip_pose with the tip
+  orientation, applied_pressure, applied_wrench) and `_publish_visuals` (backbone, markers) called
+  directly (medians), and what they add up to at the default rates in cores (target: well under
+  DRIVER_CORES_TARGET; the executor's own overhead comes on top, see the process CPU below).
 - The node: the real console script in a fresh process, real time, at its default rate (250 Hz) and
   at 1 kHz, WINDOW seconds each, observed by this process over tip_pose: achieved rate (received
   messages / wall time; target within 1 %), period jitter |interval - 1/rate| of the receive times
@@ -19,6 +24,7 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +38,7 @@ PRESSURES = [np.zeros(3), np.array([1e5, 0.0, 0.0])]
 FORM_TARGET_MM = 0.1
 RATE_TOLERANCE = 0.01
 JITTER_P99_TARGET_MS = 1.0
+DRIVER_CORES_TARGET = 0.4  # the driver's share of the closed loop's 1.2 cores
 
 
 def _verdict(ok: bool) -> str:
@@ -67,6 +74,71 @@ def model_forms() -> None:
         verdict = f'  {_verdict(worst["ritz_galerkin"] * 1e3 <= FORM_TARGET_MM)}' if default else ''
         print(f'  {label:<30} n_q {dyn.system.n_q:>2}: ritz_galerkin {worst["ritz_galerkin"] * 1e3:7.4f} mm, '
               f'cosserat {worst["cosserat"] * 1e3:7.4f} mm, step {step_us:6.1f} us{verdict}')
+
+
+def _median_us(call: Callable[[], object], n: int, repeats: int = 5) -> float:
+    for _ in range(20):
+        call()
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter_ns()
+        for _ in range(n):
+            call()
+        runs.append((time.perf_counter_ns() - t0) / n * 1e-3)
+    return sorted(runs)[repeats // 2]
+
+
+def period_cost() -> None:
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path as PathMsg
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from visualization_msgs.msg import MarkerArray
+
+    from flop_ros.nodes.driver import StiffFlopDriver
+
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 90))
+    context = Context()
+    rclpy.init(context=context)
+    driver = StiffFlopDriver(context=context, parameter_overrides=[Parameter('autostart', value=False)])
+    probe = rclpy.create_node('bench_period_probe', context=context)
+    try:
+        driver.trigger_configure()
+        driver.trigger_activate()
+        driver._stop_timers()  # the calls below are the only work
+        topics = [(JointState, 'state'), (PoseStamped, 'tip_pose'), (Float64MultiArray, 'applied_pressure'),
+                  (PathMsg, 'backbone'), (MarkerArray, 'markers')]
+        for msg_type, topic in topics:
+            probe.create_subscription(msg_type, topic, lambda msg: None, 10)
+        publishers = [driver.pub_state, driver.pub_pose, driver.pub_pressure, driver.pub_backbone, driver.pub_markers]
+        deadline = time.monotonic() + 10.0
+        while not all(p.get_subscription_count() for p in publishers) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        driver.command[:] = PRESSURES[1]
+        for _ in range(100):
+            driver._step()
+        rate, visual = driver.p['rate_hz'], driver.p['visual_rate_hz']
+        driver.p['visual_rate_hz'] = 0.0  # _publish_period without the visuals, timed on their own
+        dyn = driver.dyn
+        assert dyn is not None
+        step = _median_us(driver._step, 1000)
+        publish = _median_us(driver._publish_period, 500)
+        orientation = _median_us(lambda: dyn.tip_orientation, 500)
+        visuals = _median_us(driver._publish_visuals, 200)
+        cores = (driver.steps_per_period * step + publish) * rate * 1e-6 + visuals * visual * 1e-6
+        print(f'driver work per control period in-process, matched subscribers (target well under '
+              f'{DRIVER_CORES_TARGET:g} cores at the default rates)')
+        print(f'  step {step:6.1f} us x {driver.steps_per_period}, publish_period {publish:6.1f} us (of it the tip '
+              f'orientation {orientation:5.1f} us), visuals {visuals:6.1f} us at {visual:g} Hz -> {cores:.3f} cores at '
+              f'{rate:g} Hz  {_verdict(cores < DRIVER_CORES_TARGET)}')
+    finally:
+        probe.destroy_node()
+        driver.destroy_node()
+        context.try_shutdown()
 
 
 def _cpu_seconds(pid: int) -> float:
@@ -151,4 +223,5 @@ def node_rates() -> None:
 
 def run() -> None:
     model_forms()
+    period_cost()
     node_rates()
