@@ -42,6 +42,8 @@ setup(
     entry_points={
         'console_scripts': [
             'flop_demo = flop_ros.demo:main',
+            'flop_controller = flop_ros.nodes.controller:main',
+            'flop_observer = flop_ros.nodes.observer:main',
         ],
     },
 )

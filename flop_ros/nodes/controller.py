@@ -1,0 +1,286 @@
+"""`flop_controller`: Eq. 23 tip / configuration / tip-force control of the simulated arm.
+
+Subscribes `state` (sensor_msgs/JointState, entries picked by name), `tip_setpoint`
+(geometry_msgs/PointStamped, base frame), `wrench_setpoint` (WrenchStamped: the tip force of force
+mode) and `estimated_wrench` (the observer's tip force, force mode's feedback); publishes
+`pressure_command` (Float64MultiArray [Pa]) and `diagnostics`.
+
+Timing: with `lockstep: true` every `state` is answered at once by exactly one command tagged with
+that state's stamp (NODES_CONTRACT.md), so the driver advances a period per answer and a closed loop
+is deterministic; otherwise a timer at `rate_hz` (ROS time, so it follows /clock in sim time) ticks
+on the latest state, and a state older than `state_timeout` is not acted on.
+
+The law, the modes and what happens to a setpoint's z: `flop_ros.nodes.control_loop`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped, WrenchStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, Header
+
+from flop_ros.model import ConfigError
+from flop_ros.model.dynamics import DynamicsError
+from flop_ros.nodes.common import (
+    BASE_FRAME,
+    Health,
+    Param,
+    ParameterGuard,
+    RollingStats,
+    declare_model_parameters,
+    declare_parameters,
+    run_node,
+)
+from flop_ros.nodes.control_loop import MODES, ControlLoop, ControlSettings, Law, Tick, periods_missed
+from msg_bridges import (
+    BridgeError,
+    StateReader,
+    diagnostic_array,
+    diagnostic_status,
+    fill_pressure_msg,
+    point_from_msg,
+    set_lockstep_tag,
+    stamp_ns,
+    wrench_from_msg,
+)
+from msg_bridges.diagnostics import ERROR, OK, WARN
+
+NAME = 'flop_controller'
+_D = ControlSettings()
+
+#: the parameters of the law (run-time: a change rebuilds the law, a refused one names the reason)
+LAW_PARAMS = [
+    Param('mode', _D.mode, 'control mode: off (no command), position (tip), configuration '
+          '(configuration_node), force (tip force along force_axes)', choices=MODES),
+    Param('axes', _D.axes, "commanded components: 'xy' with the common-mode row holding the height (a setpoint's "
+          "z is not commanded), or 'xyz' without it", choices=('xy', 'xyz')),
+    Param('kp', _D.kp, 'proportional gain on the point error', '1/s^2', 0.0, 1e6),
+    Param('kd', _D.kd, 'derivative gain', '1/s', 0.0, 1e4),
+    Param('ki', _D.ki, 'integral gain (frozen while the setpoint is unreachable)', '1/s^3', 0.0, 1e8),
+    Param('pressure_min', _D.pressure_min, 'lowest commanded pressure', 'Pa', 0.0, 1e6),
+    Param('pressure_max', _D.pressure_max, 'highest commanded pressure (keep <= the driver\'s pressure_max)',
+          'Pa', 0.0, 1e6, positive=True),
+    Param('common_mode', _D.common_mode, "mean chamber pressure per module held with axes 'xy'", 'Pa', 0.0, 1e6),
+    Param('reference_filter', _D.reference_filter, 'time constant of the setpoint prefilter (0: setpoints pass '
+          'as given, best for streamed trajectories; ~0.05 smooths steps)', 's', 0.0, 10.0),
+    Param('model_youngs_scale', _D.model_youngs_scale, "the controller model's E over the arm's (below 1 keeps a "
+          'stiffness error on the safe side)', '', 0.1, 10.0, positive=True),
+    Param('configuration_node', _D.configuration_node, "the point of configuration mode, a node of the state "
+          "('m0_mid', 'm0_tip', 'm1_mid', ...)"),
+    Param('outer_gain', _D.outer_gain, 'configuration mode: integral gain on the node error (0: automatic, '
+          'a fifteenth of its slowest right-half-plane zero, at most 10)', '1/s', 0.0, 100.0),
+    Param('force_axes', _D.force_axes, 'force mode: force-controlled tip components (a subset of axes)',
+          choices=('x', 'y', 'xy')),
+    Param('force_ki', _D.force_ki, 'force mode: integral gain on the force error', '1/s', 0.0, 1e4),
+    Param('contact_kd', _D.contact_kd, 'force mode: damping injected on the force axes', '1/s', 0.0, 1e5),
+]
+NODE_PARAMS = [
+    BASE_FRAME,
+    Param('lockstep', False, 'answer every state at once with one command tagged with its stamp (the driver\'s '
+          'lockstep); false: tick at rate_hz on the latest state', read_only=True),
+    Param('rate_hz', 250.0, 'control rate without lockstep (ROS time)', 'Hz', 1.0, 2000.0, read_only=True),
+    Param('state_timeout', 0.1, 'without lockstep: a state older than this is not acted on', 's', 0.0, 10.0,
+          positive=True),
+    Param('diagnostics_period', 1.0, 'period of the diagnostics (wall clock)', 's', 0.01, 60.0, read_only=True),
+]
+REJECT_COUNTERS = ('rejected_states', 'rejected_setpoints', 'rejected_wrench_setpoints', 'rejected_estimates')
+
+
+def settings_from(values: dict[str, Any]) -> ControlSettings:
+    """ControlSettings from parameter values by name."""
+    return ControlSettings(**{p.name: values[p.name] for p in LAW_PARAMS})
+
+
+class ControllerNode(Node):
+    """The controller (see the module docstring). kwargs go to rclpy's Node (context, parameter_overrides ...).
+
+    Raises:
+        ConfigError: a bad parameter at start (named).
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NAME, **kwargs)
+        self.model = declare_model_parameters(self)
+        values = declare_parameters(self, LAW_PARAMS + NODE_PARAMS)
+        self.base_frame: str = values['base_frame']
+        self.lockstep: bool = values['lockstep']
+        self.period = 1.0 / values['rate_hz']
+        self.state_timeout: float = values['state_timeout']
+        self.loop = ControlLoop(settings_from(values), self.model.system())
+        self._pending: tuple[ControlSettings, Law | None] | None = None
+        ParameterGuard(self, LAW_PARAMS + NODE_PARAMS, check=self._check_parameters, apply=self._apply_parameters)
+
+        self.health = Health(self)
+        self.reader = StateReader(self.model.state_names())
+        self.update_us = RollingStats(1000)
+        self.stats = {'ticks': 0, 'commands': 0, 'saturated_ticks': 0, 'infeasible_ticks': 0, 'missed_periods': 0,
+                      'stale_ticks': 0, 'law_failures': 0, 'resets': 0}
+        self.last_tick: Tick | None = None
+        self._latest: tuple[int, np.ndarray, np.ndarray] | None = None  # (stamp [ns], q, v)
+        self._last_t_ns: int | None = None
+        self._last_timer_ns: int | None = None
+        self._command = Float64MultiArray()
+
+        self.pub = self.create_publisher(Float64MultiArray, 'pressure_command', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self.create_subscription(JointState, 'state', self._on_state, 10)
+        self.create_subscription(PointStamped, 'tip_setpoint', self._on_setpoint, 10)
+        self.create_subscription(WrenchStamped, 'wrench_setpoint', self._on_wrench_setpoint, 10)
+        self.create_subscription(WrenchStamped, 'estimated_wrench', self._on_estimate, 10)
+        if not self.lockstep:
+            self.create_timer(self.period, self._on_timer)
+        self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f'mode {self.loop.settings.mode}, {"lockstep" if self.lockstep else "real time at "}'
+                               f'{"" if self.lockstep else f"{1.0 / self.period:g} Hz"}, model '
+                               f'{"sheared" if self.model.shear else "positions-only"}, '
+                               f'{self.model.points_per_module} points per module')
+
+    # --- parameters ---------------------------------------------------------------------------------
+
+    def _check_parameters(self, proposed: dict[str, Any]) -> str | None:
+        settings = settings_from(proposed)
+        self._pending = None
+        if settings == self.loop.settings:
+            return None
+        try:
+            self._pending = (settings, self.loop.check(settings))
+        except ConfigError as err:
+            return str(err)
+        return None
+
+    def _apply_parameters(self, changed: dict[str, Any]) -> None:
+        if 'state_timeout' in changed:
+            self.state_timeout = float(changed['state_timeout'])
+        if self._pending is not None:
+            old = self.loop.settings.mode
+            self.loop.use(*self._pending)
+            self._pending = None
+            if self.loop.settings.mode != old:
+                self.get_logger().info(f'mode {old} -> {self.loop.settings.mode}')
+
+    # --- inputs -------------------------------------------------------------------------------------
+
+    def _on_state(self, msg: JointState) -> None:
+        try:
+            q, v = self.reader.read(msg)
+        except BridgeError as err:
+            self.health.reject('rejected_states', str(err))
+            return
+        t_ns = stamp_ns(msg.header.stamp)
+        if self._last_t_ns is not None and t_ns < self._last_t_ns:  # the driver was reset: start the law afresh
+            self.stats['resets'] += 1
+            if self.loop.law is not None:
+                self.loop.law.reset(self.loop.last_pressures)
+        self._last_t_ns = t_ns
+        if self.lockstep:
+            self._tick(t_ns, q, v)
+        else:
+            self._latest = (t_ns, q, v)
+
+    def _on_setpoint(self, msg: PointStamped) -> None:
+        try:
+            self.loop.setpoint = point_from_msg(msg, self.base_frame)
+        except BridgeError as err:
+            self.health.reject('rejected_setpoints', str(err))
+
+    def _on_wrench_setpoint(self, msg: WrenchStamped) -> None:
+        try:
+            self.loop.force_setpoint = wrench_from_msg(msg, self.base_frame)[0]
+        except BridgeError as err:
+            self.health.reject('rejected_wrench_setpoints', str(err))
+
+    def _on_estimate(self, msg: WrenchStamped) -> None:
+        if self.loop.settings.mode != 'force':
+            return
+        try:
+            self.loop.measured_force = wrench_from_msg(msg, self.base_frame)[0]
+        except BridgeError as err:
+            self.health.reject('rejected_estimates', str(err))
+
+    # --- control ------------------------------------------------------------------------------------
+
+    def _on_timer(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        if self._last_timer_ns is not None:
+            self.stats['missed_periods'] += periods_missed((now_ns - self._last_timer_ns) * 1e-9, self.period)
+        self._last_timer_ns = now_ns
+        latest = self._latest
+        if latest is None or (now_ns - latest[0]) * 1e-9 > self.state_timeout:
+            self.stats['stale_ticks'] += 1
+            return
+        self._tick(now_ns, latest[1], latest[2], tag=False)
+
+    def _tick(self, t_ns: int, q: np.ndarray, v: np.ndarray, tag: bool = True) -> None:
+        """One control period at t_ns; publishes the command (tagged with t_ns in lockstep)."""
+        if self.loop.law is None:
+            return
+        start = time.perf_counter()
+        try:
+            tick = self.loop.tick(t_ns * 1e-9, q, v)
+        except (DynamicsError, ConfigError) as err:
+            self.stats['law_failures'] += 1
+            self.health.warn('law_failures', f'control law failed, holding the last command: {err}')
+            tick = None
+        self.update_us.add((time.perf_counter() - start) * 1e6)
+        pressures = tick.pressures if tick is not None else self.loop.last_pressures
+        if pressures is None:
+            return
+        self.stats['ticks'] += 1
+        if tick is not None:
+            self.last_tick = tick
+            self.stats['saturated_ticks'] += tick.output.saturated
+            self.stats['infeasible_ticks'] += not tick.output.feasible
+        fill_pressure_msg(self._command, pressures)
+        if tag and self.lockstep:
+            set_lockstep_tag(self._command, t_ns)
+        self.pub.publish(self._command)
+        self.stats['commands'] += 1
+
+    # --- diagnostics --------------------------------------------------------------------------------
+
+    def diagnostics_values(self) -> dict[str, object]:
+        """The KeyValues of the diagnostics status (also read by tests)."""
+        tick = self.last_tick
+        values: dict[str, object] = {'mode': self.loop.settings.mode, 'lockstep': self.lockstep, **self.stats,
+                                     **self.health.values(*REJECT_COUNTERS),
+                                     'update_time_us_p50': self.update_us.percentile(50),
+                                     'update_time_us_p99': self.update_us.percentile(99)}
+        if tick is not None:
+            out = tick.output
+            values.update({'saturated': out.saturated, 'feasible': out.feasible, 'task_residual': out.residual,
+                           'tracking_error_mm': tick.error_norm * 1e3,
+                           'setpoint_z_offset_mm': tick.z_offset * 1e3,
+                           'z_commanded': self.loop.settings.axes == 'xyz',
+                           'pressures_kpa': ' '.join(f'{p * 1e-3:.2f}' for p in tick.pressures)})
+        return values
+
+    def _publish_diagnostics(self) -> None:
+        values = self.diagnostics_values()
+        tick = self.last_tick
+        if self.stats['law_failures'] and tick is None:
+            level, text = ERROR, 'control law failing'
+        elif tick is not None and not tick.output.feasible:
+            level, text = WARN, 'setpoint unreachable: pressures saturated within bounds'
+        else:
+            level, text = OK, f'mode {self.loop.settings.mode}'
+        header = Header(stamp=self.get_clock().now().to_msg())
+        status = diagnostic_status(f'{self.get_fully_qualified_name()}: control', level, text, values)
+        self.diag_pub.publish(diagnostic_array(header, [status]))
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console script `flop_controller`."""
+    return run_node(ControllerNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

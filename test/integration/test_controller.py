@@ -1,0 +1,140 @@
+"""flop_controller in process: a fake `state` publisher (no driver), lockstep answers, bounds, bad input, modes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped, WrenchStamped
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, Header
+
+from flop_ros.nodes.controller import ControllerNode
+from msg_bridges import joint_state, lockstep_stamp, point_msg, time_msg, wrench_msg
+from test.integration.ros_helpers import wait_for
+
+#: the model form of these tests: positions-only until the model layer's controller inverts the sheared form
+FORM = [Parameter('shear', value=False)]
+PERIOD_NS = 4_000_000
+
+
+class FakeArm:
+    """Publishes `state` of the controller's model at rest in the common-mode equilibrium, stamp by stamp."""
+
+    def __init__(self, ros, controller: ControllerNode) -> None:
+        self.node = ros.node('fake_arm')
+        self.pub = self.node.create_publisher(JointState, 'state', 10)
+        self.names = controller.model.state_names()
+        eq = controller.model.dynamics().equilibrium(np.full(3, 75e3))
+        self.q, self.v = eq.q, np.zeros_like(eq.q)
+        self.k = 0
+
+    def publish(self, names: list[str] | None = None, q: np.ndarray | None = None) -> int:
+        """One state (the next period's stamp); returns the stamp [ns]."""
+        self.k += 1
+        t_ns = self.k * PERIOD_NS
+        header = Header(stamp=time_msg(t_ns), frame_id='flop_base')
+        self.pub.publish(joint_state(names or self.names, self.q if q is None else q, self.v, header))
+        return t_ns
+
+
+@pytest.fixture
+def lockstep(ros):
+    controller = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
+        *FORM, Parameter('lockstep', value=True), Parameter('diagnostics_period', value=0.1)]))
+    commands = ros.collect(Float64MultiArray, 'pressure_command')
+    arm = FakeArm(ros, controller)
+    setpoints = ros.node('setpoints').create_publisher(PointStamped, 'tip_setpoint', 10)
+    wait_for(lambda: arm.pub.get_subscription_count() and controller.pub.get_subscription_count()
+             and setpoints.get_subscription_count(), what='discovery')
+    return controller, commands, arm, setpoints
+
+
+def answer(commands, arm, **kwargs) -> Float64MultiArray:
+    t_ns = arm.publish(**kwargs)
+    return commands.wait_until(lambda m: lockstep_stamp(m) == t_ns, what=f'the answer to {t_ns}')
+
+
+def test_lockstep_answers_every_state_once_with_its_stamp(ros, lockstep):
+    controller, commands, arm, setpoints = lockstep
+    stamps = [lockstep_stamp(answer(commands, arm)) for _ in range(20)]
+    assert stamps == [k * PERIOD_NS for k in range(1, 21)]
+    assert [lockstep_stamp(m) for m in commands.messages] == stamps  # one answer per state, none more
+    p = np.array([m.data for m in commands.messages])
+    assert np.all((p >= 0.0) & (p <= 150e3))
+    assert np.allclose(p.mean(axis=1), 75e3, atol=1e3)  # the common mode holds the height
+
+
+def test_unreachable_setpoint_saturates_within_bounds_and_is_reported(ros, lockstep):
+    controller, commands, arm, setpoints = lockstep
+    setpoints.publish(point_msg(np.array([0.05, 0.0, 0.01]), Header(frame_id='flop_base')))
+    wait_for(lambda: controller.loop.setpoint is not None, what='the setpoint')
+    msgs = [answer(commands, arm) for _ in range(5)]
+    p = np.array([m.data for m in msgs])
+    assert np.all((p >= 0.0) & (p <= 150e3)) and np.any(np.isclose(p, 150e3) | np.isclose(p, 0.0))
+    values = controller.diagnostics_values()
+    assert values['saturated'] and not values['feasible'] and values['infeasible_ticks'] >= 5
+    assert values['z_commanded'] is False and math.isclose(values['setpoint_z_offset_mm'],
+                                                           10.0 - arm.q[5] * 1e3, rel_tol=1e-9)
+
+
+def test_bad_input_is_rejected_counted_and_the_node_keeps_answering(ros, lockstep):
+    controller, commands, arm, setpoints = lockstep
+    good = np.array([0.002, 0.0, 0.04])
+    setpoints.publish(point_msg(good, Header(frame_id='flop_base')))
+    setpoints.publish(point_msg(np.array([math.nan, 0.0, 0.04]), Header(frame_id='flop_base')))
+    setpoints.publish(point_msg(good, Header(frame_id='camera')))
+    wrenches = ros.node('wrenches').create_publisher(WrenchStamped, 'wrench_setpoint', 10)
+    wait_for(lambda: wrenches.get_subscription_count(), what='the wrench subscriber')
+    wrenches.publish(wrench_msg(np.array([math.inf, 0.0, 0.0]), np.zeros(3), Header(frame_id='flop_base')))
+    arm.publish(names=[n.upper() for n in arm.names])
+    arm.publish(q=np.full_like(arm.q, math.nan))
+    wait_for(lambda: controller.health.values('rejected_setpoints', 'rejected_states',
+                                              'rejected_wrench_setpoints') == {
+        'rejected_setpoints': 2, 'rejected_states': 2, 'rejected_wrench_setpoints': 1}, what='the rejections')
+    assert np.array_equal(controller.loop.setpoint, good)
+    assert np.all(np.isfinite(answer(commands, arm).data))
+    diagnostics = ros.collect(DiagnosticArray, 'diagnostics')
+    status = diagnostics.wait_until(lambda m: any(kv.key == 'rejected_states' and kv.value == '2'
+                                                  for kv in m.status[0].values)).status[0]
+    assert status.name.endswith('flop_controller: control')
+
+
+def test_mode_switches_at_run_time_and_bad_modes_are_refused(ros, lockstep):
+    controller, commands, arm, setpoints = lockstep
+    answer(commands, arm)
+    assert not controller.set_parameters([Parameter('mode', value='fast')])[0].successful
+    assert not controller.set_parameters([Parameter('configuration_node', value='m7_mid')])[0].successful
+    assert controller.set_parameters([Parameter('mode', value='off')])[0].successful
+    n = len(commands)
+    t_off = arm.publish()
+    wait_for(lambda: controller._last_t_ns == t_off, what='the state sent while off')
+    assert controller.set_parameters([Parameter('mode', value='configuration')])[0].successful
+    msg = answer(commands, arm)
+    assert len(commands) == n + 1  # the state sent while off got no answer
+    assert controller.loop.settings.mode == 'configuration' and np.all(np.isfinite(msg.data))
+    # a new mode holds its point (here the mid node) where it is until a setpoint arrives
+    assert np.allclose(controller.loop.setpoint, arm.q[0:3])
+    assert controller.set_parameters([Parameter('mode', value='force')])[0].successful
+    assert np.all(np.isfinite(answer(commands, arm).data))
+
+
+def test_real_time_ticks_at_rate_on_the_latest_state_and_ignores_stale_states(ros):
+    controller = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
+        *FORM, Parameter('rate_hz', value=100.0), Parameter('state_timeout', value=0.2)]))
+    commands = ros.collect(Float64MultiArray, 'pressure_command')
+    arm = FakeArm(ros, controller)
+    wait_for(lambda: arm.pub.get_subscription_count() and controller.pub.get_subscription_count(), what='discovery')
+    now = controller.get_clock().now().nanoseconds
+    header = Header(stamp=time_msg(now), frame_id='flop_base')
+    arm.pub.publish(joint_state(arm.names, arm.q, arm.v, header))
+    commands.wait_count(5, timeout=5.0)
+    assert all(lockstep_stamp(m) is None for m in commands.messages)  # ordinary commands
+    stale = controller.stats['stale_ticks']
+    wait_for(lambda: controller.stats['stale_ticks'] > stale, timeout=5.0, what='the state going stale')
+    sent, stale = controller.stats['commands'], controller.stats['stale_ticks']
+    wait_for(lambda: controller.stats['stale_ticks'] >= stale + 3, timeout=5.0, what='more stale ticks')
+    assert controller.stats['commands'] == sent  # no command on a state older than state_timeout
