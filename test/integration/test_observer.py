@@ -1,0 +1,75 @@
+"""flop_observer in process: a fake arm at rest under a lateral tip load (no driver), trust, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray, Header
+
+from flop_ros.nodes.observer import ObserverNode
+from msg_bridges import pose_from_tip, pressure_msg, stamp_ns, time_msg
+from test.integration.ros_helpers import wait_for
+
+#: the model form of these tests: positions-only until the model layer's observer inverts the sheared form
+FORM = [Parameter('shear', value=False)]
+PERIOD_NS = 4_000_000
+PRESSURES = np.array([50e3, 50e3, 50e3])
+LOAD = np.array([0.1, -0.05, 0.0])
+
+
+@pytest.fixture
+def observed(ros):
+    observer = ros.add(ObserverNode(context=ros.context, parameter_overrides=FORM))
+    estimates = ros.collect(WrenchStamped, 'estimated_wrench')
+    helper = ros.node('fake_arm')
+    poses = helper.create_publisher(PoseStamped, 'tip_pose', 10)
+    pressures = helper.create_publisher(Float64MultiArray, 'applied_pressure', 10)
+    wait_for(lambda: poses.get_subscription_count() and pressures.get_subscription_count()
+             and observer.pub.get_subscription_count(), what='discovery')
+    return observer, estimates, poses, pressures
+
+
+def test_lateral_tip_load_is_estimated_within_ten_percent(ros, observed):
+    observer, estimates, poses, pressures = observed
+    eq = observer.model.dynamics().equilibrium(PRESSURES, LOAD)
+    assert eq.converged
+    tip = eq.q[3:6]
+    pressures.publish(pressure_msg(PRESSURES))
+    wait_for(lambda: observer._pressures is not None, what='the applied pressure')
+    for k in range(1, 151):  # 0.6 s of a 250 Hz tip stream, one estimate per pose
+        t_ns = k * PERIOD_NS
+        poses.publish(pose_from_tip(tip, np.array([0.0, 0.0, 0.0, 1.0]), Header(stamp=time_msg(t_ns),
+                                                                                 frame_id='flop_base')))
+        estimates.wait_until(lambda m, t=t_ns: stamp_ns(m.header.stamp) == t, what=f'the estimate at {t_ns}')
+    last = estimates.latest
+    force = np.array([last.wrench.force.x, last.wrench.force.y, last.wrench.force.z])
+    assert last.header.frame_id == 'flop_base'
+    assert np.linalg.norm(force[:2] - LOAD[:2]) <= 0.1 * np.linalg.norm(LOAD[:2])
+    values = observer.diagnostics_values()
+    assert 'lateral' in values['trusted_components'] and values['estimates'] == 150
+    assert values['model_failures'] == 0 and abs(values['youngs_scale'] - 1.0) < 0.05
+
+
+def test_bad_measurements_are_rejected_and_counted(ros, observed):
+    observer, estimates, poses, pressures = observed
+    pressures.publish(pressure_msg([50e3, math.nan, 0.0]))
+    pressures.publish(pressure_msg([50e3, 50e3]))
+    poses.publish(pose_from_tip(np.array([0.0, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
+                                Header(frame_id='world')))
+    poses.publish(pose_from_tip(np.array([math.nan, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
+                                Header(frame_id='flop_base')))
+    wait_for(lambda: observer.health.values('rejected_tips', 'rejected_pressures') == {
+        'rejected_tips': 2, 'rejected_pressures': 2}, what='the rejections')
+    poses.publish(pose_from_tip(np.array([0.0, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
+                                Header(frame_id='flop_base')))
+    wait_for(lambda: observer.stats['waiting_for_pressure'] == 1, what='a pose before any valid pressure')
+    pressures.publish(pressure_msg(PRESSURES))
+    wait_for(lambda: observer._pressures is not None, what='the applied pressure')
+    poses.publish(pose_from_tip(np.array([0.0, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
+                                Header(stamp=time_msg(PERIOD_NS), frame_id='flop_base')))
+    estimate = estimates.wait_until(lambda m: True, what='an estimate')
+    assert math.isfinite(estimate.wrench.force.x) and estimate.wrench.torque.x == 0.0
