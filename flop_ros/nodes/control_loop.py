@@ -21,6 +21,7 @@ bounded solve saturates, the tick reports `saturated` / not `feasible`, and the 
 
 from __future__ import annotations
 
+import heapq
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -250,6 +251,36 @@ class ControlLoop:
             raise ConfigError(msg)
         self.last_pressures = pressures
         return Tick(pressures=pressures, output=out, point=point, setpoint=setpoint)
+
+
+class SetpointSchedule:
+    """Setpoints that take effect at their stamps, so a trajectory can be sent ahead (deterministic in lockstep).
+
+    A setpoint stamped t [ns] is due at the first tick at or after t; ties keep their arrival order.
+    """
+
+    def __init__(self) -> None:
+        self._heap: list[tuple[int, int, Array]] = []
+        self._seq = 0
+
+    def __len__(self) -> int:
+        return len(self._heap)
+
+    def add(self, t_ns: int, point: Array) -> None:
+        """Queue point [m] for t_ns."""
+        self._seq += 1
+        heapq.heappush(self._heap, (t_ns, self._seq, point))
+
+    def clear(self) -> None:
+        """Forget every queued setpoint."""
+        self._heap.clear()
+
+    def due(self, t_ns: int) -> Array | None:
+        """The latest setpoint due at t_ns (None if none became due); it and earlier ones leave the queue."""
+        point = None
+        while self._heap and self._heap[0][0] <= t_ns:
+            point = heapq.heappop(self._heap)[2]
+        return point
 
 
 def periods_missed(gap: float, period: float) -> int:

@@ -5,6 +5,9 @@ Subscribes `state` (sensor_msgs/JointState, entries picked by name), `tip_setpoi
 mode) and `estimated_wrench` (the observer's tip force, force mode's feedback); publishes
 `pressure_command` (Float64MultiArray [Pa]) and `diagnostics`.
 
+Setpoints apply from their header stamp on (stamp 0: at once), so a trajectory can be sent ahead and a
+lockstep run stays deterministic; one stamped more than `setpoint_horizon` ahead is rejected.
+
 Timing: with `lockstep: true` every `state` is answered at once by exactly one command tagged with
 that state's stamp (NODES_CONTRACT.md), so the driver advances a period per answer and a closed loop
 is deterministic; otherwise a timer at `rate_hz` (ROS time, so it follows /clock in sim time) ticks
@@ -39,7 +42,15 @@ from flop_ros.nodes.common import (
     declare_parameters,
     run_node,
 )
-from flop_ros.nodes.control_loop import MODES, ControlLoop, ControlSettings, Law, Tick, periods_missed
+from flop_ros.nodes.control_loop import (
+    MODES,
+    ControlLoop,
+    ControlSettings,
+    Law,
+    SetpointSchedule,
+    Tick,
+    periods_missed,
+)
 from msg_bridges import (
     BridgeError,
     StateReader,
@@ -89,8 +100,12 @@ NODE_PARAMS = [
     Param('rate_hz', 250.0, 'control rate without lockstep (ROS time)', 'Hz', 1.0, 2000.0, read_only=True),
     Param('state_timeout', 0.1, 'without lockstep: a state older than this is not acted on', 's', 0.0, 10.0,
           positive=True),
+    Param('setpoint_horizon', 600.0, 'a setpoint stamped further ahead of the node\'s time is rejected (another '
+          'clock\'s stamp)', 's', 0.0, 1e6, positive=True),
     Param('diagnostics_period', 1.0, 'period of the diagnostics (wall clock)', 's', 0.01, 60.0, read_only=True),
 ]
+#: queue depth of tip_setpoint: a trajectory can be sent ahead in one burst (4 s at 250 Hz)
+SETPOINT_DEPTH = 1000
 REJECT_COUNTERS = ('rejected_states', 'rejected_setpoints', 'rejected_wrench_setpoints', 'rejected_estimates')
 
 
@@ -114,6 +129,8 @@ class ControllerNode(Node):
         self.lockstep: bool = values['lockstep']
         self.period = 1.0 / values['rate_hz']
         self.state_timeout: float = values['state_timeout']
+        self.setpoint_horizon: float = values['setpoint_horizon']
+        self.schedule = SetpointSchedule()
         self.loop = ControlLoop(settings_from(values), self.model.system())
         self._pending: tuple[ControlSettings, Law | None] | None = None
         ParameterGuard(self, LAW_PARAMS + NODE_PARAMS, check=self._check_parameters, apply=self._apply_parameters)
@@ -132,7 +149,7 @@ class ControllerNode(Node):
         self.pub = self.create_publisher(Float64MultiArray, 'pressure_command', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         self.create_subscription(JointState, 'state', self._on_state, 10)
-        self.create_subscription(PointStamped, 'tip_setpoint', self._on_setpoint, 10)
+        self.create_subscription(PointStamped, 'tip_setpoint', self._on_setpoint, SETPOINT_DEPTH)
         self.create_subscription(WrenchStamped, 'wrench_setpoint', self._on_wrench_setpoint, 10)
         self.create_subscription(WrenchStamped, 'estimated_wrench', self._on_estimate, 10)
         if not self.lockstep:
@@ -160,6 +177,8 @@ class ControllerNode(Node):
     def _apply_parameters(self, changed: dict[str, Any]) -> None:
         if 'state_timeout' in changed:
             self.state_timeout = float(changed['state_timeout'])
+        if 'setpoint_horizon' in changed:
+            self.setpoint_horizon = float(changed['setpoint_horizon'])
         if self._pending is not None:
             old = self.loop.settings.mode
             self.loop.use(*self._pending)
@@ -187,10 +206,23 @@ class ControllerNode(Node):
             self._latest = (t_ns, q, v)
 
     def _on_setpoint(self, msg: PointStamped) -> None:
+        """A setpoint stamped 0 applies at once (and drops queued ones); otherwise it applies from its stamp on."""
         try:
-            self.loop.setpoint = point_from_msg(msg, self.base_frame)
+            point = point_from_msg(msg, self.base_frame)
         except BridgeError as err:
             self.health.reject('rejected_setpoints', str(err))
+            return
+        t_ns = stamp_ns(msg.header.stamp)
+        if t_ns == 0:
+            self.schedule.clear()
+            self.loop.setpoint = point
+            return
+        now_ns = max(self.get_clock().now().nanoseconds, self._last_t_ns or 0)
+        if (t_ns - now_ns) * 1e-9 > self.setpoint_horizon:
+            self.health.reject('rejected_setpoints', f'setpoint stamped {(t_ns - now_ns) * 1e-9:.3g} s ahead of the '
+                               f'node\'s time (setpoint_horizon {self.setpoint_horizon:g} s): another clock?')
+            return
+        self.schedule.add(t_ns, point)
 
     def _on_wrench_setpoint(self, msg: WrenchStamped) -> None:
         try:
@@ -223,6 +255,9 @@ class ControllerNode(Node):
         """One control period at t_ns; publishes the command (tagged with t_ns in lockstep)."""
         if self.loop.law is None:
             return
+        due = self.schedule.due(t_ns)
+        if due is not None:
+            self.loop.setpoint = due
         start = time.perf_counter()
         try:
             tick = self.loop.tick(t_ns * 1e-9, q, v)
@@ -251,6 +286,7 @@ class ControllerNode(Node):
         """The KeyValues of the diagnostics status (also read by tests)."""
         tick = self.last_tick
         values: dict[str, object] = {'mode': self.loop.settings.mode, 'lockstep': self.lockstep, **self.stats,
+                                     'queued_setpoints': len(self.schedule),
                                      **self.health.values(*REJECT_COUNTERS),
                                      'update_time_us_p50': self.update_us.percentile(50),
                                      'update_time_us_p99': self.update_us.percentile(99)}
