@@ -143,6 +143,7 @@ class ControllerNode(Node):
         self.last_tick: Tick | None = None
         self._latest: tuple[int, np.ndarray, np.ndarray] | None = None  # (stamp [ns], q, v)
         self._last_t_ns: int | None = None
+        self._origin_ns: int | None = None  # the law's time 0 (epoch seconds in a float would lose precision)
         self._last_timer_ns: int | None = None
         self._command = Float64MultiArray()
 
@@ -197,6 +198,7 @@ class ControllerNode(Node):
         t_ns = stamp_ns(msg.header.stamp)
         if self._last_t_ns is not None and t_ns < self._last_t_ns:  # the driver was reset: start the law afresh
             self.stats['resets'] += 1
+            self._origin_ns = None
             if self.loop.law is not None:
                 self.loop.law.reset(self.loop.last_pressures)
         self._last_t_ns = t_ns
@@ -258,9 +260,11 @@ class ControllerNode(Node):
         due = self.schedule.due(t_ns)
         if due is not None:
             self.loop.setpoint = due
+        if self._origin_ns is None:
+            self._origin_ns = t_ns
         start = time.perf_counter()
         try:
-            tick = self.loop.tick(t_ns * 1e-9, q, v)
+            tick = self.loop.tick((t_ns - self._origin_ns) * 1e-9, q, v)
         except (DynamicsError, ConfigError) as err:
             self.stats['law_failures'] += 1
             self.health.warn('law_failures', f'control law failed, holding the last command: {err}')

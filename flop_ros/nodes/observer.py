@@ -13,7 +13,8 @@ as stiffness). The torque is not estimated and is published as zero. The diagnos
 `trusted_components`, the identified `youngs_scale` and the per-axis `stiffness_sensitivity_*`.
 
 The observer's model runs in steps of at most `max_step` per measurement (its explicit model step is
-stable only for short steps), so a 250 Hz tip stream costs four model ticks per message.
+stable only for short steps), so a 250 Hz tip stream costs four model ticks per message. A measurement
+stamped before the previous one or more than MAX_GAP after it restarts the estimate (counted in `resets`).
 """
 
 from __future__ import annotations
@@ -56,6 +57,8 @@ from msg_bridges import (
 from msg_bridges.diagnostics import OK, WARN
 
 NAME = 'flop_observer'
+#: a measurement this long after the previous one [s] (or before it) restarts the estimate
+MAX_GAP = 0.5
 TRUSTED = 'force.x force.y (lateral); force.z is weakly observable (slow-filtered, clamped), torque not estimated'
 _D = ObserverParams()
 PARAMS = [
@@ -103,6 +106,7 @@ class ObserverNode(Node):
         self.stats = {'estimates': 0, 'waiting_for_pressure': 0, 'resets': 0, 'model_failures': 0}
         self._pressures: np.ndarray | None = None
         self._t_ns: int | None = None
+        self._origin_ns = 0  # the observer's time 0 (epoch seconds in a float would lose precision)
         self._estimate = WrenchStamped()
         self._estimate.header.frame_id = self.base_frame
         self._sensitivity = np.zeros(3)
@@ -152,16 +156,16 @@ class ObserverNode(Node):
         obs = self.observer
         start = time.perf_counter()
         try:
-            if self._t_ns is None or t_ns < self._t_ns:  # first measurement, or the driver was reset
+            if self._t_ns is None or not 0 <= t_ns - self._t_ns <= MAX_GAP * 1e9:  # first, a reset or a gap
                 self.stats['resets'] += self._t_ns is not None
+                self._origin_ns = t_ns
                 obs.reset(pressures=p)
-                out = obs.update(t_ns * 1e-9, tip, p)
+                out = obs.update(0.0, tip, p)
             else:
-                span = (t_ns - self._t_ns) * 1e-9
-                n_sub = max(1, math.ceil(span / self.max_step - 1e-9))
-                t0 = self._t_ns * 1e-9
+                span_ns = t_ns - self._t_ns
+                n_sub = max(1, math.ceil(span_ns * 1e-9 / self.max_step - 1e-9))
                 for k in range(1, n_sub + 1):
-                    out = obs.update(t0 + span * k / n_sub, tip, p)
+                    out = obs.update((self._t_ns - self._origin_ns + span_ns * k // n_sub) * 1e-9, tip, p)
         except (DynamicsError, ConfigError) as err:
             self.stats['model_failures'] += 1
             self.health.warn('model_failures', f'observer model failed, restarting it: {err}')
