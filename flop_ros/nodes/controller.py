@@ -313,7 +313,7 @@ class ControllerNode(Node):
         else:
             level, text = OK, f'mode {self.loop.settings.mode}'
         header = Header(stamp=self.get_clock().now().to_msg())
-        status = diagnostic_status(f'{self.get_fully_qualified_name()}: control', level, text, values)
+        status = diagnostic_status(f'{self.get_fully_qualified_name().lstrip("/")}: control', level, text, values)
         self.diag_pub.publish(diagnostic_array(header, [status]))
 
 

@@ -197,7 +197,7 @@ class ObserverNode(Node):
         level, text = (WARN, 'no estimate yet (needs tip and applied_pressure)') if waiting else \
             (OK, 'lateral force trustworthy; axial weakly observable')
         header = Header(stamp=self.get_clock().now().to_msg())
-        status = diagnostic_status(f'{self.get_fully_qualified_name()}: observer', level, text,
+        status = diagnostic_status(f'{self.get_fully_qualified_name().lstrip("/")}: observer', level, text,
                                    self.diagnostics_values())
         self.diag_pub.publish(diagnostic_array(header, [status]))
 

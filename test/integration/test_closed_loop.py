@@ -35,7 +35,7 @@ pytestmark = pytest.mark.timeout(180)
 def controller_values(diagnostics) -> dict[str, str]:
     """The controller's latest diagnostics values ({} before the first)."""
     for msg in diagnostics.messages[::-1]:
-        status = find_status(msg, '/flop_controller')
+        status = find_status(msg, 'flop_controller')
         if status is not None:
             return status_values(status)
     return {}
@@ -80,7 +80,7 @@ def lockstep_circle(ros, launcher) -> list[tuple[int, float, float, float]]:
     n = send_circle(setpoints, 0)
     wait_for(lambda: controller_values(diagnostics).get('queued_setpoints') == str(n), what='the queued circle',
              timeout=20.0)
-    assert ros.set_parameters('/flop_controller', {'mode': 'position'})[0].successful
+    assert ros.set_parameters('flop_controller', {'mode': 'position'})[0].successful
     end_ns = int(DURATION * 1e9)
     poses.wait_until(lambda m: stamp_ns(m.header.stamp) >= end_ns, timeout=90.0, what='the end of the circle')
     values = controller_values(diagnostics)
