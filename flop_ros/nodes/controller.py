@@ -27,6 +27,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 
@@ -123,6 +124,11 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NAME, **kwargs)
+        # `-p mode:=off` and `mode: off` in a params file are YAML's false: read them as the mode 'off'
+        # (at run time, quote it: ros2 param set /flop_controller mode "'off'")
+        override = self._parameter_overrides.get('mode')
+        if override is not None and override.value is False:
+            self._parameter_overrides['mode'] = Parameter('mode', value='off')
         self.model = declare_model_parameters(self)
         values = declare_parameters(self, LAW_PARAMS + NODE_PARAMS)
         self.base_frame: str = values['base_frame']

@@ -25,8 +25,8 @@ DURATION = 3.0
 CIRCLE = CircleReference(center=(0.0, 0.0, 0.0), radius=5e-3, period=3.0, ramp=1.0)
 LOCKSTEP_DRIVER = {**FORM, 'lockstep': True, 'publish_clock': True, 'realtime_factor': 0.0,
                    'lockstep_timeout': 0.3, 'rate_hz': RATE_HZ}
-LOCKSTEP_CONTROLLER = {**FORM, 'lockstep': True, 'use_sim_time': True, 'mode': "'off'",
-                       'diagnostics_period': 0.2}  # quoted: a bare off is YAML for false
+LOCKSTEP_CONTROLLER = {**FORM, 'lockstep': True, 'use_sim_time': True, 'mode': 'off',
+                       'diagnostics_period': 0.2}
 DEPTH = 2000
 
 pytestmark = pytest.mark.timeout(180)

@@ -138,3 +138,9 @@ def test_real_time_ticks_at_rate_on_the_latest_state_and_ignores_stale_states(ro
     sent, stale = controller.stats['commands'], controller.stats['stale_ticks']
     wait_for(lambda: controller.stats['stale_ticks'] >= stale + 3, timeout=5.0, what='more stale ticks')
     assert controller.stats['commands'] == sent  # no command on a state older than state_timeout
+
+
+def test_a_bare_off_from_the_command_line_or_a_params_file_is_the_mode_off(ros):
+    controller = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
+        *FORM, Parameter('mode', value=False)]))  # what YAML makes of `-p mode:=off` / `mode: off`
+    assert controller.loop.settings.mode == 'off' and controller.loop.law is None
