@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, Header
@@ -73,3 +74,12 @@ def test_bad_measurements_are_rejected_and_counted(ros, observed):
                                 Header(stamp=time_msg(PERIOD_NS), frame_id='flop_base')))
     estimate = estimates.wait_until(lambda m: True, what='an estimate')
     assert math.isfinite(estimate.wrench.force.x) and estimate.wrench.torque.x == 0.0
+
+
+def test_the_shipped_params_file_lists_the_defaults_of_declared_parameters():
+    from flop_ros.nodes.common import find_config
+    from flop_ros.nodes.observer import PARAMS
+    shipped = yaml.safe_load(find_config('observer.yaml').read_text())['flop_observer']['ros__parameters']
+    defaults = {p.name: p.default for p in PARAMS}
+    assert shipped == {name: defaults[name] for name in shipped}
+    assert all(type(value) is type(defaults[name]) for name, value in shipped.items())

@@ -1,0 +1,12 @@
+# flop_observer parameters (defaults shown). Use with the suite's model file:
+#   flop_observer --ros-args --params-file config/stiff_flop.yaml --params-file config/observer.yaml
+# Trust the lateral components of estimated_wrench (force.x, force.y); force.z is weakly observable.
+flop_observer:
+  ros__parameters:
+    tip_source: 'tip_pose'     # tip_pose (noisy, as a sensor) | state
+    cutoff_hz: 30.0            # [Hz] Butterworth filter of the measured tip
+    axial: 'stiffness'         # stiffness | internal | decoupled | coupled
+    axial_prior: 0.0           # [N] known axial tip force
+    axial_limit: 2.0           # [N] clamp of the reported axial component
+    force_filter: 0.002        # [s]
+    max_step: 0.001            # [s] longest model step per tick
