@@ -8,8 +8,8 @@
   period (1/rate_hz) for the driver's next tick.
 - Lockstep in one process: the same two nodes on one SingleThreadedExecutor (`flop_ros.nodes.compose`).
 - Real time at default rates over 60 s: driver, controller and observer processes; CPU per node and of
-  the whole loop (utime + stime from /proc over the window, in cores), control periods missed by the
-  controller's timer (`missed_periods`), ticks on a stale state, and the driver's dropped steps.
+  the whole loop (utime + stime from /proc over the window, in cores), control periods the controller
+  missed (`missed_periods`), states too old to act on, and the driver's dropped steps.
 Targets (issue 9): >= 800 periods/s across processes, >= 1500 in one process, <= 1.2 cores, 0 missed.
 """
 
@@ -164,14 +164,14 @@ def real_time_cpu() -> None:
     def delta(after: dict[str, str], before: dict[str, str], key: str) -> int:
         return int(after.get(key, '0')) - int(before.get(key, '0'))
     missed = delta(after_ctrl, before_ctrl, 'missed_periods')
-    stale = delta(after_ctrl, before_ctrl, 'stale_ticks')
+    stale = delta(after_ctrl, before_ctrl, 'stale_states')
     dropped = delta(after_drv, before_drv, 'dropped_steps')
     total = sum(cpu.values())
     print(f'real time at default rates ({RATE_HZ:.0f} Hz), {CPU_WINDOW:.0f} s:')
     for exe, cores in cpu.items():
         print(f'  {exe:<18} {cores:5.2f} cores')
     print(f'  whole loop         {total:5.2f} cores (target <= {TARGET_CORES})   {_verdict(total <= TARGET_CORES)}')
-    print(f'  missed control periods {missed}, stale ticks {stale}, driver dropped steps {dropped} (target 0)   '
+    print(f'  missed control periods {missed}, stale states {stale}, driver dropped steps {dropped} (target 0)   '
           f'{_verdict(missed == 0 and stale == 0 and dropped == 0)}   exit codes {codes}')
 
 

@@ -22,7 +22,6 @@ bounded solve saturates, the tick reports `saturated` / not `feasible`, and the 
 from __future__ import annotations
 
 import heapq
-import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -281,10 +280,3 @@ class SetpointSchedule:
         while self._heap and self._heap[0][0] <= t_ns:
             point = heapq.heappop(self._heap)[2]
         return point
-
-
-def periods_missed(gap: float, period: float) -> int:
-    """Control periods skipped in a gap [s] between two ticks of nominal `period` [s] (0 on time)."""
-    if period <= 0.0 or not math.isfinite(gap):
-        return 0
-    return max(0, int(round(gap / period)) - 1)

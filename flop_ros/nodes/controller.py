@@ -10,8 +10,13 @@ lockstep run stays deterministic; one stamped more than `setpoint_horizon` ahead
 
 Timing: with `lockstep: true` every `state` is answered at once by exactly one command tagged with
 that state's stamp (NODES_CONTRACT.md), so the driver advances a period per answer and a closed loop
-is deterministic; otherwise a timer at `rate_hz` (ROS time, so it follows /clock in sim time) ticks
-on the latest state, and a state older than `state_timeout` is not acted on.
+is deterministic. In real time the controller runs at `rate_hz` on the latest state, phase-locked to
+the state stream: periods are due on a grid of 1/rate_hz stamps, the first state within half a period
+of a due stamp is answered at once (untagged) and the others of that period are skipped, a due stamp
+passed without a state counts in `missed_periods`, and a state older than `state_timeout` (ROS time; a
+backlog) is not acted on. A free-running timer would add up to a period of delay between the state
+and the driver's next step, which the default 50 rad/s loop behind the actuator lag does not
+tolerate; answering the state keeps the delay at what lockstep has.
 
 The law, the modes and what happens to a setpoint's z: `flop_ros.nodes.control_loop`.
 """
@@ -50,7 +55,6 @@ from flop_ros.nodes.control_loop import (
     Law,
     SetpointSchedule,
     Tick,
-    periods_missed,
 )
 from msg_bridges import (
     BridgeError,
@@ -98,9 +102,10 @@ NODE_PARAMS = [
     BASE_FRAME,
     Param('lockstep', False, 'answer every state at once with one command tagged with its stamp (the driver\'s '
           'lockstep); false: tick at rate_hz on the latest state', read_only=True),
-    Param('rate_hz', 250.0, 'control rate without lockstep (ROS time)', 'Hz', 1.0, 2000.0, read_only=True),
-    Param('state_timeout', 0.1, 'without lockstep: a state older than this is not acted on', 's', 0.0, 10.0,
-          positive=True),
+    Param('rate_hz', 250.0, 'control rate without lockstep, phase-locked to the state stream (one state per '
+          'period is answered)', 'Hz', 1.0, 2000.0, read_only=True),
+    Param('state_timeout', 0.1, 'without lockstep: a state older than this (ROS time) is not acted on', 's', 0.0,
+          10.0, positive=True),
     Param('setpoint_horizon', 600.0, 'a setpoint stamped further ahead of the node\'s time is rejected (another '
           'clock\'s stamp)', 's', 0.0, 1e6, positive=True),
     Param('diagnostics_period', 1.0, 'period of the diagnostics (wall clock)', 's', 0.01, 60.0, read_only=True),
@@ -145,22 +150,20 @@ class ControllerNode(Node):
         self.reader = StateReader(self.model.state_names())
         self.update_us = RollingStats(1000)
         self.stats = {'ticks': 0, 'commands': 0, 'saturated_ticks': 0, 'infeasible_ticks': 0, 'missed_periods': 0,
-                      'stale_ticks': 0, 'law_failures': 0, 'resets': 0}
+                      'stale_states': 0, 'law_failures': 0, 'resets': 0}
         self.last_tick: Tick | None = None
-        self._latest: tuple[int, np.ndarray, np.ndarray] | None = None  # (stamp [ns], q, v)
+        self._due_ns: int | None = None  # real time: the stamp the next control period is due at
         self._last_t_ns: int | None = None
         self._origin_ns: int | None = None  # the law's time 0 (epoch seconds in a float would lose precision)
-        self._last_timer_ns: int | None = None
         self._command = Float64MultiArray()
 
         self.pub = self.create_publisher(Float64MultiArray, 'pressure_command', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        self.create_subscription(JointState, 'state', self._on_state, 10)
+        # real time acts on the newest state only (a backlog would be delay); lockstep has one state in flight
+        self.create_subscription(JointState, 'state', self._on_state, 10 if self.lockstep else 1)
         self.create_subscription(PointStamped, 'tip_setpoint', self._on_setpoint, SETPOINT_DEPTH)
         self.create_subscription(WrenchStamped, 'wrench_setpoint', self._on_wrench_setpoint, 10)
         self.create_subscription(WrenchStamped, 'estimated_wrench', self._on_estimate, 10)
-        if not self.lockstep:
-            self.create_timer(self.period, self._on_timer)
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'mode {self.loop.settings.mode}, {"lockstep" if self.lockstep else "real time at "}'
@@ -204,14 +207,14 @@ class ControllerNode(Node):
         t_ns = stamp_ns(msg.header.stamp)
         if self._last_t_ns is not None and t_ns < self._last_t_ns:  # the driver was reset: start the law afresh
             self.stats['resets'] += 1
-            self._origin_ns = None
+            self._origin_ns = self._due_ns = None
             if self.loop.law is not None:
                 self.loop.law.reset(self.loop.last_pressures)
         self._last_t_ns = t_ns
         if self.lockstep:
             self._tick(t_ns, q, v)
         else:
-            self._latest = (t_ns, q, v)
+            self._real_time_period(t_ns, q, v)
 
     def _on_setpoint(self, msg: PointStamped) -> None:
         """A setpoint stamped 0 applies at once (and drops queued ones); otherwise it applies from its stamp on."""
@@ -248,16 +251,20 @@ class ControllerNode(Node):
 
     # --- control ------------------------------------------------------------------------------------
 
-    def _on_timer(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
-        if self._last_timer_ns is not None:
-            self.stats['missed_periods'] += periods_missed((now_ns - self._last_timer_ns) * 1e-9, self.period)
-        self._last_timer_ns = now_ns
-        latest = self._latest
-        if latest is None or (now_ns - latest[0]) * 1e-9 > self.state_timeout:
-            self.stats['stale_ticks'] += 1
+    def _real_time_period(self, t_ns: int, q: np.ndarray, v: np.ndarray) -> None:
+        """Real time: start a control period on this state if one is due (see the module docstring)."""
+        period_ns, due = round(self.period * 1e9), self._due_ns
+        if due is not None and t_ns < due - period_ns // 2:
+            return  # the period this state belongs to has been acted on
+        if (self.get_clock().now().nanoseconds - t_ns) * 1e-9 > self.state_timeout:
+            self.stats['stale_states'] += 1
             return
-        self._tick(now_ns, latest[1], latest[2], tag=False)
+        if due is None:
+            due = t_ns
+        missed = max(0, (t_ns - due + period_ns // 2) // period_ns)  # whole periods passed without a state
+        self.stats['missed_periods'] += missed
+        self._due_ns = due + (missed + 1) * period_ns
+        self._tick(t_ns, q, v, tag=False)
 
     def _tick(self, t_ns: int, q: np.ndarray, v: np.ndarray, tag: bool = True) -> None:
         """One control period at t_ns; publishes the command (tagged with t_ns in lockstep)."""

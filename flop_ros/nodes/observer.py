@@ -114,13 +114,14 @@ class ObserverNode(Node):
 
         self.pub = self.create_publisher(WrenchStamped, 'estimated_wrench', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        self.create_subscription(Float64MultiArray, 'applied_pressure', self._on_pressure, 10)
+        # depth 1: the newest measurement and pressure (a backlog would only delay the estimate)
+        self.create_subscription(Float64MultiArray, 'applied_pressure', self._on_pressure, 1)
         if values['tip_source'] == 'state':
             tip_names = [f'm{self.model.n_modules - 1}_tip_{c}' for c in 'xyz']
             self.reader = StateReader(tip_names)
-            self.create_subscription(JointState, 'state', self._on_state, 10)
+            self.create_subscription(JointState, 'state', self._on_state, 1)
         else:
-            self.create_subscription(PoseStamped, 'tip_pose', self._on_pose, 10)
+            self.create_subscription(PoseStamped, 'tip_pose', self._on_pose, 1)
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'tip from {values["tip_source"]}, axial mode {params.axial}; trust {TRUSTED}')

@@ -123,22 +123,26 @@ def test_mode_switches_at_run_time_and_bad_modes_are_refused(ros, lockstep):
     assert np.all(np.isfinite(answer(commands, arm).data))
 
 
-def test_real_time_ticks_at_rate_on_the_latest_state_and_ignores_stale_states(ros):
+def test_real_time_acts_at_rate_on_the_state_stream_and_ignores_stale_states(ros):
     controller = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
-        *FORM, Parameter('rate_hz', value=100.0), Parameter('state_timeout', value=0.2)]))
+        *FORM, Parameter('rate_hz', value=100.0), Parameter('state_timeout', value=1.0)]))
     commands = ros.collect(Float64MultiArray, 'pressure_command')
     arm = FakeArm(ros, controller)
     wait_for(lambda: arm.pub.get_subscription_count() and controller.pub.get_subscription_count(), what='discovery')
     now = controller.get_clock().now().nanoseconds
-    header = Header(stamp=time_msg(now), frame_id='flop_base')
-    arm.pub.publish(joint_state(arm.names, arm.q, arm.v, header))
-    commands.wait_count(5, timeout=5.0)
-    assert all(lockstep_stamp(m) is None for m in commands.messages)  # ordinary commands
-    stale = controller.stats['stale_ticks']
-    wait_for(lambda: controller.stats['stale_ticks'] > stale, timeout=5.0, what='the state going stale')
-    sent, stale = controller.stats['commands'], controller.stats['stale_ticks']
-    wait_for(lambda: controller.stats['stale_ticks'] >= stale + 3, timeout=5.0, what='more stale ticks')
-    assert controller.stats['commands'] == sent  # no command on a state older than state_timeout
+
+    def state(t_ns: int) -> None:
+        arm.pub.publish(joint_state(arm.names, arm.q, arm.v, Header(stamp=time_msg(t_ns), frame_id='flop_base')))
+        wait_for(lambda: controller._last_t_ns == t_ns, what=f'the state at {t_ns}')
+
+    state(now - 5_000_000_000)  # 5 s old (a backlog): not acted on
+    assert controller.stats['stale_states'] == 1 and controller.stats['commands'] == 0
+    for k in range(20):  # a 500 Hz stream over 38 ms: one state per 10 ms period is answered
+        state(now + k * 2_000_000)
+    assert controller.stats['commands'] == 5 and controller.stats['missed_periods'] == 0
+    assert all(lockstep_stamp(m) is None for m in commands.wait_count(5))  # ordinary, untagged commands
+    state(now + 60_000_000)  # nothing for the period due at 50 ms: one missed
+    assert controller.stats['missed_periods'] == 1 and controller.stats['commands'] == 6
 
 
 def test_a_bare_off_from_the_command_line_or_a_params_file_is_the_mode_off(ros):
