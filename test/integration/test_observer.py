@@ -57,14 +57,18 @@ def test_lateral_tip_load_is_estimated_within_ten_percent(ros, observed):
 
 def test_bad_measurements_are_rejected_and_counted(ros, observed):
     observer, estimates, poses, pressures = observed
-    pressures.publish(pressure_msg([50e3, math.nan, 0.0]))
-    pressures.publish(pressure_msg([50e3, 50e3]))
-    poses.publish(pose_from_tip(np.array([0.0, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
-                                Header(frame_id='world')))
-    poses.publish(pose_from_tip(np.array([math.nan, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
-                                Header(frame_id='flop_base')))
-    wait_for(lambda: observer.health.values('rejected_tips', 'rejected_pressures') == {
-        'rejected_tips': 2, 'rejected_pressures': 2}, what='the rejections')
+    bad = [(pressures, pressure_msg([50e3, math.nan, 0.0]), 'rejected_pressures'),
+           (pressures, pressure_msg([50e3, 50e3]), 'rejected_pressures'),
+           (poses, pose_from_tip(np.array([0.0, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
+                                 Header(frame_id='world')), 'rejected_tips'),
+           (poses, pose_from_tip(np.array([math.nan, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
+                                 Header(frame_id='flop_base')), 'rejected_tips')]
+    for n, (publisher, msg, counter) in enumerate(bad):  # one at a time: the inputs keep only the newest
+        publisher.publish(msg)
+        wait_for(lambda c=counter, k=n: sum(observer.health.values('rejected_tips', 'rejected_pressures').values())
+                 == k + 1, what=f'rejection {n + 1} ({counter})')
+    assert observer.health.values('rejected_tips', 'rejected_pressures') == {'rejected_tips': 2,
+                                                                             'rejected_pressures': 2}
     poses.publish(pose_from_tip(np.array([0.0, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
                                 Header(frame_id='flop_base')))
     wait_for(lambda: observer.stats['waiting_for_pressure'] == 1, what='a pose before any valid pressure')
