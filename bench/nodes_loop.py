@@ -34,12 +34,10 @@ from std_msgs.msg import Float64MultiArray
 from flop_ros.nodes.common import find_config
 from msg_bridges import find_status, lockstep_stamp, stamp_ns, status_values
 
-#: the model form of the run: positions-only until the model layer's controller inverts the sheared default
-FORM: dict[str, Any] = {'shear': False}
 RATE_HZ = 250.0
 PERIOD_NS = int(round(1e9 / RATE_HZ))
-LOCKSTEP_DRIVER = {**FORM, 'lockstep': True, 'publish_clock': True, 'realtime_factor': 0.0, 'rate_hz': RATE_HZ}
-LOCKSTEP_CONTROLLER = {**FORM, 'lockstep': True, 'use_sim_time': True}
+LOCKSTEP_DRIVER = {'lockstep': True, 'publish_clock': True, 'realtime_factor': 0.0, 'rate_hz': RATE_HZ}
+LOCKSTEP_CONTROLLER = {'lockstep': True, 'use_sim_time': True}
 WINDOW = 10.0
 CPU_WINDOW = 60.0
 TARGET_ACROSS, TARGET_ONE, TARGET_CORES = 800.0, 1500.0, 1.2
@@ -141,9 +139,7 @@ def real_time_cpu() -> None:
         session = RosSession()
         try:
             diagnostics = session.collect(DiagnosticArray, 'diagnostics')
-            procs = {exe: launcher.start(exe, {**FORM, 'diagnostics_period': 1.0} if exe != 'stiff_flop_driver'
-                                         else FORM)
-                     for exe in ('stiff_flop_driver', 'flop_controller', 'flop_observer')}
+            procs = {exe: launcher.start(exe) for exe in ('stiff_flop_driver', 'flop_controller', 'flop_observer')}
             wait_for(lambda: int(_diagnostics(diagnostics, 'flop_controller').get('commands', '0')) > 0
                      and int(_diagnostics(diagnostics, 'flop_observer').get('estimates', '0')) > 0,
                      timeout=60.0, what='the real-time loop running')
@@ -178,7 +174,7 @@ def real_time_cpu() -> None:
 def run() -> None:
     """The section (about 2 minutes)."""
     _environment()
-    print(f'model form: {"sheared" if FORM.get("shear", True) else "positions-only"}, 1 module, 3 points; '
+    print(f'model form: the suite default (config/stiff_flop.yaml: sheared, 3 points), 1 module; '
           f'control period {1e3 / RATE_HZ:.0f} ms')
     lockstep_across_processes()
     lockstep_one_process()

@@ -7,7 +7,8 @@ Modes:
 - 'off': no command (other publishers, e.g. a scenario's pressure profile, drive the arm);
 - 'position': `TipController`, the tip follows `tip_setpoint`;
 - 'configuration': `ConfigurationController`, the node `configuration_node` (e.g. 'm0_mid') follows
-  `tip_setpoint` (quasi-statically, through the tip task; mid points are non-minimum phase);
+  `tip_setpoint` (quasi-statically, through the tip task; mid points are non-minimum phase); the model
+  layer offers it for the positions-only form only, so it is refused with the sheared form;
 - 'force': `TipController` in force mode, the tip force along `force_axes` follows the force of
   `wrench_setpoint` (PI on `estimated_wrench` when it arrives), the other axes follow `tip_setpoint`.
 
@@ -125,18 +126,16 @@ def build_law(settings: ControlSettings, system: RitzSystem) -> Law | None:
     node = node_index(system, settings.configuration_node)
     if settings.mode == 'off':
         return None
-    robot, points_per_module = system.robot, system.points_per_module
-    form = {'shear': True} if system.shear else {}
+    robot, points, shear = system.robot, system.points_per_module, system.shear
     params = settings.controller_params()
-    try:
-        if settings.mode == 'configuration':
-            outer = settings.outer_gain if settings.outer_gain > 0.0 else None
-            return ConfigurationController(robot, ConfigurationParams(node=node, outer_gain=outer, inner=params),
-                                           points_per_module, **form)
-        return TipController(robot, params, points_per_module, **form)
-    except TypeError as err:  # the sheared form needs the model layer's shear support
-        msg = f'this controller cannot invert the configured model form (shear: {system.shear}): {err}'
-        raise ConfigError(msg) from None
+    if settings.mode == 'configuration':
+        if shear:
+            msg = ("`mode` 'configuration' needs the positions-only model form (shear: false): the model layer's "
+                   'ConfigurationController does not invert the sheared form')
+            raise ConfigError(msg)
+        outer = settings.outer_gain if settings.outer_gain > 0.0 else None
+        return ConfigurationController(robot, ConfigurationParams(node=node, outer_gain=outer, inner=params), points)
+    return TipController(robot, params, points, shear=shear)
 
 
 @dataclass(frozen=True)

@@ -150,7 +150,7 @@ class ControllerNode(Node):
         self.reader = StateReader(self.model.state_names())
         self.update_us = RollingStats(1000)
         self.stats = {'ticks': 0, 'commands': 0, 'saturated_ticks': 0, 'infeasible_ticks': 0, 'missed_periods': 0,
-                      'stale_states': 0, 'law_failures': 0, 'resets': 0}
+                      'stale_states': 0, 'held_ticks': 0, 'law_failures': 0, 'resets': 0}
         self.last_tick: Tick | None = None
         self._due_ns: int | None = None  # real time: the stamp the next control period is due at
         self._last_t_ns: int | None = None
@@ -289,6 +289,9 @@ class ControllerNode(Node):
         self.stats['ticks'] += 1
         if tick is not None:
             self.last_tick = tick
+            if tick.output.held:  # the model could not compute this tick: the previous pressures again
+                self.stats['held_ticks'] += 1
+                self.health.warn('held_ticks', f'control tick held: {tick.output.message}')
             self.stats['saturated_ticks'] += tick.output.saturated
             self.stats['infeasible_ticks'] += not tick.output.feasible
         fill_pressure_msg(self._command, pressures)

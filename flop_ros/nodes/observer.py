@@ -94,16 +94,13 @@ class ObserverNode(Node):
         self.base_frame: str = values['base_frame']
         self.max_step: float = values['max_step']
         params = ObserverParams(cutoff=values['cutoff_hz'], axial=values['axial'], axial_prior=values['axial_prior'],
-                                axial_limit=values['axial_limit'], force_filter=values['force_filter'])
-        form = {'shear': True} if self.model.shear else {}
-        try:
-            self.observer = ForceObserver(self.model.manipulator(), params, self.model.points_per_module, **form)
-        except TypeError as err:  # the sheared form needs the model layer's shear support
-            msg = f'this observer cannot invert the configured model form (shear: {self.model.shear}): {err}'
-            raise ConfigError(msg) from None
+                                axial_limit=values['axial_limit'], force_filter=values['force_filter'],
+                                max_step=self.max_step)
+        self.observer = ForceObserver(self.model.manipulator(), params, self.model.points_per_module,
+                                      shear=self.model.shear)
         self.health = Health(self)
         self.update_us = RollingStats(1000)
-        self.stats = {'estimates': 0, 'waiting_for_pressure': 0, 'resets': 0, 'model_failures': 0}
+        self.stats = {'estimates': 0, 'held_ticks': 0, 'waiting_for_pressure': 0, 'resets': 0, 'model_failures': 0}
         self._pressures: np.ndarray | None = None
         self._t_ns: int | None = None
         self._origin_ns = 0  # the observer's time 0 (epoch seconds in a float would lose precision)
@@ -175,6 +172,9 @@ class ObserverNode(Node):
             return
         self._t_ns = t_ns
         self.update_us.add((time.perf_counter() - start) * 1e6)
+        if out.held:  # an outlier or a measurement beyond reach: the previous estimate is repeated
+            self.stats['held_ticks'] += 1
+            self.health.warn('held_ticks', f'observer tick held: {out.message}')
         self._sensitivity = out.stiffness_sensitivity
         msg = self._estimate
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)

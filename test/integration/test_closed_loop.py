@@ -17,15 +17,13 @@ from flop_ros.model.control import CircleReference
 from msg_bridges import find_status, point_msg, pressure_msg, stamp_ns, status_values, time_msg, wrench_msg
 from test.integration.ros_helpers import wait_for
 
-#: the model form of these tests: positions-only until the model layer's controller inverts the sheared form
-FORM = {'shear': False}
 RATE_HZ = 250.0
 PERIOD_NS = int(round(1e9 / RATE_HZ))
 DURATION = 3.0
 CIRCLE = CircleReference(center=(0.0, 0.0, 0.0), radius=5e-3, period=3.0, ramp=1.0)
-LOCKSTEP_DRIVER = {**FORM, 'lockstep': True, 'publish_clock': True, 'realtime_factor': 0.0,
+LOCKSTEP_DRIVER = {'lockstep': True, 'publish_clock': True, 'realtime_factor': 0.0,
                    'lockstep_timeout': 0.3, 'rate_hz': RATE_HZ}
-LOCKSTEP_CONTROLLER = {**FORM, 'lockstep': True, 'use_sim_time': True, 'mode': 'off',
+LOCKSTEP_CONTROLLER = {'lockstep': True, 'use_sim_time': True, 'mode': 'off',
                        'diagnostics_period': 0.2}
 DEPTH = 2000
 
@@ -112,8 +110,8 @@ def test_real_time_circle_tracks(ros, launcher):
     """Real time, with poles at 30 rad/s: the default 50 rad/s loop needs every 4 ms period answered (CPU to
     spare), and a loaded CI machine makes the controller miss periods; at 30 rad/s the loop rides through,
     at the price of a phase lag on the circle (no velocity feed-forward from a bare point setpoint)."""
-    driver = launcher.start('stiff_flop_driver', {**FORM, 'rate_hz': RATE_HZ})
-    controller = launcher.start('flop_controller', {**FORM, 'rate_hz': RATE_HZ, 'diagnostics_period': 0.2,
+    driver = launcher.start('stiff_flop_driver', {'rate_hz': RATE_HZ})
+    controller = launcher.start('flop_controller', {'rate_hz': RATE_HZ, 'diagnostics_period': 0.2,
                                                     'kp': 2700.0, 'kd': 90.0, 'ki': 27000.0})
     poses = ros.collect(PoseStamped, 'tip_pose', depth=DEPTH)
     diagnostics = ros.collect(DiagnosticArray, 'diagnostics')
@@ -136,8 +134,8 @@ def test_real_time_circle_tracks(ros, launcher):
 
 def test_observer_estimates_a_lateral_tip_load_within_ten_percent(ros, launcher):
     load = np.array([0.2, -0.1, 0.0])
-    driver = launcher.start('stiff_flop_driver', {**FORM, 'rate_hz': RATE_HZ})
-    observer = launcher.start('flop_observer', FORM)
+    driver = launcher.start('stiff_flop_driver', {'rate_hz': RATE_HZ})
+    observer = launcher.start('flop_observer')
     estimates = ros.collect(WrenchStamped, 'estimated_wrench', depth=DEPTH)
     helper = ros.node('loader')
     wrench = helper.create_publisher(WrenchStamped, 'external_wrench', 10)

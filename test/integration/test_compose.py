@@ -11,13 +11,10 @@ from flop_ros.nodes.compose import build
 from msg_bridges import stamp_ns
 from test.integration.ros_helpers import wait_for
 
-#: the model form of these tests: positions-only until the model layer's controller inverts the sheared form
-FORM = [Parameter('shear', value=False)]
-
 
 def test_composed_lockstep_loop_advances_one_period_per_answer(ros):
     driver, controller = build(['stiff_flop_driver', 'flop_controller'], context=ros.context, parameter_overrides=[
-        *FORM, Parameter('lockstep', value=True), Parameter('publish_clock', value=True),
+        Parameter('lockstep', value=True), Parameter('publish_clock', value=True),
         Parameter('realtime_factor', value=0.0), Parameter('use_sim_time', value=True)])
     poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
     ros.add(driver)

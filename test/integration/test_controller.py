@@ -17,8 +17,6 @@ from flop_ros.nodes.controller import ControllerNode
 from msg_bridges import joint_state, lockstep_stamp, point_msg, time_msg, wrench_msg
 from test.integration.ros_helpers import wait_for
 
-#: the model form of these tests: positions-only until the model layer's controller inverts the sheared form
-FORM = [Parameter('shear', value=False)]
 PERIOD_NS = 4_000_000
 
 
@@ -45,7 +43,7 @@ class FakeArm:
 @pytest.fixture
 def lockstep(ros):
     controller = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
-        *FORM, Parameter('lockstep', value=True), Parameter('diagnostics_period', value=0.1)]))
+        Parameter('lockstep', value=True), Parameter('diagnostics_period', value=0.1)]))
     commands = ros.collect(Float64MultiArray, 'pressure_command')
     arm = FakeArm(ros, controller)
     setpoints = ros.node('setpoints').create_publisher(PointStamped, 'tip_setpoint', 10)
@@ -113,19 +111,33 @@ def test_mode_switches_at_run_time_and_bad_modes_are_refused(ros, lockstep):
     n = len(commands)
     t_off = arm.publish()
     wait_for(lambda: controller._last_t_ns == t_off, what='the state sent while off')
-    assert controller.set_parameters([Parameter('mode', value='configuration')])[0].successful
+    assert controller.set_parameters([Parameter('mode', value='force')])[0].successful
     msg = answer(commands, arm)
     assert len(commands) == n + 1  # the state sent while off got no answer
-    assert controller.loop.settings.mode == 'configuration' and np.all(np.isfinite(msg.data))
-    # a new mode holds its point (here the mid node) where it is until a setpoint arrives
-    assert np.allclose(controller.loop.setpoint, arm.q[0:3])
-    assert controller.set_parameters([Parameter('mode', value='force')])[0].successful
+    assert controller.loop.settings.mode == 'force' and np.all(np.isfinite(msg.data))
+    # a new mode holds its point (the tip) where it is until a setpoint arrives
+    assert np.allclose(controller.loop.setpoint, arm.q[3:6])
+    refused = controller.set_parameters([Parameter('mode', value='configuration')])[0]
+    assert not refused.successful and 'shear' in refused.reason  # the suite's sheared form
+    assert controller.loop.settings.mode == 'force'
     assert np.all(np.isfinite(answer(commands, arm).data))
+
+
+def test_configuration_mode_holds_the_mid_node_with_the_positions_only_form(ros):
+    controller = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
+        Parameter('shear', value=False), Parameter('lockstep', value=True), Parameter('mode', value='position')]))
+    commands = ros.collect(Float64MultiArray, 'pressure_command')
+    arm = FakeArm(ros, controller)
+    wait_for(lambda: arm.pub.get_subscription_count() and controller.pub.get_subscription_count(), what='discovery')
+    answer(commands, arm)
+    assert controller.set_parameters([Parameter('mode', value='configuration')])[0].successful
+    assert np.all(np.isfinite(answer(commands, arm).data))
+    assert np.allclose(controller.loop.setpoint, arm.q[0:3])  # m0_mid, held where it is
 
 
 def test_real_time_acts_at_rate_on_the_state_stream_and_ignores_stale_states(ros):
     controller = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
-        *FORM, Parameter('rate_hz', value=100.0), Parameter('state_timeout', value=1.0)]))
+        Parameter('rate_hz', value=100.0), Parameter('state_timeout', value=1.0)]))
     commands = ros.collect(Float64MultiArray, 'pressure_command')
     arm = FakeArm(ros, controller)
     wait_for(lambda: arm.pub.get_subscription_count() and controller.pub.get_subscription_count(), what='discovery')
@@ -147,7 +159,7 @@ def test_real_time_acts_at_rate_on_the_state_stream_and_ignores_stale_states(ros
 
 def test_a_bare_off_from_the_command_line_or_a_params_file_is_the_mode_off(ros):
     controller = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
-        *FORM, Parameter('mode', value=False)]))  # what YAML makes of `-p mode:=off` / `mode: off`
+        Parameter('mode', value=False)]))  # what YAML makes of `-p mode:=off` / `mode: off`
     assert controller.loop.settings.mode == 'off' and controller.loop.law is None
 
 

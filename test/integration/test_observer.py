@@ -8,15 +8,12 @@ import numpy as np
 import pytest
 import yaml
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, Header
 
 from flop_ros.nodes.observer import ObserverNode
 from msg_bridges import pose_from_tip, pressure_msg, stamp_ns, time_msg
 from test.integration.ros_helpers import wait_for
 
-#: the model form of these tests: positions-only until the model layer's observer inverts the sheared form
-FORM = [Parameter('shear', value=False)]
 PERIOD_NS = 4_000_000
 PRESSURES = np.array([50e3, 50e3, 50e3])
 LOAD = np.array([0.1, -0.05, 0.0])
@@ -24,7 +21,7 @@ LOAD = np.array([0.1, -0.05, 0.0])
 
 @pytest.fixture
 def observed(ros):
-    observer = ros.add(ObserverNode(context=ros.context, parameter_overrides=FORM))
+    observer = ros.add(ObserverNode(context=ros.context, parameter_overrides=[]))
     estimates = ros.collect(WrenchStamped, 'estimated_wrench')
     helper = ros.node('fake_arm')
     poses = helper.create_publisher(PoseStamped, 'tip_pose', 10)
