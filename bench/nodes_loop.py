@@ -6,7 +6,8 @@
   latency from a tagged `pressure_command` (as this process receives it) to the `tip_pose` of the next
   period, the one that reflects it (p50 / p99). In real time a command also waits up to one driver
   period (1/rate_hz) for the driver's next tick.
-- Lockstep in one process: the same two nodes on one SingleThreadedExecutor (`flop_ros.nodes.compose`).
+- Lockstep in one process: the same two nodes on one SingleThreadedExecutor (`flop_ros.nodes.compose`),
+  and for comparison on rclpy.experimental.EventsExecutor (the wait set is not rebuilt per callback).
 - Real time at default rates over 60 s: driver, controller and observer processes; CPU per node and of
   the whole loop (utime + stime from /proc over the window, in cores), control periods the controller
   missed (`missed_periods`), states too old to act on, and the driver's dropped steps.
@@ -28,6 +29,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
@@ -99,13 +101,16 @@ def lockstep_across_processes() -> None:
           f'{1e3 / RATE_HZ:.0f} ms waiting for the driver\'s next tick)')
 
 
-def lockstep_one_process() -> None:
-    """Periods per second with driver and controller on one SingleThreadedExecutor in this process."""
+def lockstep_one_process(events: bool = False) -> None:
+    """Periods per second with driver and controller on one executor in this process.
+
+    events: rclpy.experimental.EventsExecutor (for comparison) instead of the SingleThreadedExecutor.
+    """
     from flop_ros.nodes.compose import build
 
     context = Context()
     rclpy.init(context=context)
-    executor = SingleThreadedExecutor(context=context)
+    executor = EventsExecutor(context=context) if events else SingleThreadedExecutor(context=context)
     params = {'stiff_flop_driver': LOCKSTEP_DRIVER, 'flop_controller': LOCKSTEP_CONTROLLER}
     nodes = [build([name], context=context, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()])[0]
              for name, values in params.items()]
@@ -126,8 +131,11 @@ def lockstep_one_process() -> None:
         for node in nodes:
             node.destroy_node()
         context.try_shutdown()
-    print(f'lockstep, driver + controller in one process: {rate:7.0f} periods/s (target >= {TARGET_ONE:.0f})'
-          f'   {_verdict(rate >= TARGET_ONE)}   (controller update p50 {update:.0f} us)')
+    if events:
+        print(f'  the same on rclpy.experimental.EventsExecutor: {rate:7.0f} periods/s (for comparison)')
+    else:
+        print(f'lockstep, driver + controller in one process: {rate:7.0f} periods/s (target >= {TARGET_ONE:.0f})'
+              f'   {_verdict(rate >= TARGET_ONE)}   (controller update p50 {update:.0f} us)')
 
 
 def real_time_cpu() -> None:
@@ -178,6 +186,7 @@ def run() -> None:
           f'control period {1e3 / RATE_HZ:.0f} ms')
     lockstep_across_processes()
     lockstep_one_process()
+    lockstep_one_process(events=True)
     real_time_cpu()
 
 
