@@ -150,4 +150,5 @@ def test_observer_estimates_a_lateral_tip_load_within_ten_percent(ros, launcher)
     force = np.array([last.wrench.force.x, last.wrench.force.y])
     assert driver.running() and observer.running()
     assert launcher.stop_all() == [0, 0]
-    assert np.linalg.norm(force - load[:2]) <= 0.1 * np.linalg.norm(load[:2]), f'estimate {force} N'
+    error = np.linalg.norm(force - load[:2]) / np.linalg.norm(load[:2])
+    assert error <= 0.1, f'estimate {force} N for {load[:2]} N: lateral error {error:.1%}'
