@@ -5,6 +5,9 @@ Subscribes `state` (sensor_msgs/JointState, entries picked by name), `tip_setpoi
 mode) and `estimated_wrench` (the observer's tip force, force mode's feedback); publishes
 `pressure_command` (Float64MultiArray [Pa]) and `diagnostics`.
 
+A state that is rejected (wrong names, NaN) is not answered: in lockstep the driver's lockstep_timeout
+then advances the period on the last command and counts it missed. In mode 'off' nothing is answered.
+
 Setpoints apply from their header stamp on (stamp 0: at once), so a trajectory can be sent ahead and a
 lockstep run stays deterministic; one stamped more than `setpoint_horizon` ahead is rejected.
 
