@@ -6,7 +6,7 @@ import sys
 import time
 from collections.abc import Callable
 
-from bench import bags_analyze, bags_record, control, core_speed, dynamics, elastica_compare, nodes_driver, statics
+from bench import bags_analyze, bags_record, control, core_speed, dynamics, elastica_compare, nodes_driver, nodes_loop, statics
 
 #: (name, run) in the order they run
 SECTIONS: list[tuple[str, Callable[[], None]]] = [
@@ -16,6 +16,7 @@ SECTIONS: list[tuple[str, Callable[[], None]]] = [
     ('control', control.run),
     ('elastica', elastica_compare.run_side_by_side),
     ('nodes_driver', nodes_driver.run),
+    ('nodes_loop', nodes_loop.run),
     ('bags_record', bags_record.run),
     ('bags_analyze', bags_analyze.run),
 ]
