@@ -42,6 +42,11 @@ setup(
     entry_points={
         'console_scripts': [
             'flop_demo = flop_ros.demo:main',
+            'flop_static_solver = flop_ros.nodes.static_solver:main',
+            'flop_scenario = flop_ros.nodes.scenario:main',
+            'flop_bringup = flop_ros.bringup:main',
+            'flop = flop_ros.cli:main',
+            'flop_suite_demo = flop_ros.suite_demo:main',
         ],
     },
 )
