@@ -32,16 +32,14 @@ ramp continues from wherever the previous segment left off); the first segment m
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NoReturn
 
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 
-from flop_ros.model.errors import ConfigError
+from flop_ros.config_files import ConfigFileError, MappingReader, read_yaml
 
 Array = NDArray[np.float64]
 
@@ -62,7 +60,7 @@ SEGMENT_KEYS: dict[str, tuple[frozenset[str], frozenset[str]]] = {
 }
 
 
-class ScenarioError(ConfigError):
+class ScenarioError(ConfigFileError):
     """A scenario file is malformed; the message names the file and the key."""
 
 
@@ -132,53 +130,7 @@ class Scenario:
         return t >= self.duration
 
 
-class _Reader:
-    """Checked access to one mapping of a scenario file; errors name the file and the key path."""
-
-    def __init__(self, source: str, path: str, data: object) -> None:
-        self.source, self.path = source, path
-        if not isinstance(data, Mapping):
-            self.fail(f'must be a mapping, got {type(data).__name__}')
-        self.data: Mapping[str, Any] = data
-
-    def fail(self, what: str, key: str | None = None) -> NoReturn:
-        where = self.path if key is None else (f'{self.path}.{key}' if self.path else key)
-        msg = f'{self.source}: `{where or "<top level>"}` {what}'
-        raise ScenarioError(msg)
-
-    def check_keys(self, allowed: frozenset[str]) -> None:
-        unknown = sorted(set(self.data) - allowed)
-        if unknown:
-            self.fail(f'has unknown key(s) {unknown}; allowed: {sorted(allowed)}')
-
-    def number(self, key: str, default: float | None = None, positive: bool = False) -> float:
-        if key not in self.data:
-            if default is None:
-                self.fail('is required', key)
-            return float(default)
-        value = self.data[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            self.fail(f'must be a finite number, got {value!r}', key)
-        if positive and value <= 0.0:
-            self.fail(f'must be positive, got {value!r}', key)
-        return float(value)
-
-    def vector(self, key: str, length: int) -> Array:
-        value = self.data[key]
-        if (not isinstance(value, list) or len(value) != length
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                           for v in value)):
-            self.fail(f'must be a list of {length} finite numbers, got {value!r}', key)
-        return np.array(value, dtype=float)
-
-    def text(self, key: str, default: str) -> str:
-        value = self.data.get(key, default)
-        if not isinstance(value, str):
-            self.fail(f'must be a string, got {value!r}', key)
-        return str(value)
-
-
-def _segment(reader: _Reader, length: int, entry_value: Array | None) -> Segment:
+def _segment(reader: MappingReader, length: int, entry_value: Array | None) -> Segment:
     """Parse one segment; entry_value is the profile's value where the segment starts (None: silent)."""
     kind = reader.data.get('type')
     if kind not in SEGMENT_KEYS:
@@ -223,9 +175,7 @@ def _segment(reader: _Reader, length: int, entry_value: Array | None) -> Segment
     plane = reader.text('plane', 'xy')
     if plane not in PLANES:
         reader.fail(f'must be one of {sorted(PLANES)}, got {plane!r}', 'plane')
-    clockwise = reader.data.get('clockwise', False)
-    if not isinstance(clockwise, bool):
-        reader.fail(f'must be true or false, got {clockwise!r}', 'clockwise')
+    clockwise = reader.flag('clockwise', False)
     u, v = (np.eye(3)[i] for i in PLANES[plane])
     omega = (-1.0 if clockwise else 1.0) * 2.0 * math.pi / period
 
@@ -236,12 +186,12 @@ def _segment(reader: _Reader, length: int, entry_value: Array | None) -> Segment
     return Segment('circle', start, hold_after, circle)
 
 
-def _profile(reader: _Reader, topic: str, length: int, entries: object) -> Profile:
+def _profile(reader: MappingReader, topic: str, length: int, entries: object) -> Profile:
     if not isinstance(entries, list) or not entries:
         reader.fail(f'must be a non-empty list of segments, got {entries!r}', topic)
     segments: list[Segment] = []
     for i, entry in enumerate(entries):
-        seg_reader = _Reader(reader.source, f'profiles.{topic}[{i}]', entry)
+        seg_reader = reader.child(f'{topic}[{i}]', entry)
         entry_value = Profile(topic, length, tuple(segments)).value(seg_reader.number('start'))
         segment = _segment(seg_reader, length, entry_value)
         if segments and segment.start <= segments[-1].start:
@@ -257,7 +207,7 @@ def parse_scenario(data: object, source: str) -> Scenario:
         ScenarioError: a missing, unknown or malformed key, named with its path (`profiles.tip_setpoint[1].to`),
             or a pressure profile that goes negative.
     """
-    top = _Reader(source, '', data)
+    top = MappingReader(source, '', data, ScenarioError)
     top.check_keys(TOP_LEVEL_KEYS)
     duration = top.number('duration', positive=True)
     rate_hz = top.number('rate_hz', default=DEFAULT_RATE_HZ, positive=True)
@@ -265,7 +215,7 @@ def parse_scenario(data: object, source: str) -> Scenario:
     if isinstance(n_modules, bool) or not isinstance(n_modules, int) or n_modules < 1:
         top.fail(f'must be a positive integer, got {n_modules!r}', 'n_modules')
     lengths = {**VECTOR_PROFILES, PRESSURE_PROFILE: 3 * n_modules}
-    profiles_reader = _Reader(source, 'profiles', top.data.get('profiles'))
+    profiles_reader = top.child('profiles', top.data.get('profiles'))
     profiles_reader.check_keys(frozenset(PROFILES))
     if not profiles_reader.data:
         profiles_reader.fail(f'names no profile; give at least one of {list(PROFILES)}')
@@ -294,15 +244,4 @@ def load_scenario(path: str | Path) -> Scenario:
     Raises:
         ScenarioError: the file is missing, is not YAML, or is malformed (the message names file and key).
     """
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        msg = f'{path}: cannot read the scenario file ({err.strerror})'
-        raise ScenarioError(msg) from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        msg = f'{path}: not valid YAML ({err})'
-        raise ScenarioError(msg) from None
-    return parse_scenario(data, str(path))
+    return parse_scenario(read_yaml(Path(path), 'scenario file', ScenarioError), str(path))
