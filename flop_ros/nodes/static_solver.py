@@ -163,7 +163,9 @@ class StaticSolverNode(Node):
         self.last: Solution | None = None
         self.create_service(Trigger, '~/solve', self.solve_callback)
         self.create_timer(1.0, self.diagnostics_callback)
-        self.answer()
+        first = self.answer()
+        self.get_logger().info(f'ready: {self.resolve_service_name("~/solve")} answers for the parameters '
+                               f'(method {first.method}: first solve {first.solve_time_ms:.1f} ms)')
 
     def answer(self) -> Solution:
         """Solve the current parameters, count it, publish a converged answer."""

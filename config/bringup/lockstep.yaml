@@ -1,0 +1,15 @@
+# The suite in lockstep: the driver advances one control period only when the controller's command
+# for that period has arrived, as fast as the loop computes; deterministic closed loop, sim time.
+name: lockstep
+description: lockstep sim time, closed-loop circle with a tip-load step, as fast as it computes
+params_files: [stiff_flop.yaml]
+parameters: {use_sim_time: true}
+nodes:
+  - executable: stiff_flop_driver
+    parameters: {use_sim_time: false, publish_clock: true, realtime_factor: 0.0, lockstep: true}
+  - executable: flop_controller
+    parameters: {mode: position, lockstep: true}
+  - executable: flop_observer
+  - executable: flop_static_solver
+  - executable: flop_scenario
+    parameters: {file: circle_load_step}

@@ -1,0 +1,13 @@
+# The whole suite in real time: driver, controller (tip position), observer and static solver, with
+# the circle-and-load-step scenario; the run ends when the scenario does (14 s).
+name: suite
+description: real time, closed-loop 4 mm circle with a 0.15 N tip-load step
+params_files: [stiff_flop.yaml]
+nodes:
+  - executable: stiff_flop_driver
+  - executable: flop_controller
+    parameters: {mode: position}
+  - executable: flop_observer
+  - executable: flop_static_solver
+  - executable: flop_scenario
+    parameters: {file: circle_load_step}
