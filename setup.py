@@ -1,6 +1,6 @@
 """ament_python package for flop_ros: a STIFF-FLOP emulator on the Ritz reduced-order model."""
 
-from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
@@ -17,6 +17,14 @@ ROS_WHEELS = [
     'ros-jazzy-rosgraph-msgs==2.0.3',
 ]
 
+
+def config_data_files() -> list[tuple[str, list[str]]]:
+    """config/ and its sub-directories (scenarios/, bringup/) under share/flop_ros/; data_files takes files only."""
+    directories = sorted({path.parent for path in Path('config').rglob('*') if path.is_file()})
+    return [(f'share/{PACKAGE}/{directory.as_posix()}', sorted(str(p) for p in directory.iterdir() if p.is_file()))
+            for directory in directories]
+
+
 setup(
     name=PACKAGE,
     version='0.1.0',
@@ -25,7 +33,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
-        (f'share/{PACKAGE}/config', glob('config/*')),
+        *config_data_files(),
     ],
     python_requires='>=3.10',
     install_requires=['numpy>=1.26,<2.5', 'scipy>=1.11,<1.18', 'numba>=0.60,<0.69', 'matplotlib>=3.8'],
