@@ -55,6 +55,7 @@ setup(
             'flop_bringup = flop_ros.bringup:main',
             'flop = flop_ros.cli:main',
             'flop_suite_demo = flop_ros.suite_demo:main',
+            'stiff_flop_driver = flop_ros.nodes.driver:main',
         ],
     },
 )
