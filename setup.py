@@ -56,6 +56,8 @@ setup(
             'flop = flop_ros.cli:main',
             'flop_suite_demo = flop_ros.suite_demo:main',
             'stiff_flop_driver = flop_ros.nodes.driver:main',
+            'flop_controller = flop_ros.nodes.controller:main',
+            'flop_observer = flop_ros.nodes.observer:main',
         ],
     },
 )
