@@ -1,0 +1,16 @@
+# The suite demo's run (flop_suite_demo): the lockstep suite on the circle-and-load-step scenario,
+# except that the scenario keeps holding its last setpoint at its end, so the demo can ask the static
+# solver about the final rest before it stops the run itself.
+name: demo
+description: lockstep sim time, closed-loop circle with a tip-load step, stopped by flop_suite_demo
+params_files: [stiff_flop.yaml]
+parameters: {use_sim_time: true}
+nodes:
+  - executable: stiff_flop_driver
+    parameters: {use_sim_time: false, publish_clock: true, realtime_factor: 0.0, lockstep: true}
+  - executable: flop_controller
+    parameters: {mode: position, lockstep: true}
+  - executable: flop_observer
+  - executable: flop_static_solver
+  - executable: flop_scenario
+    parameters: {file: circle_load_step, exit_at_end: false}
