@@ -6,7 +6,7 @@ import sys
 import time
 from collections.abc import Callable
 
-from bench import control, dynamics, elastica_compare, statics
+from bench import control, dynamics, elastica_compare, nodes_tools, statics
 
 #: (name, run) in the order they run
 SECTIONS: list[tuple[str, Callable[[], None]]] = [
@@ -14,6 +14,7 @@ SECTIONS: list[tuple[str, Callable[[], None]]] = [
     ('dynamics', dynamics.run),
     ('control', control.run),
     ('elastica', elastica_compare.run_side_by_side),
+    ('nodes_tools', nodes_tools.run),
 ]
 
 

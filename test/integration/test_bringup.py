@@ -82,6 +82,18 @@ def test_the_end_of_the_scenario_ends_the_run_with_exit_code_zero(bringup, tmp_p
     assert 'flop_scenario finished: stopping the run' in run.output()
 
 
+def test_one_process_mode_runs_every_node_on_one_executor_until_the_scenario_ends(bringup, tmp_path):
+    scenario = tmp_path / 'short.yaml'
+    scenario.write_text(yaml.safe_dump({'duration': 0.5, 'profiles': {
+        'tip_setpoint': [{'type': 'step', 'start': 0.0, 'value': [0.0, 0.0, 0.044]}]}}))
+    run = bringup([SOLVER, {'executable': 'flop_scenario', 'parameters': {'file': str(scenario)}}], '--one-process')
+    wait_for(lambda: not run.running(), timeout=30.0, what='the one-process run to end with the scenario')
+    assert run.popen.returncode == 0, run.output()
+    assert children(run.popen.pid) == []
+    assert '2 node(s) in one process' in run.output()
+    assert 'ready: /flop_static_solver/solve' in run.output()
+
+
 def test_two_suites_in_two_namespaces_do_not_interfere(bringup, ros):
     arm1 = bringup([SOLVER], '--namespace', 'arm1')
     arm2 = bringup([SOLVER], '--namespace', '/arm2')
