@@ -65,7 +65,9 @@ from msg_bridges import (
     backbone_markers,
     diagnostic_array,
     diagnostic_status,
+    fill_backbone_markers,
     fill_joint_state,
+    fill_path,
     fill_pose,
     fill_pressure_msg,
     fill_wrench,
@@ -83,8 +85,9 @@ from msg_bridges.diagnostics import ERROR, OK, WARN
 
 NODE_NAME = 'stiff_flop_driver'
 MAX_CATCH_UP = 0.1  # [s] of backlog a real-time tick still steps through; more is dropped (re-anchored)
-MAX_PERIODS_PER_TICK = 50  # sim time with realtime_factor > 0: control periods one tick may advance
-DEPTH = 10
+MAX_PERIODS_PER_TICK = 10  # sim time with realtime_factor > 0: periods one tick may catch up; more are dropped
+DEPTH = 10  # subscriptions
+PUBLISHER_DEPTH = 100  # history kept for reliable delivery through a stalled reader
 
 PARAMS = [
     BASE_FRAME,
@@ -109,7 +112,8 @@ PARAMS = [
           'Pa', 1.0, 1e6),
     Param('force_max', 5.0, 'largest accepted external_wrench force', 'N', 0.0, 100.0),
     Param('torque_max', 0.5, 'largest accepted external_wrench torque', 'N m', 0.0, 10.0),
-    Param('noise_std', 0.0, 'standard deviation of the Gaussian noise on each tip_pose position component',
+    Param('noise_std', 0.0, 'standard deviation of the Gaussian noise on each tip_pose position component '
+          '(state is exact)',
           'm', 0.0, 0.01),
     Param('seed', 0, 'seed of the noise and message-drop random numbers', '', 0, 2**31 - 1, read_only=True),
     Param('fault_stuck_input', -1, 'fault: this input (index into the flattened pressures, 0 = m0_p1) holds '
@@ -139,7 +143,8 @@ class StiffFlopDriver(LifecycleNode):
         self.health = Health(self)
         self.dt_ns = round(self.p['dt'] * 1e9)
         self.steps_per_period = round(1.0 / (self.p['rate_hz'] * self.p['dt']))
-        self.step_time = RollingStats(1000)
+        self.step_time = RollingStats(1000)  # one dt of the model [us]
+        self.tick_time = RollingStats(1000)  # one control period's work: steps and publishing [us]
         self.dyn: RitzDynamics | None = None
         self._own_timers: list[Any] = []
         self._own_subscriptions: list[Any] = []
@@ -209,6 +214,7 @@ class StiffFlopDriver(LifecycleNode):
         self.command = np.zeros(n)
         self.applied = np.zeros(n)
         self._target = np.zeros(n)
+        self._delta = np.zeros(n)
         self.force = np.zeros(3)
         self.torque = np.zeros(3)
         self._stuck_value = 0.0
@@ -231,16 +237,21 @@ class StiffFlopDriver(LifecycleNode):
         self.msg_clock = ClockMsg()
         for msg in (self.msg_pose, self.msg_state, self.msg_wrench):
             msg.header = self.header  # one header object: one stamp write per period
+        self.visual_header = Header(frame_id=frame)  # shared by the path, its poses and the markers
+        blank = np.zeros((self.p['backbone_points'], 3))
+        self.msg_backbone = path_from_points(blank, self.visual_header)
+        self.msg_markers = backbone_markers(blank, self.visual_header, namespace=self.get_namespace().strip('/')
+                                            or 'stiff_flop', radius=self.model_config.module.outer_radius)
 
         pub = self.create_lifecycle_publisher
-        self.pub_pose = pub(PoseStamped, 'tip_pose', DEPTH)
-        self.pub_state = pub(JointState, 'state', DEPTH)
-        self.pub_pressure = pub(Float64MultiArray, 'applied_pressure', DEPTH)
-        self.pub_wrench = pub(WrenchStamped, 'applied_wrench', DEPTH)
-        self.pub_backbone = pub(Path, 'backbone', DEPTH)
-        self.pub_markers = pub(MarkerArray, 'markers', DEPTH)
-        self.pub_diagnostics = pub(DiagnosticArray, 'diagnostics', DEPTH)
-        self.pub_clock = pub(ClockMsg, '/clock', DEPTH) if self.p['publish_clock'] else None
+        self.pub_pose = pub(PoseStamped, 'tip_pose', PUBLISHER_DEPTH)
+        self.pub_state = pub(JointState, 'state', PUBLISHER_DEPTH)
+        self.pub_pressure = pub(Float64MultiArray, 'applied_pressure', PUBLISHER_DEPTH)
+        self.pub_wrench = pub(WrenchStamped, 'applied_wrench', PUBLISHER_DEPTH)
+        self.pub_backbone = pub(Path, 'backbone', PUBLISHER_DEPTH)
+        self.pub_markers = pub(MarkerArray, 'markers', PUBLISHER_DEPTH)
+        self.pub_diagnostics = pub(DiagnosticArray, 'diagnostics', PUBLISHER_DEPTH)
+        self.pub_clock = pub(ClockMsg, '/clock', PUBLISHER_DEPTH) if self.p['publish_clock'] else None
         self.awaiting_ns = self.sim_time_ns
         self._own_subscriptions = [
             self.create_subscription(Float64MultiArray, 'pressure_command', self.command_callback, DEPTH),
@@ -361,7 +372,10 @@ class StiffFlopDriver(LifecycleNode):
         """Real time: step to the wall-clock target in whole steps, then publish once."""
         if not self._running():
             return
+        start = time.perf_counter_ns()
         behind = self._target_k() - self.k
+        if behind <= 0:
+            return  # a tick early within its step: nothing new to publish
         limit = int(MAX_CATCH_UP * 1e9) // self.dt_ns
         if behind > limit:
             self.health.count('dropped_steps', behind - limit)
@@ -371,6 +385,7 @@ class StiffFlopDriver(LifecycleNode):
             if not self._step():
                 break
         self._publish_period()
+        self.tick_time.add((time.perf_counter_ns() - start) * 1e-3)
 
     def paced_callback(self) -> None:
         """Sim time at realtime_factor > 0: advance the control periods that are due."""
@@ -405,10 +420,12 @@ class StiffFlopDriver(LifecycleNode):
 
     def _advance_period(self) -> bool:
         """Step one control period and publish its outputs; False when the model failed."""
+        start = time.perf_counter_ns()
         for _ in range(self.steps_per_period):
             if not self._step():
                 return False
         self._publish_period()
+        self.tick_time.add((time.perf_counter_ns() - start) * 1e-3)
         return True
 
     # --- the model -------------------------------------------------------------------------------
@@ -419,8 +436,10 @@ class StiffFlopDriver(LifecycleNode):
         leak = self.p['fault_leak_input']
         if leak >= 0:
             target[leak] *= 1.0 - self.p['fault_leak_fraction']
-        applied = self.applied
-        applied += self._lag * (target - applied)
+        applied, delta = self.applied, self._delta
+        np.subtract(target, applied, out=delta)
+        delta *= self._lag
+        applied += delta
         stuck = self.p['fault_stuck_input']
         if stuck >= 0:
             applied[stuck] = self._stuck_value
@@ -443,7 +462,7 @@ class StiffFlopDriver(LifecycleNode):
 
     # --- outputs ---------------------------------------------------------------------------------
     def _publish_period(self) -> None:
-        """/clock, then tip_pose, state, applied_pressure, applied_wrench of the current state; visuals when due."""
+        """/clock, then state, tip_pose, applied_pressure, applied_wrench of the current state; visuals when due."""
         t_ns = self.sim_time_ns
         if self.pub_clock is not None:
             set_stamp(self.msg_clock.clock, t_ns)
@@ -464,14 +483,16 @@ class StiffFlopDriver(LifecycleNode):
                     self.p['backbone_points']))
             position, quaternion, q, v, _ = self._frozen
         else:
-            position, quaternion, q, v = dyn.tip_position, dyn.tip_orientation, dyn.q, dyn.v
-        if self.p['noise_std'] > 0.0:
-            position = position + self.rng.normal(0.0, self.p['noise_std'], 3)
-        fill_pose(self.msg_pose, position, quaternion)
+            q, v = dyn.q, dyn.v
         fill_joint_state(self.msg_state, q, v)
+        self.pub_state.publish(self.msg_state)  # first: in lockstep the controller answers it
+        if self._frozen is None:
+            position, quaternion = dyn.tip_position, dyn.tip_orientation
+            if self.p['noise_std'] > 0.0:
+                position += self.rng.normal(0.0, self.p['noise_std'], 3)
+        fill_pose(self.msg_pose, position, quaternion)
         fill_pressure_msg(self.msg_pressure, self.applied)
         self.pub_pose.publish(self.msg_pose)
-        self.pub_state.publish(self.msg_state)
         self.pub_pressure.publish(self.msg_pressure)
         self.pub_wrench.publish(self.msg_wrench)
         self.published_periods += 1
@@ -486,10 +507,11 @@ class StiffFlopDriver(LifecycleNode):
         dyn = self.dyn
         assert dyn is not None
         points = self._frozen[4] if self._frozen is not None else dyn.backbone(self.p['backbone_points'])
-        header = Header(frame_id=self.header.frame_id, stamp=self.header.stamp)
-        self.pub_backbone.publish(path_from_points(points, header))
-        self.pub_markers.publish(backbone_markers(points, header, namespace=self.get_namespace().strip('/')
-                                                  or 'stiff_flop', radius=self.model_config.module.outer_radius))
+        set_stamp(self.visual_header.stamp, self.sim_time_ns)
+        fill_path(self.msg_backbone, points)
+        fill_backbone_markers(self.msg_markers, points)
+        self.pub_backbone.publish(self.msg_backbone)
+        self.pub_markers.publish(self.msg_markers)
 
     def diagnostics_callback(self) -> None:
         """1 Hz (wall clock): counters, timing and model status."""
@@ -519,6 +541,8 @@ class StiffFlopDriver(LifecycleNode):
                                  'dropped_outputs'),
             'step_time_us_p50': self.step_time.percentile(50),
             'step_time_us_p99': self.step_time.percentile(99),
+            'tick_time_us_p50': self.tick_time.percentile(50),
+            'tick_time_us_p99': self.tick_time.percentile(99),
             'faults': self._faults_text(),
         }
         header = Header(frame_id=self.header.frame_id)
@@ -588,6 +612,7 @@ class StiffFlopDriver(LifecycleNode):
         self._frozen = None
         self._reset_counters()
         self.step_time.clear()
+        self.tick_time.clear()
         if self.active:
             self._start_pump()
         response.success = True
