@@ -27,6 +27,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 
@@ -123,6 +124,11 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NAME, **kwargs)
+        # `-p mode:=off` and `mode: off` in a params file are YAML's false: read them as the mode 'off'
+        # (at run time, quote it: ros2 param set /flop_controller mode "'off'")
+        override = self._parameter_overrides.get('mode')
+        if override is not None and override.value is False:
+            self._parameter_overrides['mode'] = Parameter('mode', value='off')
         self.model = declare_model_parameters(self)
         values = declare_parameters(self, LAW_PARAMS + NODE_PARAMS)
         self.base_frame: str = values['base_frame']
@@ -143,6 +149,7 @@ class ControllerNode(Node):
         self.last_tick: Tick | None = None
         self._latest: tuple[int, np.ndarray, np.ndarray] | None = None  # (stamp [ns], q, v)
         self._last_t_ns: int | None = None
+        self._origin_ns: int | None = None  # the law's time 0 (epoch seconds in a float would lose precision)
         self._last_timer_ns: int | None = None
         self._command = Float64MultiArray()
 
@@ -197,6 +204,7 @@ class ControllerNode(Node):
         t_ns = stamp_ns(msg.header.stamp)
         if self._last_t_ns is not None and t_ns < self._last_t_ns:  # the driver was reset: start the law afresh
             self.stats['resets'] += 1
+            self._origin_ns = None
             if self.loop.law is not None:
                 self.loop.law.reset(self.loop.last_pressures)
         self._last_t_ns = t_ns
@@ -258,9 +266,11 @@ class ControllerNode(Node):
         due = self.schedule.due(t_ns)
         if due is not None:
             self.loop.setpoint = due
+        if self._origin_ns is None:
+            self._origin_ns = t_ns
         start = time.perf_counter()
         try:
-            tick = self.loop.tick(t_ns * 1e-9, q, v)
+            tick = self.loop.tick((t_ns - self._origin_ns) * 1e-9, q, v)
         except (DynamicsError, ConfigError) as err:
             self.stats['law_failures'] += 1
             self.health.warn('law_failures', f'control law failed, holding the last command: {err}')
@@ -309,7 +319,7 @@ class ControllerNode(Node):
         else:
             level, text = OK, f'mode {self.loop.settings.mode}'
         header = Header(stamp=self.get_clock().now().to_msg())
-        status = diagnostic_status(f'{self.get_fully_qualified_name()}: control', level, text, values)
+        status = diagnostic_status(f'{self.get_fully_qualified_name().lstrip("/")}: control', level, text, values)
         self.diag_pub.publish(diagnostic_array(header, [status]))
 
 

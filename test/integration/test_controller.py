@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.parameter import Parameter
@@ -138,3 +139,18 @@ def test_real_time_ticks_at_rate_on_the_latest_state_and_ignores_stale_states(ro
     sent, stale = controller.stats['commands'], controller.stats['stale_ticks']
     wait_for(lambda: controller.stats['stale_ticks'] >= stale + 3, timeout=5.0, what='more stale ticks')
     assert controller.stats['commands'] == sent  # no command on a state older than state_timeout
+
+
+def test_a_bare_off_from_the_command_line_or_a_params_file_is_the_mode_off(ros):
+    controller = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
+        *FORM, Parameter('mode', value=False)]))  # what YAML makes of `-p mode:=off` / `mode: off`
+    assert controller.loop.settings.mode == 'off' and controller.loop.law is None
+
+
+def test_the_shipped_params_file_lists_the_defaults_of_declared_parameters():
+    from flop_ros.nodes.common import find_config
+    from flop_ros.nodes.controller import LAW_PARAMS, NODE_PARAMS
+    shipped = yaml.safe_load(find_config('controller.yaml').read_text())['flop_controller']['ros__parameters']
+    defaults = {p.name: p.default for p in LAW_PARAMS + NODE_PARAMS}
+    assert shipped == {name: defaults[name] for name in shipped}
+    assert all(type(value) is type(defaults[name]) for name, value in shipped.items())  # 250.0, not 250
