@@ -13,7 +13,8 @@ ros2 launch is not available with the pip wheels; this plays its part. A bringup
       - executable: stiff_flop_driver # a console script of the suite
         name: driver                  # optional: the node's name (`__node` remap) and log prefix
         namespace: /other             # optional: overrides the file's namespace
-        parameters: {rate_hz: 250.0}  # optional: this node's parameters (write doubles as 250.0)
+        parameters: {rate_hz: 250.0}  # optional: this node's parameters (write doubles as 250.0); they
+                                      # win over the params files (the file's `parameters` too)
         params_files: []              # optional: more params files for this node
         remaps: {tip_pose: /mocap/tip}  # optional: topic remaps
         on_exit: fail                 # 'fail' (default): exiting ends the run as a failure;
@@ -32,6 +33,7 @@ per node gives its CPU time.
 from __future__ import annotations
 
 import argparse
+import copy
 import importlib
 import os
 import shutil
@@ -273,9 +275,16 @@ def suite_environment() -> dict[str, str]:
 
 
 def write_parameters(spec: NodeSpec, directory: Path) -> Path:
-    """The node's own parameters as a params file (`/**:`, so name remaps and namespaces do not matter)."""
+    """The node's own parameters as a params file, passed after every other params file of the node.
+
+    Written twice: under `/**` (applies whatever the node's name) and under the node's full name (the
+    suite's executables name their node after themselves), because rcl lets a node-specific section of
+    any params file beat `/**`: so the bringup file's parameters win over a `flop_controller:` section.
+    """
     path = directory / f'{spec.label}.yaml'
-    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': spec.parameters}}, default_flow_style=None))
+    full_name = f'{spec.namespace}/{spec.node_name or spec.executable}'
+    sections = {key: {'ros__parameters': copy.deepcopy(spec.parameters)} for key in ('/**', full_name)}
+    path.write_text(yaml.safe_dump(sections, default_flow_style=None))  # copies: rcl refuses YAML aliases
     return path
 
 

@@ -25,9 +25,9 @@ def test_nodes_get_shared_files_then_their_own_parameters_name_namespace_and_rem
                         str(tmp_path / 'ctrl.yaml')]
     assert ' '.join(args).endswith('-r __node:=ctrl -r __ns:=/arm2 -r tip_pose:=/mocap')
     assert (ctrl.label, driver.on_exit, scenario.on_exit) == ('ctrl', 'fail', 'stop')
-    # the generated file is a wildcard section, so it applies whatever the node's name and namespace
-    written = yaml.safe_load(write_parameters(driver, tmp_path).read_text())
-    assert written == {'/**': {'ros__parameters': driver.parameters}}
+    # the generated file has a wildcard section (any name) and the node's own (beats other files' sections)
+    written = yaml.safe_load(write_parameters(ctrl, tmp_path).read_text())
+    assert written == {'/**': {'ros__parameters': ctrl.parameters}, '/arm2/ctrl': {'ros__parameters': ctrl.parameters}}
 
 
 def test_command_line_namespace_and_record_override_the_file():

@@ -9,7 +9,9 @@ nodes:
     parameters: {use_sim_time: false, publish_clock: true, realtime_factor: 0.0, lockstep: true}
   - executable: flop_controller
     parameters: {mode: position, lockstep: true}
+    params_files: [controller.yaml]
   - executable: flop_observer
+    params_files: [observer.yaml]
   - executable: flop_static_solver
   - executable: flop_scenario
     parameters: {file: circle_load_step}

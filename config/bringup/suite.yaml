@@ -7,7 +7,9 @@ nodes:
   - executable: stiff_flop_driver
   - executable: flop_controller
     parameters: {mode: position}
+    params_files: [controller.yaml]
   - executable: flop_observer
+    params_files: [observer.yaml]
   - executable: flop_static_solver
   - executable: flop_scenario
     parameters: {file: circle_load_step}
