@@ -1,20 +1,25 @@
-"""flop_bringup with real console scripts (the static solver and the scenario start fast)."""
+"""flop_bringup with real console scripts."""
 
-import json
 import os
 import pathlib
 import signal
 
 import pytest
 import yaml
-from geometry_msgs.msg import PoseStamped
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from std_srvs.srv import Trigger
+from geometry_msgs.msg import PointStamped
 
 from test.integration.ros_helpers import wait_for
 
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
-SOLVER = {'executable': 'flop_static_solver'}
+#: scenario players: they start in about a second and need no compiled model (a cold numba cache would
+#: make a model node's start-up take minutes)
+LONG = {'executable': 'flop_scenario', 'parameters': {'file': 'circle_load_step'}}
+
+
+def scenario_file(tmp_path, name, duration, z):
+    path = tmp_path / f'{name}.yaml'
+    path.write_text(yaml.safe_dump({'duration': duration, 'profiles': {
+        'tip_setpoint': [{'type': 'step', 'start': 0.0, 'value': [0.0, 0.0, z]}]}}))
+    return path
 
 
 def children(pid):
@@ -48,10 +53,13 @@ def bringup(launcher, tmp_path):
     return start
 
 
-def test_a_killed_node_ends_the_run_non_zero_and_stops_the_others(bringup, ros):
-    run = bringup([{**SOLVER, 'name': 'solver_a'}, {**SOLVER, 'name': 'solver_b'}])
-    wait_for(lambda: len(children(run.popen.pid)) == 2, what='two node processes')
-    ros.call(Trigger, 'solver_b/solve', Trigger.Request(), timeout=20.0)  # both are up
+def playing(run, n):
+    return run.output().count('playing circle_load_step') >= n
+
+
+def test_a_killed_node_ends_the_run_non_zero_and_stops_the_others(bringup):
+    run = bringup([{**LONG, 'name': 'player_a'}, {**LONG, 'name': 'player_b'}])
+    wait_for(lambda: playing(run, 2), timeout=60.0, what='both nodes playing')
     victim, other = children(run.popen.pid)
     os.kill(victim, signal.SIGKILL)
     wait_for(lambda: not run.running(), timeout=15.0, what='bringup to end')
@@ -60,51 +68,42 @@ def test_a_killed_node_ends_the_run_non_zero_and_stops_the_others(bringup, ros):
     assert not alive(other)
 
 
-def test_sigint_stops_every_node_cleanly(bringup, ros):
-    run = bringup([SOLVER, {'executable': 'flop_scenario', 'parameters': {'file': 'circle_load_step'}}])
-    ros.call(Trigger, 'flop_static_solver/solve', Trigger.Request(), timeout=20.0)
-    wait_for(lambda: 'playing circle_load_step' in run.output(), what='the scenario playing')
+def test_sigint_stops_every_node_cleanly(bringup):
+    run = bringup([{**LONG, 'name': 'player_a'}, {**LONG, 'name': 'player_b'}])
+    wait_for(lambda: playing(run, 2), timeout=60.0, what='both nodes playing')
     nodes = children(run.popen.pid)
     run.popen.send_signal(signal.SIGINT)
     wait_for(lambda: not run.running(), timeout=15.0, what='bringup to end')
     assert run.popen.returncode == 0, run.output()
     assert 'still running' not in run.output() and not any(alive(p) for p in nodes)
-    assert '[flop_static_solver]' in run.output()  # node output is forwarded with its prefix
+    assert '[player_a] [INFO]' in run.output()  # node output is forwarded with its prefix
 
 
 def test_the_end_of_the_scenario_ends_the_run_with_exit_code_zero(bringup, tmp_path):
-    scenario = tmp_path / 'short.yaml'
-    scenario.write_text(yaml.safe_dump({'duration': 0.5, 'profiles': {
-        'tip_setpoint': [{'type': 'step', 'start': 0.0, 'value': [0.0, 0.0, 0.044]}]}}))
-    run = bringup([SOLVER, {'executable': 'flop_scenario', 'parameters': {'file': str(scenario)}}])
-    wait_for(lambda: not run.running(), timeout=30.0, what='bringup to end with the scenario')
+    run = bringup([LONG, {'executable': 'flop_scenario', 'name': 'short',
+                          'parameters': {'file': str(scenario_file(tmp_path, 'short', 0.5, 0.044))}}])
+    wait_for(lambda: not run.running(), timeout=60.0, what='bringup to end with the scenario')
     assert run.popen.returncode == 0, run.output()
-    assert 'flop_scenario finished: stopping the run' in run.output()
+    assert 'short finished: stopping the run' in run.output()
 
 
 def test_one_process_mode_runs_every_node_on_one_executor_until_the_scenario_ends(bringup, tmp_path):
-    scenario = tmp_path / 'short.yaml'
-    scenario.write_text(yaml.safe_dump({'duration': 0.5, 'profiles': {
-        'tip_setpoint': [{'type': 'step', 'start': 0.0, 'value': [0.0, 0.0, 0.044]}]}}))
-    run = bringup([SOLVER, {'executable': 'flop_scenario', 'parameters': {'file': str(scenario)}}], '--one-process')
-    wait_for(lambda: not run.running(), timeout=30.0, what='the one-process run to end with the scenario')
+    run = bringup([LONG, {'executable': 'flop_scenario', 'name': 'short',
+                          'parameters': {'file': str(scenario_file(tmp_path, 'short', 0.5, 0.044))}}],
+                  '--one-process')
+    wait_for(lambda: not run.running(), timeout=60.0, what='the one-process run to end with the scenario')
     assert run.popen.returncode == 0, run.output()
     assert children(run.popen.pid) == []
-    assert '2 node(s) in one process' in run.output()
-    assert 'ready: /flop_static_solver/solve' in run.output()
+    assert '2 node(s) in one process' in run.output() and playing(run, 1)
 
 
-def test_two_suites_in_two_namespaces_do_not_interfere(bringup, ros):
-    arm1 = bringup([SOLVER], '--namespace', 'arm1')
-    arm2 = bringup([SOLVER], '--namespace', '/arm2')
-    poses = {ns: ros.collect(PoseStamped, f'/{ns}/flop_static_solver/equilibrium/tip_pose', qos=LATCHED)
-             for ns in ('arm1', 'arm2')}
-    assert all(r.successful for r in ros.set_parameters('/arm1/flop_static_solver', {'pressures': [1e5, 0.0, 0.0]},
-                                                        timeout=20.0))
-    answer = json.loads(ros.call(Trigger, '/arm1/flop_static_solver/solve', Trigger.Request(), timeout=20.0).message)
-    poses['arm1'].wait_until(lambda m: abs(m.pose.position.x - answer['tip_position'][0]) < 1e-12,
-                             what='arm1 answering its own request')
-    rest = poses['arm2'].wait_count(1, timeout=20.0)[-1]
-    assert abs(rest.pose.position.x) < 1e-9  # arm2 still holds its own (unpressurised) answer
-    assert len(poses['arm2']) == 1
-    assert arm1.running() and arm2.running()
+def test_two_suites_in_two_namespaces_do_not_interfere(bringup, ros, tmp_path):
+    setpoints = {ns: ros.collect(PointStamped, f'/{ns}/tip_setpoint') for ns in ('arm1', 'arm2')}
+    runs = []
+    for ns, z, flag in (('arm1', 0.041, 'arm1'), ('arm2', 0.042, '/arm2')):  # with or without the leading slash
+        player = {'executable': 'flop_scenario', 'parameters': {'file': str(scenario_file(tmp_path, ns, 60.0, z))}}
+        runs.append(bringup([player], '--namespace', flag))
+    for ns, z in (('arm1', 0.041), ('arm2', 0.042)):
+        setpoints[ns].wait_count(3, timeout=60.0)
+        assert {m.point.z for m in setpoints[ns].messages} == {z}, ns
+    assert all(run.running() for run in runs)

@@ -19,11 +19,12 @@ def flop(*args, timeout=60.0):
 
 def test_solve_sets_the_parameters_and_prints_the_solvers_json(ros):
     ros.add(StaticSolverNode(context=ros.context))
+    # the Python API's answer first: it also compiles the method's kernels for the node in this process
+    eq = ModelConfig.from_mapping({}).manipulator().solve_static([1e5, 0.0, 0.0], tip_force=(0.2, 0.0, 0.0),
+                                                                 method='ritz')
     done = flop('solve', '--pressures', '100', '0', '0', '--kpa', '--force', '0.2', '0', '0', '--method', 'ritz')
     assert done.returncode == 0, done.stderr
     answer = json.loads(done.stdout)
-    eq = ModelConfig.from_mapping({}).manipulator().solve_static([1e5, 0.0, 0.0], tip_force=(0.2, 0.0, 0.0),
-                                                                 method='ritz')
     np.testing.assert_allclose(answer['tip_position'], eq.tip_position, atol=1e-9)
     refused = flop('solve', '--pressures', '1', '2')
     assert refused.returncode == 1 and '3 entries' in refused.stderr

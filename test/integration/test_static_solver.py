@@ -10,21 +10,23 @@ from flop_ros.nodes.static_solver import StaticSolverNode
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 NAME = 'flop_static_solver'
+#: [s] a first solve of a method compiles its kernels when the numba cache is cold (tens of seconds)
+CALL_TIMEOUT = 120.0
 
 
 def solve(ros, **params):
     if params:
         assert all(r.successful for r in ros.set_parameters(NAME, params)), params
-    response = ros.call(Trigger, f'{NAME}/solve', Trigger.Request())
+    response = ros.call(Trigger, f'{NAME}/solve', Trigger.Request(), timeout=CALL_TIMEOUT)
     return response.success, json.loads(response.message)
 
 
 def test_a_solve_over_the_service_equals_the_python_api(ros):
     ros.add(StaticSolverNode(context=ros.context))
     pressures, force = [80e3, 20e3, 0.0], [0.3, -0.2, 0.0]
-    ok, answer = solve(ros, pressures=pressures, tip_force=force, method='ritz_galerkin')
     robot = ModelConfig.from_mapping({}).manipulator()
     eq = robot.solve_static(pressures, tip_force=force, method='ritz_galerkin')
+    ok, answer = solve(ros, pressures=pressures, tip_force=force, method='ritz_galerkin')
     assert ok and answer['converged'] and answer['method'] == 'ritz_galerkin'
     np.testing.assert_allclose(answer['tip_position'], eq.tip_position, atol=1e-9)
     np.testing.assert_allclose(answer['tip_orientation'], eq.tip_orientation, atol=1e-9)
