@@ -108,7 +108,11 @@ class Tool:
         full = self.node.resolve_service_name(name)
         self.wait(client.service_is_ready, f'service {full}')
         future = client.call_async(request)
-        self.wait(future.done, f'response from {full}')
+        answered = threading.Event()
+        future.add_done_callback(lambda _: answered.set())
+        if not answered.wait(self.timeout):
+            msg = f'no response from {full} after {self.timeout:g} s (is the node busy or stuck?)'
+            raise NoAnswerError(msg)
         return future.result()
 
 
