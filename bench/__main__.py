@@ -6,7 +6,17 @@ import sys
 import time
 from collections.abc import Callable
 
-from bench import control, dynamics, elastica_compare, nodes_driver, nodes_loop, nodes_tools, statics
+from bench import (
+    bags_analyze,
+    bags_record,
+    control,
+    dynamics,
+    elastica_compare,
+    nodes_driver,
+    nodes_loop,
+    nodes_tools,
+    statics,
+)
 
 #: (name, run) in the order they run
 SECTIONS: list[tuple[str, Callable[[], None]]] = [
@@ -17,6 +27,8 @@ SECTIONS: list[tuple[str, Callable[[], None]]] = [
     ('nodes_driver', nodes_driver.run),
     ('nodes_loop', nodes_loop.run),
     ('nodes_tools', nodes_tools.run),
+    ('bags_record', bags_record.run),
+    ('bags_analyze', bags_analyze.run),
 ]
 
 
