@@ -6,7 +6,18 @@ import sys
 import time
 from collections.abc import Callable
 
-from bench import bags_analyze, bags_record, control, core_speed, dynamics, elastica_compare, nodes_driver, nodes_loop, statics
+from bench import (
+    bags_analyze,
+    bags_record,
+    control,
+    core_speed,
+    dynamics,
+    elastica_compare,
+    nodes_driver,
+    nodes_loop,
+    nodes_tools,
+    statics,
+)
 
 #: (name, run) in the order they run
 SECTIONS: list[tuple[str, Callable[[], None]]] = [
@@ -17,6 +28,7 @@ SECTIONS: list[tuple[str, Callable[[], None]]] = [
     ('elastica', elastica_compare.run_side_by_side),
     ('nodes_driver', nodes_driver.run),
     ('nodes_loop', nodes_loop.run),
+    ('nodes_tools', nodes_tools.run),
     ('bags_record', bags_record.run),
     ('bags_analyze', bags_analyze.run),
 ]
