@@ -33,7 +33,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from flop_ros.bags.columns import BagReadError, BagScan, Numeric, TopicData, decode_messages, decode_numeric, scan_bag
+from flop_ros.bags.columns import BagScan, Numeric, TopicData, decode_messages, decode_numeric, scan_bag
+from flop_ros.bags.errors import BagError
 
 Array = NDArray[np.float64]
 
@@ -192,18 +193,31 @@ def held(t_ref: Array, values: Array, t: Array) -> tuple[Array, NDArray[np.bool_
     return out, valid
 
 
-def tracking_metrics(run: Run, settle: float) -> dict[str, Any] | None:
-    """Tip against the held setpoint: x-y and 3D error statistics [m], also after `settle` s past each jump."""
-    if 'tip_pose' not in run.numeric or 'tip_setpoint' not in run.numeric:
+def _held_error(run: Run, role: str, reference: str, width: int) -> tuple[NDArray[np.bool_], Array] | None:
+    """(valid, error): the first `width` values of `role` minus `reference` held at each sample (sim time).
+
+    valid marks the samples of `role` with a reference before them; None when either topic is missing or
+    no sample has a reference.
+    """
+    if role not in run.numeric or reference not in run.numeric:
         return None
-    t_tip, tip = run.sim_time('tip_pose'), run.numeric['tip_pose'].values[:, :3]
-    t_sp, sp = run.sim_time('tip_setpoint'), run.numeric['tip_setpoint'].values
-    if len(t_tip) == 0 or len(t_sp) == 0:
+    t, values = run.sim_time(role), run.numeric[role].values[:, :width]
+    t_ref, ref = run.sim_time(reference), run.numeric[reference].values
+    if len(t) == 0 or len(t_ref) == 0:
         return None
-    target, valid = held(t_sp, sp, t_tip)
+    target, valid = held(t_ref, ref, t)
     if not valid.any():
         return None
-    err = (tip - target)[valid]
+    return valid, (values - target)[valid]
+
+
+def tracking_metrics(run: Run, settle: float) -> dict[str, Any] | None:
+    """Tip against the held setpoint: x-y and 3D error statistics [m], also after `settle` s past each jump."""
+    found = _held_error(run, 'tip_pose', 'tip_setpoint', 3)
+    if found is None:
+        return None
+    valid, err = found
+    t_tip, t_sp, sp = run.sim_time('tip_pose'), run.sim_time('tip_setpoint'), run.numeric['tip_setpoint'].values
     xy, xyz = np.hypot(err[:, 0], err[:, 1]), np.linalg.norm(err, axis=1)
     order = np.argsort(t_sp, kind='stable')
     jumps = t_sp[order][1:][np.linalg.norm(np.diff(sp[order], axis=0), axis=1) > SETPOINT_JUMP]
@@ -252,16 +266,10 @@ def pressure_metrics(run: Run, pressure_max: float | None) -> dict[str, Any] | N
 def wrench_metrics(run: Run) -> dict[str, Any] | None:
     """estimated_wrench against the applied_wrench (else external_wrench) held at each estimate [N, N m]."""
     truth_role = 'applied_wrench' if 'applied_wrench' in run.numeric else 'external_wrench'
-    if 'estimated_wrench' not in run.numeric or truth_role not in run.numeric:
+    found = _held_error(run, 'estimated_wrench', truth_role, 6)
+    if found is None:
         return None
-    t_est, est = run.sim_time('estimated_wrench'), run.numeric['estimated_wrench'].values
-    t_app, app = run.sim_time(truth_role), run.numeric[truth_role].values
-    if len(t_est) == 0 or len(t_app) == 0:
-        return None
-    truth, valid = held(t_app, app, t_est)
-    if not valid.any():
-        return None
-    err = (est - truth)[valid]
+    valid, err = found
     return {'samples': int(valid.sum()), 'reference': truth_role,
             'force_n': _stats(np.linalg.norm(err[:, :3], axis=1)),
             'force_lateral_rms_n': float(np.sqrt(np.mean(err[:, 0] ** 2 + err[:, 1] ** 2))),
@@ -458,7 +466,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         metrics['plots'] = plots
         metrics['analysis_time_s'] = time.perf_counter() - start
         (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
-    except (BagReadError, AnalysisError, OSError) as err:
+    except (BagError, AnalysisError, OSError) as err:
         print(f'flop_analyze: error: {err}', file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import functools
 import struct
 import zlib
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,23 +26,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from flop_ros.bags.errors import BagError
+
 Array = NDArray[np.float64]
 
 MAGIC = b'\x89MCAP0\r\n'
 _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x02, 0x03, 0x04, 0x05, 0x06
 _RECORD = struct.Struct('<BQ')
-_OP_MESSAGE_INDEX = 0x07
+_OP_MESSAGE_INDEX, _OP_STATISTICS = 0x07, 0x0B
 _MESSAGE_HEAD = np.dtype([('length', '<u8'), ('channel', '<u2'), ('sequence', '<u4'), ('log_time', '<u8'),
                           ('publish_time', '<u8')])
-_HEAD = struct.Struct('<BQHIQ')  # opcode, record length, then a message's channel, sequence, log time
+_HEAD = struct.Struct('<BQHIQQ')  # opcode, record length, then a message's channel, sequence, log and publish time
 _CHUNK = struct.Struct('<QQQI')
 _U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
 _STAMP = np.dtype([('sec', '<i4'), ('nanosec', '<u4')])
 _CDR_LE = b'\x00\x01'
-
-
-class BagReadError(Exception):
-    """A bag that cannot be read at all (no MCAP file, bad magic, no readable message)."""
 
 
 @dataclass
@@ -55,6 +53,9 @@ class TopicData:
         log_ns: receive (log) time of each message [ns].
         sizes: CDR payload size of each message [bytes] (0 for a topic whose payloads were not kept).
         data: the payloads, back to back.
+        publish_ns: publish time of each message [ns].
+        schema: the channel's schema (encoding, definition text), e.g. ('ros2msg', b'...').
+        metadata: the channel's metadata (rosbag2: offered_qos_profiles, topic_type_hash).
     """
 
     topic: str
@@ -62,10 +63,14 @@ class TopicData:
     log_ns: list[int] = field(default_factory=list)
     sizes: list[int] = field(default_factory=list)
     data: bytearray = field(default_factory=bytearray)
+    publish_ns: list[int] = field(default_factory=list)
+    schema: tuple[str, bytes] = ('', b'')
+    metadata: dict[str, str] = field(default_factory=dict)
 
-    def append(self, log_ns: int, payload: bytes) -> None:
+    def append(self, log_ns: int, payload: bytes, publish_ns: int | None = None) -> None:
         """Add one message."""
         self.log_ns.append(log_ns)
+        self.publish_ns.append(log_ns if publish_ns is None else publish_ns)
         self.sizes.append(len(payload))
         self.data += payload
 
@@ -109,6 +114,7 @@ class BagScan:
         files: the MCAP files read, in order.
         warnings: what was skipped or cut short (a truncated or corrupt tail), one sentence each.
         bytes_total: size of the files [bytes].
+        compression: compression of the first chunk ('' none, 'zstd', 'lz4').
     """
 
     path: Path
@@ -116,6 +122,7 @@ class BagScan:
     files: list[Path]
     warnings: list[str]
     bytes_total: int
+    compression: str = ''
 
     @property
     def complete(self) -> bool:
@@ -127,25 +134,36 @@ class BagScan:
         """Number of messages read."""
         return sum(len(t.log_ns) for t in self.topics.values())
 
+    def in_log_order(self, topics: Iterable[TopicData]) -> Iterator[tuple[TopicData, int]]:
+        """(topic, message index) of every message of `topics`, by log time (ties: in the order given)."""
+        chosen = [t for t in topics if t.log_ns]
+        if not chosen:
+            return
+        which = np.concatenate([np.full(len(t.log_ns), k) for k, t in enumerate(chosen)])
+        row = np.concatenate([np.arange(len(t.log_ns)) for t in chosen])
+        order = np.argsort(np.concatenate([np.asarray(t.log_ns, dtype=np.int64) for t in chosen]), kind='stable')
+        for k, i in zip(which[order].tolist(), row[order].tolist(), strict=True):
+            yield chosen[k], i
+
 
 def bag_files(path: Path) -> list[Path]:
     """The MCAP files of a bag: a rosbag2 directory (metadata.yaml order, else every *.mcap) or one .mcap file.
 
     Raises:
-        BagReadError: the path does not exist or holds no MCAP file.
+        BagError: the path does not exist or holds no MCAP file.
     """
     if path.is_file():
         return [path]
     if not path.is_dir():
         msg = f'{path}: no such bag (neither a rosbag2 directory nor an .mcap file)'
-        raise BagReadError(msg)
+        raise BagError(msg)
     listed = _metadata_files(path / 'metadata.yaml')
     files = [path / name for name in listed if (path / name).is_file()] if listed else []
     if not files:
         files = sorted(p for p in path.iterdir() if p.suffix == '.mcap' and p.is_file())
     if not files:
         msg = f'{path}: no .mcap file in the bag directory'
-        raise BagReadError(msg)
+        raise BagError(msg)
     return files
 
 
@@ -174,7 +192,7 @@ def scan_bag(path: Path | str, wanted: Callable[[str, str], bool] | None = None,
         The scan; a truncated or corrupt file ends it early with a warning, not an exception.
 
     Raises:
-        BagReadError: no MCAP file, a file that is not MCAP, or not a single message readable.
+        BagError: no MCAP file, a file that is not MCAP, or not a single message readable.
     """
     files = bag_files(Path(path))
     scan = BagScan(path=Path(path), topics={}, files=files, warnings=[],
@@ -196,8 +214,46 @@ def scan_bag(path: Path | str, wanted: Callable[[str, str], bool] | None = None,
     if scan.message_count == 0:
         reason = '; '.join(scan.warnings) or 'the bag holds no messages'
         msg = f'{path}: nothing readable ({reason})'
-        raise BagReadError(msg)
+        raise BagError(msg)
     return scan
+
+
+def indexed_counts(file: Path) -> dict[str, int] | None:
+    """Messages per topic from the summary section (Statistics and Channel records) that closes `file`.
+
+    Returns None when the file has no intact summary (a killed recording, a cut file).
+
+    Raises:
+        BagError: the file is not an MCAP file.
+    """
+    data = file.read_bytes()
+    if data[:len(MAGIC)] != MAGIC:
+        msg = f'{file}: not an MCAP file (bad magic bytes)'
+        raise BagError(msg)
+    footer = len(data) - len(MAGIC) - 29
+    if footer < len(MAGIC) or data[-len(MAGIC):] != MAGIC or data[footer] != _OP_FOOTER:
+        return None
+    summary_start, _, crc = struct.unpack_from('<QQI', data, footer + 9)
+    if not len(MAGIC) <= summary_start <= footer or (crc and zlib.crc32(data[summary_start:footer + 25]) != crc):
+        return None
+    topics: dict[int, str] = {}
+    counts: dict[int, int] | None = None
+    pos = summary_start
+    while pos + 9 <= footer:
+        op, length = _RECORD.unpack_from(data, pos)
+        body, pos = pos + 9, pos + 9 + length
+        if pos > footer:
+            return None
+        if op == _OP_CHANNEL:
+            channel_id, = _U16.unpack_from(data, body)
+            topics[channel_id] = _string(data, body + 4)[0]
+        elif op == _OP_STATISTICS:
+            n, = _U32.unpack_from(data, body + 42)  # after the counts and the start and end times
+            rows = struct.iter_unpack('<HQ', data[body + 46:body + 46 + n])
+            counts = dict(rows)
+    if counts is None or pos != footer:
+        return None
+    return {topics.get(cid, f'<channel {cid}>'): n for cid, n in counts.items()}
 
 
 def _file_bytes(file: Path, warnings: list[str]) -> bytes:
@@ -223,7 +279,7 @@ class _Walker:
     def __init__(self, scan: BagScan, wanted: Callable[[str, str], bool]) -> None:
         self.scan = scan
         self.wanted = wanted
-        self.schemas: dict[int, str] = {}
+        self.schemas: dict[int, tuple[str, str, bytes]] = {}  # id -> (name, encoding, definition)
         self.channels: dict[int, tuple[TopicData, bool]] = {}
 
     def walk(self, buf: bytes, pos: int, end: int, *, top_level: bool, done_before: int = 0,
@@ -234,9 +290,9 @@ class _Walker:
         view = memoryview(buf)
         while pos < end:
             if end - pos >= _HEAD.size:
-                op, length, channel_id, _, log_ns = head(buf, pos)
+                op, length, channel_id, _, log_ns, publish_ns = head(buf, pos)
             elif end - pos >= 9:
-                (op, length), channel_id, log_ns = record(buf, pos), -1, 0
+                (op, length), channel_id, log_ns, publish_ns = record(buf, pos), -1, 0, 0
             else:  # a partial record header
                 raise _CorruptError(f'truncated at byte {pos}' if top_level
                                else f'corrupt chunk (record header past its end at byte {pos})')
@@ -250,6 +306,7 @@ class _Walker:
                     raise _CorruptError(f'bad message record (channel {channel_id}, {length} bytes) at byte {body - 9}')
                 topic = entry[0]
                 topic.log_ns.append(log_ns)
+                topic.publish_ns.append(publish_ns)
                 if entry[1]:
                     topic.data += view[body + 22:pos]
                     topic.sizes.append(pos - body - 22)
@@ -262,9 +319,7 @@ class _Walker:
             elif op == _OP_CHANNEL:
                 self._channel(buf, body)
             elif op == _OP_SCHEMA:
-                schema_id, = _U16.unpack_from(buf, body)
-                name, _ = _string(buf, body + 2)
-                self.schemas[schema_id] = name
+                self._schema(buf, body)
             elif op == _OP_FOOTER:  # only the closing magic bytes follow
                 return
             elif op == 0x00:
@@ -278,13 +333,14 @@ class _Walker:
         except _CorruptError as err:
             for topic, _ in self.channels.values():  # back to where the chunk started (new channels: empty)
                 n, size = before.get(topic.topic, (0, 0))
-                del topic.log_ns[n:], topic.sizes[n:], topic.data[size:]
+                del topic.log_ns[n:], topic.publish_ns[n:], topic.sizes[n:], topic.data[size:]
             text = str(err) if str(err).startswith('corrupt chunk') else f'corrupt chunk at byte {body - 9} ({err})'
             self.scan.warnings.append(f'{text}: skipped it')
 
     def _chunk(self, buf: bytes, body: int, end: int, index: dict[int, NDArray[np.uint64]] | None) -> None:
         start_ns, end_ns, size, crc = _CHUNK.unpack_from(buf, body)
         compression, at = _string(buf, body + 28)
+        self.scan.compression = self.scan.compression or compression
         n, = _U64.unpack_from(buf, at)
         compressed = buf[at + 8:at + 8 + n]
         if at + 8 + n > end:
@@ -329,6 +385,7 @@ class _Walker:
             topic, keep = self.channels[cid]
             mine = channel == cid
             topic.log_ns.extend(log[mine].tolist())
+            topic.publish_ns.extend(fields['publish_time'][mine].tolist())
             if not keep:
                 topic.sizes.extend([0] * int(mine.sum()))
                 continue
@@ -353,17 +410,30 @@ class _Walker:
             if op == _OP_CHANNEL:
                 self._channel(records, body)
             elif op == _OP_SCHEMA:
-                schema_id, = _U16.unpack_from(records, body)
-                self.schemas[schema_id] = _string(records, body + 2)[0]
+                self._schema(records, body)
         return True
+
+    def _schema(self, buf: bytes, body: int) -> None:
+        schema_id, = _U16.unpack_from(buf, body)
+        name, at = _string(buf, body + 2)
+        encoding, at = _string(buf, at)
+        n, = _U32.unpack_from(buf, at)
+        self.schemas[schema_id] = (name, encoding, bytes(buf[at + 4:at + 4 + n]))
 
     def _channel(self, buf: bytes, body: int) -> None:
         channel_id, schema_id = struct.unpack_from('<HH', buf, body)
         topic, at = _string(buf, body + 4)
-        msgtype = self.schemas.get(schema_id, '')
+        _, at = _string(buf, at)  # message encoding (cdr)
+        n, = _U32.unpack_from(buf, at)
+        metadata, at, end = {}, at + 4, at + 4 + n
+        while at < end:
+            key, at = _string(buf, at)
+            metadata[key], at = _string(buf, at)
+        msgtype, encoding, definition = self.schemas.get(schema_id, ('', '', b''))
         known = self.scan.topics.get(topic)
         if known is None:
-            known = self.scan.topics[topic] = TopicData(topic, msgtype)
+            known = self.scan.topics[topic] = TopicData(topic, msgtype, schema=(encoding, definition),
+                                                        metadata=metadata)
         self.channels[channel_id] = (known, self.wanted(topic, msgtype))
 
 

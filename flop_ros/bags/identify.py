@@ -36,7 +36,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flop_ros.bags.analyze import AnalysisError, Run, held, load_run
-from flop_ros.bags.columns import BagReadError, decode_messages
+from flop_ros.bags.columns import decode_messages
+from flop_ros.bags.errors import BagError
 
 Array = NDArray[np.float64]
 
@@ -489,7 +490,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         fit = identify(rec, names, nominal, form, static_solver=args.static_solver, segments=args.segments,
                        gravity=section.get('gravity', (0.0, 0.0, 9.81)),
                        softening=bool(section.get('stretch_softening', True)), max_evaluations=args.max_evaluations)
-    except (BagReadError, AnalysisError, IdentificationError, OSError) as err:
+    except (BagError, AnalysisError, IdentificationError, OSError) as err:
         print(f'flop_identify: error: {err}', file=sys.stderr)
         return 1
     except KeyboardInterrupt:

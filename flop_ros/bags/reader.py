@@ -1,21 +1,22 @@
 """Read rosbag2 directories with MCAP storage: metadata, the file's index, raw messages in time order.
 
+The MCAP records are read by `columns` (the one MCAP reading layer of the bag tools); this module
+adds the rosbag2 directory: metadata.yaml, checked against the file's index.
+
 Every failure (no such bag, a recording that was killed, a truncated or corrupt file) raises
 BagError with one line naming the bag and what to do, never a parser's traceback.
 """
 
 from __future__ import annotations
 
-import contextlib
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import yaml
-from mcap.reader import SeekingReader
-from mcap.stream_reader import StreamReader, breakup_chunk
 
+from flop_ros.bags.columns import indexed_counts, scan_bag
 from flop_ros.bags.errors import BagError
 from flop_ros.bags.writer import METADATA_FILE, BagSummary, TopicRecord
 
@@ -28,18 +29,6 @@ class RawMessage:
     msgtype: str
     log_time_ns: int
     data: bytes
-
-
-@contextlib.contextmanager
-def _corrupt_as_bag_error(what: str) -> Iterator[None]:
-    """Turn whatever a parser of damaged bytes raises (struct, zstd, CRC, EOF...) into one BagError."""
-    try:
-        yield
-    except BagError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - any failure of the parser means a damaged file
-        reason = str(exc) or type(exc).__name__
-        raise BagError(f'{what} is truncated or corrupt ({reason})') from None
 
 
 def mcap_path(bag: str | Path) -> Path:
@@ -108,20 +97,17 @@ def _qos_list(value: object) -> list[dict[str, Any]]:
 
 
 def open_bag(bag: str | Path) -> BagSummary:
-    """metadata.yaml checked against the MCAP file's own index (summary, message counts).
+    """metadata.yaml checked against the MCAP file's own index (the message counts of its summary).
 
     Raises BagError when either is missing, truncated or corrupt, or when they disagree.
     """
     bag = Path(bag)
     summary = read_metadata(bag)
     path = mcap_path(bag)
-    with _corrupt_as_bag_error(str(path)), path.open('rb') as stream:
-        index = SeekingReader(stream).get_summary()
-    if index is None or index.statistics is None:
+    counts = indexed_counts(path)
+    if counts is None:
         raise BagError(f'{path} has no index (the recording was killed or the file was cut): '
                        f'run `flop_bag repair {bag}`')
-    counts = {index.channels[cid].topic: n for cid, n in index.statistics.channel_message_counts.items()
-              if cid in index.channels}
     for topic in summary.topics:
         if counts.get(topic.name, 0) != topic.message_count:
             raise BagError(f'{bag}: metadata.yaml counts {topic.message_count} messages on {topic.name}, '
@@ -132,59 +118,17 @@ def open_bag(bag: str | Path) -> BagSummary:
 def iter_messages(bag: str | Path, topics: list[str] | None = None) -> Iterator[RawMessage]:
     """The raw messages of `bag` (all topics, or those in `topics`) in receive-time order.
 
-    Chunk CRCs are checked as the chunks are read: damage found part-way raises BagError then.
+    The whole file is read (`columns.scan_bag`, chunk CRCs checked) before the first message is
+    returned, so a damaged chunk raises BagError before anything was used.
     """
     bag = Path(bag)
-    open_bag(bag)
+    if open_bag(bag).message_count == 0:
+        return
     path = mcap_path(bag)
-    with _corrupt_as_bag_error(str(path)), path.open('rb') as stream:
-        reader = SeekingReader(stream, validate_crcs=True)
-        for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
-            yield RawMessage(channel.topic, schema.name if schema else '', message.log_time, message.data)
-
-
-@dataclass
-class FileOrderScan:
-    """What a sequential read of a (possibly killed) MCAP file found before it stopped."""
-
-    schemas: dict[int, tuple[str, str, bytes]]          # id -> (name, encoding, data)
-    channels: dict[int, tuple[str, int, dict[str, str]]]  # id -> (topic, schema id, metadata)
-    compression: str = ''
-    has_header: bool = False     # the file starts like an MCAP file
-    complete: bool = False       # the file ended with a footer
-    stop_reason: str = ''        # why reading stopped early, if it did
-
-
-def scan_file_order(path: Path) -> tuple[FileOrderScan, Iterator[tuple[int, int, int, bytes]]]:
-    """Read `path` record by record in file order, as far as it is intact.
-
-    Returns the scan state and an iterator of (channel id, log time, publish time, data) of every
-    message in a complete chunk. The scan's schemas and channels fill up while iterating; when the
-    iterator ends, `complete` tells whether the file was whole, and `stop_reason` where it broke.
-    """
-    scan = FileOrderScan({}, {})
-
-    def messages() -> Iterator[tuple[int, int, int, bytes]]:
-        from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
-
-        try:
-            with path.open('rb') as stream:
-                for record in StreamReader(stream, emit_chunks=True, validate_crcs=True).records:
-                    inner = [record]
-                    scan.has_header = scan.has_header or isinstance(record, Header)
-                    if isinstance(record, Chunk):
-                        scan.compression = scan.compression or record.compression
-                        inner = breakup_chunk(record, validate_crc=True)
-                    for item in inner:
-                        if isinstance(item, Schema):
-                            scan.schemas[item.id] = (item.name, item.encoding, item.data)
-                        elif isinstance(item, Channel):
-                            scan.channels[item.id] = (item.topic, item.schema_id, dict(item.metadata))
-                        elif isinstance(item, Message) and item.channel_id in scan.channels:
-                            yield item.channel_id, item.log_time, item.publish_time, item.data
-                    if isinstance(record, Footer):
-                        scan.complete = True
-        except Exception as exc:  # noqa: BLE001 - the first damaged record ends the readable prefix
-            scan.stop_reason = str(exc) or type(exc).__name__
-
-    return scan, messages()
+    selected = None if topics is None else set(topics)
+    scan = scan_bag(path, wanted=lambda topic, _: selected is None or topic in selected)
+    if scan.warnings:
+        raise BagError(f'{path} is truncated or corrupt ({scan.warnings[0]})')
+    chosen = [t for t in scan.topics.values() if selected is None or t.topic in selected]
+    for topic, i in scan.in_log_order(chosen):
+        yield RawMessage(topic.topic, topic.msgtype, topic.log_ns[i], topic.payload(i))

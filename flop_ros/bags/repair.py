@@ -13,8 +13,9 @@ from pathlib import Path
 
 import yaml
 
+from flop_ros.bags.columns import MAGIC, BagScan, TopicData, scan_bag
 from flop_ros.bags.errors import BagError
-from flop_ros.bags.reader import FileOrderScan, mcap_path, open_bag, scan_file_order
+from flop_ros.bags.reader import mcap_path, open_bag
 from flop_ros.bags.writer import BagWriter, write_metadata
 
 
@@ -53,25 +54,18 @@ def repair_bag(bag: str | Path) -> RepairReport:
     except BagError:
         pass
     source = mcap_path(bag)
-    scan, messages = scan_file_order(source)
+    scan = _readable_prefix(source)
     staging = bag / '.repair'
     if staging.exists():
         shutil.rmtree(staging)
-    topic_ids: dict[int, int] = {}
     try:
         writer = BagWriter(staging, compression='zstd' if scan.compression == 'zstd' else 'none')
         try:
-            for channel_id, log_time, publish_time, data in messages:
-                if channel_id not in topic_ids:
-                    topic_ids[channel_id] = _add_channel(writer, scan, channel_id)
-                writer.write(topic_ids[channel_id], log_time, data, publish_time)
+            ids = {name: _add_topic(writer, topic) for name, topic in scan.topics.items() if topic.log_ns}
+            for topic, i in scan.in_log_order(scan.topics.values()):
+                writer.write(ids[topic.topic], topic.log_ns[i], topic.payload(i), topic.publish_ns[i])
         finally:
             written = writer.close()
-        if not scan.has_header:
-            raise BagError(f'{source} is not an MCAP file ({scan.stop_reason})')
-        if not scan.schemas and not scan.complete:
-            raise BagError(f'{source} holds no complete chunk (the recorder was killed within its first '
-                           'chunk): nothing to recover')
         (staging / written.mcap_name).replace(source)
         written.mcap_name = source.name
         write_metadata(bag, written)
@@ -79,13 +73,22 @@ def repair_bag(bag: str | Path) -> RepairReport:
         shutil.rmtree(staging, ignore_errors=True)
     open_bag(bag)
     return RepairReport(bag, {t.name: t.message_count for t in written.topics}, repaired=True,
-                        stop_reason=scan.stop_reason)
+                        stop_reason='; '.join(scan.warnings))
 
 
-def _add_channel(writer: BagWriter, scan: FileOrderScan, channel_id: int) -> int:
-    topic, schema_id, metadata = scan.channels[channel_id]
-    name, encoding, data = scan.schemas.get(schema_id, ('', '', b''))
-    qos_text = metadata.get('offered_qos_profiles', '')
+def _readable_prefix(source: Path) -> BagScan:
+    """Every message of the complete chunks of `source`; BagError when there is none."""
+    try:
+        return scan_bag(source)
+    except BagError:
+        if source.read_bytes()[:len(MAGIC)] != MAGIC:
+            raise BagError(f'{source} is not an MCAP file (bad magic bytes)') from None
+        raise BagError(f'{source} holds no complete chunk (the recorder was killed within its first '
+                       'chunk): nothing to recover') from None
+
+
+def _add_topic(writer: BagWriter, topic: TopicData) -> int:
+    qos_text = topic.metadata.get('offered_qos_profiles', '')
     qos = yaml.safe_load(qos_text) if qos_text.strip() else []
-    return writer.add_topic(topic, name, offered_qos_profiles=qos if isinstance(qos, list) else [],
-                            topic_type_hash=metadata.get('topic_type_hash', ''), definition=(encoding, data))
+    return writer.add_topic(topic.topic, topic.msgtype, offered_qos_profiles=qos if isinstance(qos, list) else [],
+                            topic_type_hash=topic.metadata.get('topic_type_hash', ''), definition=topic.schema)

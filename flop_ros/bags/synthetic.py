@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from flop_ros.bags.analyze import SUITE_TOPICS
+
 Array = NDArray[np.float64]
 Profile = Callable[[float], ArrayLike]
 
@@ -72,20 +74,6 @@ class SuiteRecording:
     clock: bool = True
 
 
-_TYPES = {
-    'tip_pose': 'geometry_msgs/msg/PoseStamped',
-    'state': 'sensor_msgs/msg/JointState',
-    'applied_pressure': 'std_msgs/msg/Float64MultiArray',
-    'pressure_command': 'std_msgs/msg/Float64MultiArray',
-    'applied_wrench': 'geometry_msgs/msg/WrenchStamped',
-    'external_wrench': 'geometry_msgs/msg/WrenchStamped',
-    'estimated_wrench': 'geometry_msgs/msg/WrenchStamped',
-    'wrench_setpoint': 'geometry_msgs/msg/WrenchStamped',
-    'tip_setpoint': 'geometry_msgs/msg/PointStamped',
-    'backbone': 'nav_msgs/msg/Path',
-}
-
-
 def write_suite_bag(path: Path | str, rec: SuiteRecording, *, namespace: str = '',
                     start_ns: int = 1_700_000_000 * 10**9, compress: bool = False) -> Path:
     """Write a recording as a rosbag2 directory (version 9, MCAP, CDR), the layout a suite recorder writes.
@@ -111,9 +99,9 @@ def write_suite_bag(path: Path | str, rec: SuiteRecording, *, namespace: str = '
         raise ValueError(msg)
     streams: list[tuple[str, str, NDArray[np.int64], list[bytes]]] = []
     prefix = namespace.rstrip('/')
-    for role, msgtype in _TYPES.items():
-        series = getattr(rec, role)
-        if series is None or len(series.t) == 0:
+    for role, msgtype in SUITE_TOPICS.items():
+        series = getattr(rec, role, None)  # diagnostics and /clock are written below
+        if not isinstance(series, Series) or len(series.t) == 0:
             continue
         payloads = _payloads(store, role, series, rec.state_names)
         streams.append((f'{prefix}/{role}', msgtype, _log_ns(series.t, start_ns, rtf), payloads))
@@ -178,7 +166,7 @@ def _first_message(store: Any, role: str, row: Array, t: float, names: Sequence[
 
 
 def _payloads(store: Any, role: str, series: Series, names: Sequence[str]) -> list[bytes]:
-    msgtype = _TYPES[role]
+    msgtype = SUITE_TOPICS[role]
     if role == 'state':
         n_q = len(names)
         if series.values.shape[1] != 2 * n_q:
