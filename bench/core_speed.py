@@ -3,7 +3,8 @@
 All in one run, PASS/MISS per target:
 - Input forms: `RitzDynamics.step` with a float64 vector, a list, a tuple, a nested (n_modules, 3)
   list and an int array, and `Manipulator.simulate` per step (the difference of two run lengths,
-  which cancels its set-up and initial equilibrium), against the compiled stepper called in a
+  which cancels its set-up and initial equilibrium), all from rest in the equilibrium of the
+  pressures (as simulate starts), against the compiled stepper called in a
   compiled loop (`_bare_loop_*`: the arithmetic alone) and from a Python loop. Targets: simulate per
   step <= 1.3x the compiled loop, step with a list or tuple <= 1.5x step with a float64 vector; one
   and two modules, both kinematic forms, 3 points, the default stepper. Median of REPEATS blocks.
@@ -69,20 +70,21 @@ def _median_per_step(run: Callable[[], object], steps: int) -> float:
     return float(np.median(times))
 
 
-def _compiled_loop(dyn: RitzDynamics, loop: Callable[..., None], steps: int, pressures: np.ndarray) -> None:
-    dyn.reset()
+def _compiled_loop(dyn: RitzDynamics, start: np.ndarray, loop: Callable[..., None], steps: int,
+                   pressures: np.ndarray) -> None:
+    dyn.reset(start)
     loop(steps, dyn._sim, DT, pressures)
 
 
-def _python_loop(dyn: RitzDynamics, steps: int, pressures: np.ndarray) -> None:
-    dyn.reset()
+def _python_loop(dyn: RitzDynamics, start: np.ndarray, steps: int, pressures: np.ndarray) -> None:
+    dyn.reset(start)
     stepper, sim = dyn._stepper, dyn._sim
     for _ in range(steps):
         stepper(sim, DT, pressures)
 
 
-def _public_steps(dyn: RitzDynamics, steps: int, pressures: object) -> None:
-    dyn.reset()
+def _public_steps(dyn: RitzDynamics, start: np.ndarray, steps: int, pressures: object) -> None:
+    dyn.reset(start)
     for _ in range(steps):
         dyn.step(DT, pressures)  # type: ignore[arg-type]
 
@@ -103,9 +105,11 @@ def input_forms(checks: list[tuple[str, float, str, bool]]) -> None:
 
             forms = {'f64': p, 'list': p.tolist(), 'tuple': tuple(p.tolist()), 'nested': p.reshape(n, 3).tolist(),
                      'int': p.astype(np.int64)}
-            bare = _median_per_step(partial(_compiled_loop, dyn, loop, steps, p), steps)
-            py_loop = _median_per_step(partial(_python_loop, dyn, steps, p), steps)
-            per_form = {name: _median_per_step(partial(_public_steps, dyn, steps, form), steps)
+            # every run starts at rest in the equilibrium for p, as simulate does (the same Jacobian refreshes)
+            start = dyn.equilibrium(p).q
+            bare = _median_per_step(partial(_compiled_loop, dyn, start, loop, steps, p), steps)
+            py_loop = _median_per_step(partial(_python_loop, dyn, start, steps, p), steps)
+            per_form = {name: _median_per_step(partial(_public_steps, dyn, start, steps, form), steps)
                         for name, form in forms.items()}
             pressures = [[60e3, 0.0, 20e3]] * n  # as a user writes it
             short, long_ = 0.1 * steps * DT, 0.6 * steps * DT

@@ -51,7 +51,6 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import solve_ivp
 
 from flop_ros.model import _dynamics_kernels as _k
 from flop_ros.model import _packed
@@ -1113,6 +1112,8 @@ def integrate_solve_ivp(system: RitzSystem, t_span: tuple[float, float], y0: Arr
     Raises:
         DynamicsError: the EOM could not be evaluated at a state the solver tried.
     """
+    from scipy.integrate import solve_ivp  # a reference tool: not imported with the model (~0.4 s)
+
     n_q = system.n_q
 
     def rhs(t: float, y: Array) -> Array:

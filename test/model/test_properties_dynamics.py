@@ -138,3 +138,22 @@ def test_reset_refuses_a_bad_time(t):
     dyn = RitzDynamics(ROBOTS[1])
     with pytest.raises(ConfigError, match='`t`'):
         dyn.reset(t=t)
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.floats(0.02, 0.2), st.floats(5e4, 2e6), st.floats(0.0, 0.05), st.booleans(), st.booleans(),
+       st.lists(st.floats(0.0, 150 * KPA), min_size=3, max_size=3))
+def test_any_accepted_module_simulates_or_fails_cleanly(length, youngs, tip_mass, softening, shear, pressures):
+    """Random accepted module parameters: the default simulator starts and steps for 50 ms with a finite state,
+    or reports a failure; the start is a valid equilibrium or reported as none."""
+    module = ModuleParams.stiff_flop(length=length, youngs_modulus=youngs, tip_mass=tip_mass)
+    dyn = RitzDynamics(Manipulator([module], stretch_softening=softening), shear=shear)
+    eq = dyn.equilibrium(np.zeros(3))
+    if eq.converged:
+        dyn.reset(eq.q)
+    for _ in range(50):
+        dyn.step(1e-3, pressures)
+        _assert_state_sane(dyn)
+        if dyn.status == 'failed':
+            assert dyn.message
+            break
