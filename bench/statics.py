@@ -11,6 +11,7 @@ start fast). Per case the median over REPEATS solves is taken, then the median o
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -298,16 +299,21 @@ def run() -> None:
     print(f'{n_pass}/{len(checks)} targets met; statics benchmark took {time.perf_counter() - t_start:.0f} s')
 
 
-def _per_call(call: Callable[[], object]) -> float:
-    """Median time of one call [s] over FORM_BATCHES batches of FORM_CALLS calls (after a warm-up)."""
-    call()
-    batches = []
+def _per_call(calls: dict[str, Callable[[], object]]) -> dict[str, float]:
+    """Time of one call [s] of each callable: the best of FORM_BATCHES rounds of FORM_CALLS calls.
+
+    The callables take turns within every round, so a change of machine load hits them all alike.
+    """
+    for call in calls.values():
+        call()
+    best = dict.fromkeys(calls, math.inf)
     for _ in range(FORM_BATCHES):
-        t0 = time.perf_counter()
-        for _ in range(FORM_CALLS):
-            call()
-        batches.append((time.perf_counter() - t0) / FORM_CALLS)
-    return float(np.median(batches))
+        for name, call in calls.items():
+            t0 = time.perf_counter()
+            for _ in range(FORM_CALLS):
+                call()
+            best[name] = min(best[name], (time.perf_counter() - t0) / FORM_CALLS)
+    return best
 
 
 def _bare_kernel(robot: Manipulator, pressures: Array, force: Array, points: int) -> Callable[[], object]:
@@ -330,7 +336,7 @@ def _bare_kernel(robot: Manipulator, pressures: Array, force: Array, points: int
 def input_forms() -> list[tuple[str, float, str, bool]]:
     """Public solve_static with each input form beside the float64 call and the bare compiled kernel."""
     print(f'\ninput forms (issue 8 item 1): ritz_galerkin cold solve through Manipulator.solve_static, '
-          f'median of {FORM_BATCHES} x {FORM_CALLS} calls')
+          f'best of {FORM_BATCHES} interleaved rounds of {FORM_CALLS} calls')
     checks = []
     for n_modules in (1, 2):
         robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)
@@ -344,15 +350,16 @@ def input_forms() -> list[tuple[str, float, str, bool]]:
             'int array': (np.array(flat, dtype=np.int64), np.array(force)),
         }
         for points in (3, 5):
-            bare = _per_call(_bare_kernel(robot, np.array(flat), np.array(force), points))
-            times = {}
-            results = {}
+            calls: dict[str, Callable[[], object]] = {
+                'bare kernel': _bare_kernel(robot, np.array(flat), np.array(force), points)}
             for name, (p, f) in forms.items():
                 def call(p: object = p, f: object = f, robot: Manipulator = robot, points: int = points) -> Equilibrium:
                     return robot.solve_static(p, f, points_per_module=points)  # type: ignore[arg-type]
-                times[name] = _per_call(call)
-                eq = call()
-                results[name] = np.concatenate([eq.q, eq.points.ravel()])
+                calls[name] = call
+            times = _per_call(calls)
+            bare = times.pop('bare kernel')
+            results = {name: np.concatenate([eq.q, eq.points.ravel()])
+                       for name, eq in ((name, calls[name]()) for name in forms)}
             base = times['float64 (n*3,)']
             same = all(np.array_equal(r, results['float64 (n*3,)']) for r in results.values())
             print(f'  {n_modules} module(s), {points} pts: bare kernel {bare * 1e6:7.1f} us; '
