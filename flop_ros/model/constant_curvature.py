@@ -24,6 +24,16 @@ SAMPLES_PER_MODULE = 32
 EVALUATIONS_PER_UNKNOWN = 20
 
 
+def max_evaluations(n_modules: int) -> int:
+    """Most residual evaluations a solve of `n_modules` arcs can report (its `iterations`).
+
+    MINPACK checks its cap (maxfev) only after a trial step, so one difference Jacobian (one evaluation
+    per unknown) can overshoot it; scipy adds one evaluation to check the residual's shape.
+    """
+    n_unknowns = 6 * n_modules
+    return EVALUATIONS_PER_UNKNOWN * (n_unknowns + 1) + n_unknowns + 2
+
+
 def _arc_integral(u: Array, s: float) -> Array:
     """Phi(s) = int_0^s exp(sigma [u]x) d sigma, so that p(s) = p0 + R0 Phi(s) v, shape (3, 3)."""
     kappa = float(np.linalg.norm(u))
@@ -101,7 +111,7 @@ def solve_constant_curvature(lengths: Array, case: LoadCase, node_arc: Array,
     x0 = np.zeros(6 * n_mod)
     x0[5::6] = 1.0
     sol = root(_residual, x0, args=(lengths, case), method='hybr', tol=tol,
-               options={'maxfev': EVALUATIONS_PER_UNKNOWN * (len(x0) + 1)})
+               options={'maxfev': EVALUATIONS_PER_UNKNOWN * (len(x0) + 1)})  # see max_evaluations
     res = _residual(sol.x, lengths, case)
     converged = bool(sol.success) and bool(np.all(np.isfinite(res)))
     arcs = _Arcs(lengths, sol.x)

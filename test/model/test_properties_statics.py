@@ -14,7 +14,7 @@ from hypothesis import event, given, note, settings
 from hypothesis import strategies as st
 
 from flop_ros.model import ConfigError, Manipulator, ModuleParams
-from flop_ros.model.constant_curvature import EVALUATIONS_PER_UNKNOWN
+from flop_ros.model.constant_curvature import max_evaluations
 from flop_ros.model.cosserat import MAX_EVALUATIONS, solve_cosserat
 from flop_ros.model.statics import MAX_TOTAL_ITERATIONS
 from test.model.statics_rules import assert_valid_or_reported, base_moment
@@ -102,7 +102,7 @@ def assert_within_work_cap(eq, method, n_modules):
     if method == 'cosserat':
         assert int(eq.extras['evaluations']) <= MAX_EVALUATIONS
     elif method == 'constant_curvature':
-        assert eq.iterations <= (EVALUATIONS_PER_UNKNOWN + 1) * (6 * n_modules + 1)  # + one difference Jacobian
+        assert eq.iterations <= max_evaluations(n_modules)
     else:
         assert eq.iterations <= MAX_TOTAL_ITERATIONS
 

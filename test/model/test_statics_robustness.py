@@ -11,7 +11,7 @@ import pytest
 
 from flop_ros.model import ConfigError, Manipulator, ModuleParams
 from flop_ros.model._kernels import _solve_linear
-from flop_ros.model.constant_curvature import EVALUATIONS_PER_UNKNOWN
+from flop_ros.model.constant_curvature import max_evaluations
 from flop_ros.model.cosserat import MAX_EVALUATIONS, _Shooter
 from flop_ros.model.statics import MAX_TOTAL_ITERATIONS
 from test.model.statics_rules import assert_valid_or_reported
@@ -122,9 +122,22 @@ def test_the_costliest_accepted_arm_finishes_within_its_iteration_budget(method)
     if method == 'cosserat':
         assert int(eq.extras['evaluations']) <= MAX_EVALUATIONS
     elif method == 'constant_curvature':
-        assert eq.iterations <= (EVALUATIONS_PER_UNKNOWN + 1) * (6 * arm.n_modules + 1)  # + one difference Jacobian
+        assert eq.iterations <= max_evaluations(arm.n_modules)
     else:
         assert eq.iterations <= MAX_TOTAL_ITERATIONS
+
+
+def test_constant_curvature_overshoot_of_its_evaluation_cap_stays_within_the_stated_bound():
+    # found by test_properties_statics: MINPACK checks maxfev only after a trial step, so a hair-thin
+    # soft module under a twist reported 148 evaluations against a cap of 140
+    module = ModuleParams(length=0.1778279410038923, outer_radius=0.0001036632928437698, inner_radius=0.0,
+                          chamber_radius=1.2957911605471224e-05, chamber_offset=9.070538123829857e-05,
+                          youngs_modulus=1000.0, density=0.0, tip_mass=0.0)
+    arm = Manipulator([module], gravity=(0.0, 0.0, 0.0))
+    eq = arm.solve_static([1.0, 798.0, 132.0], tip_force=(0.03125, 0.0, 0.0), tip_torque=(0.0, 0.25, 3.62109375),
+                          method='constant_curvature')
+    assert_valid_or_reported(eq, arm, [1.0, 798.0, 132.0], (0.03125, 0.0, 0.0))
+    assert eq.iterations <= max_evaluations(1)
 
 
 def test_the_ten_metre_module_that_took_136_s_is_refused_at_construction():
