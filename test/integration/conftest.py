@@ -1,7 +1,9 @@
 """Fixtures for tests against real nodes (see ros_helpers.py).
 
 The session runs on the environment's ROS_DOMAIN_ID (`make` sets one; without it a per-run domain is
-picked from the process id) with discovery on loopback and the shipped Fast DDS profile.
+picked from the process id) with discovery on loopback and the shipped Fast DDS profile. The suite's
+model is compiled once before the first test (`warm_model`): on a cold numba cache (a clean clone,
+~2 min) that work would otherwise land inside a test's bounded wait.
 """
 
 from __future__ import annotations
@@ -12,8 +14,10 @@ import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from flop_ros.nodes.common import ModelConfig
 from test.integration.ros_helpers import BIN, Launcher, RosSession
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
@@ -29,6 +33,18 @@ def ros_environment() -> Iterator[None]:
     if fastdds is not None:  # killed processes leave /dev/shm segments; `clean` removes only unused ones
         subprocess.run([fastdds, 'shm', 'clean'], capture_output=True, timeout=30, check=False)
     yield
+
+
+@pytest.fixture(scope='session', autouse=True)
+def warm_model() -> None:
+    """Compile (or load from the numba cache) what a driver runs: the default form's rest state, steps, tip frame."""
+    config = ModelConfig.from_mapping({})
+    dyn = config.dynamics()
+    rest = dyn.equilibrium(np.zeros(config.n_inputs))
+    dyn.reset(rest.q)
+    dyn.step(1e-3, np.zeros(config.n_inputs))
+    dyn.step(1e-3, np.zeros(config.n_inputs), np.array([0.1, 0.0, 0.0]), np.zeros(3))
+    assert dyn.status == 'running' and dyn.tip_orientation.shape == (4,)
 
 
 @pytest.fixture

@@ -1,6 +1,7 @@
 """The driver in-process: one StiffFlopDriver on the test's executor (fixture `ros`), probes beside it."""
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -63,20 +64,22 @@ def test_sim_time_outputs_come_every_control_period_with_exact_stamps(ros):
     markers = ros.collect(MarkerArray, 'markers', depth=1000)
     applied = ros.collect(Float64MultiArray, 'applied_pressure', depth=1000)
     wrench = ros.collect(WrenchStamped, 'applied_wrench', depth=1000)
-    driver = start_driver(ros, publish_clock=True, autostart=False)
+    driver = start_driver(ros, autostart=False, **FAST)  # as fast as it computes: no period is ever dropped
     activate_when_heard(ros, driver, [poses, states, clock, backbone, markers, applied, wrench])
     backbone.wait_until(lambda m: stamp_ns(m.header.stamp) >= 10**9, what='one second of sim time')
     poses.wait_until(lambda m: stamp_ns(m.header.stamp) >= 10**9)
+    clock.wait_until(lambda m: stamp_ns(m.clock) >= 10**9)
     stamps = np.array([stamp_ns(m.header.stamp) for m in poses.messages])
     assert np.all(stamps % 4_000_000 == 0) and np.all(np.diff(stamps) > 0), 'tip_pose at 4 ms of sim time (250 Hz)'
-    assert np.sum(stamps <= 10**9) >= 225, 'at most a few lost on a busy machine'
-    assert len(states) > 100 and len(applied) > 100 and len(wrench) > 100
+    assert stamps[0] == 4_000_000 and np.sum(stamps <= 10**9) >= 248, 'every period from the first (transport: a few)'
+    assert len(states) > 200 and len(applied) > 200 and len(wrench) > 200
     state = states.latest
     assert state.name == driver.model_config.state_names() and len(state.position) == len(state.velocity) == 12
     assert state.header.frame_id == 'flop_base' and poses.latest.header.frame_id == 'flop_base'
-    assert stamp_ns(clock.latest.clock) >= stamp_ns(poses.latest.header.stamp)
+    clock_stamps = {stamp_ns(m.clock) for m in clock.messages}
+    assert {t for t in stamps if t <= 10**9} <= clock_stamps, '/clock carries every period'
     visual_stamps = np.array([stamp_ns(m.header.stamp) for m in backbone.messages]) * 1e-9
-    assert 27 <= np.sum(visual_stamps < 1.0) <= 31, 'backbone at ~30 Hz of sim time'
+    assert 28 <= np.sum(visual_stamps < 1.0) <= 30, 'backbone at 30 Hz of sim time'
     assert len(backbone.latest.poses) == 21 and len(markers.latest.markers) == 2
     assert math.isclose(backbone.latest.poses[-1].pose.position.z, 0.044, abs_tol=0.001)
 
@@ -84,15 +87,16 @@ def test_sim_time_outputs_come_every_control_period_with_exact_stamps(ros):
 def test_real_time_follows_the_wall_clock(ros):
     poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
     driver = start_driver(ros)
-    poses.wait_count(2)
-    first_k, first_t = driver.k, poses.times[0]
-    poses.wait_count(200)
-    elapsed_wall = poses.times[-1] - first_t
-    sim = (driver.k - first_k) * 1e-3
-    assert abs(sim - elapsed_wall) < 0.1, f'sim time {sim:.3f} s against wall {elapsed_wall:.3f} s'
+    wall_minus_monotonic = time.time() - time.monotonic()
+    poses.wait_count(300)  # 1.2 s at 250 Hz
     stamps = np.array([stamp_ns(m.header.stamp) for m in poses.messages]) * 1e-9
+    received = np.array(poses.times) + wall_minus_monotonic  # receive times on the system clock
     assert np.all(np.diff(stamps) > 0)
-    assert abs(stamps[-1] - driver.get_clock().now().nanoseconds * 1e-9) < 0.2, 'stamps follow the system clock'
+    # receive time - stamp: the delivery latency, medians of the first and last 100 (robust to a stall)
+    early, late = np.median(received[:100] - stamps[:100]), np.median(received[-100:] - stamps[-100:])
+    assert -0.001 <= early < 0.05, f'stamps follow the system clock ({early * 1e3:.1f} ms behind it)'
+    forgiven = driver.health.counts.get('dropped_steps', 0) * 1e-3  # a stall beyond MAX_CATCH_UP is not caught up
+    assert abs(late - early - forgiven) < 0.02, f'sim time drifted {(late - early) * 1e3:.1f} ms against the wall'
 
 
 def test_lifecycle_transitions_gate_the_outputs(ros):
@@ -197,10 +201,9 @@ def test_faults_take_effect(ros):
     assert tip_x(latest) == frozen_x, 'frozen output repeats its values, stamps go on'
     set_parameters(fault_freeze_output=False, fault_drop_rate=1.0)
     wait_for(lambda: driver.health.counts.get('dropped_outputs', 0) > 10, what='dropped outputs')
-    n = len(poses)
-    k = driver.k
+    k = driver.k  # every period from here on is dropped
     wait_for(lambda: driver.k > k + 100)
-    assert len(poses) == n, 'a drop rate of 1 publishes nothing'
+    assert all(stamp_ns(m.header.stamp) <= k * 1_000_000 for m in poses.messages), 'a drop rate of 1 publishes nothing'
 
 
 def test_bad_parameters_are_refused_with_a_reason(ros):
@@ -249,7 +252,8 @@ def test_a_model_failure_is_reported_not_published_and_reset_recovers(ros):
 
 def test_lockstep_advances_one_period_per_tagged_command(ros):
     states = ros.collect(JointState, 'state', depth=1000)
-    driver = start_driver(ros, publish_clock=True, lockstep=True, lockstep_timeout=0.2)
+    # a timeout no pause of a loaded test thread reaches while it answers; shortened below to make one miss
+    driver = start_driver(ros, publish_clock=True, lockstep=True, lockstep_timeout=2.0)
     commands = ros.node('controller').create_publisher(Float64MultiArray, 'pressure_command', 10)
     first = states.wait_count(1)[0]
     assert stamp_ns(first.header.stamp) == 0
@@ -261,6 +265,7 @@ def test_lockstep_advances_one_period_per_tagged_command(ros):
     commands.publish(pressure_msg([2e4, 0.0, 0.0], lockstep_ns=0))  # answers an old period: ignored
     wait_for(lambda: driver.health.counts.get('stale_commands', 0) == 1)
     assert driver.k == 20 and driver.command[0] == 1e4
+    assert ros.set_parameters('stiff_flop_driver', {'lockstep_timeout': 0.2})[0].successful
     # the timeout counts the missed period, then advances: wait for both
     wait_for(lambda: driver.missed_periods >= 1 and driver.k >= 24, 5.0, 'a missed period after the timeout')
     values = diagnostics_of(ros, driver)
