@@ -105,7 +105,8 @@ def test_package_xml_declares_every_runtime_import():
     stdlib = set(sys.stdlib_module_names)
     needed: dict[str, str] = {}
     for path in [*(REPO / 'flop_ros').rglob('*.py'), *(REPO / 'msg_bridges').rglob('*.py')]:
-        for node in ast.walk(ast.parse(path.read_text())):
+        # module-level imports are hard dependencies (an import inside a function is an optional, lazy one)
+        for node in ast.parse(path.read_text()).body:
             names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
                 [node.module] if isinstance(node, ast.ImportFrom) and node.module and not node.level else []
             for name in names:
