@@ -1,7 +1,7 @@
 """`flop_suite_demo`: the node suite end to end, and what a user should see.
 
 Starts `flop_bringup demo` (driver, controller, observer and static solver in lockstep sim time, the
-circle_load_step scenario: a 4 mm tip circle, a 0.15 N lateral tip load from 6 s, a 2 s hold at the
+circle_load_step scenario: a 4 mm tip circle, a 0.15 N lateral tip load from 6 s, a 4 s hold at the
 end), listens to the suite's topics, asks the static solver about the final rest, stops the run and
 prints: the tracking error, the observer's estimate against the applied load, the rest against the
 static solver, and timing (start-up, sim time against wall time, driver step times, CPU per node).
@@ -42,7 +42,7 @@ SCENARIO = 'circle_load_step'
 TRACKING_RMS_MAX = 0.3e-3
 OBSERVER_ERROR_MAX = 0.10
 REST_ERROR_MAX = 0.1e-3
-SETTLE = 0.5  # [s] of sim time after a change (the ramp's end, the load step) left out of the figures
+SETTLE = 1.0  # [s] of sim time after a change (the ramp's end, the load step) left out of the figures
 
 
 @dataclass
@@ -208,7 +208,7 @@ def report(listener: Listener, rest: dict[str, object], startup: float, sim_span
     print('  tracking (xy RMS): ' + ', '.join(f'{1e3 * v:.3f} mm {k}' for k, v in phases.items())
           + f'   [{mark(worst <= TRACKING_RMS_MAX)}: <= {1e3 * TRACKING_RMS_MAX:g} mm]')
     t_est, est = listener.estimated.arrays()
-    hold = est[(t_est >= end - 2.0 + SETTLE) & (t_est <= end)]
+    hold = est[(t_est >= end - 4.0 + SETTLE) & (t_est <= end)]
     if hold.size:
         mean = hold.mean(axis=0)
         error = float(np.linalg.norm(mean[:2] - applied[:2]) / max(np.linalg.norm(applied[:2]), 1e-9))

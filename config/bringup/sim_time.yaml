@@ -14,4 +14,4 @@ nodes:
     params_files: [observer.yaml]
   - executable: flop_static_solver
   - executable: flop_scenario
-    parameters: {file: circle_load_step}
+    parameters: {file: circle_load_step, lookahead: 0.1}

@@ -10,6 +10,11 @@ unless `exit_at_end` is false. If ROS time jumps back (a driver reset), the scen
 With `lockstep: true` it samples on every `state` message instead (at that state's stamp) and tags
 its pressure command as the answer to that state (`lockstep:<t_ns>`), so an open-loop pressure
 scenario drives a lockstep driver period by period; the other topics follow at the file's rate.
+
+`lookahead` [s] sends the setpoints (`tip_setpoint`, `wrench_setpoint`) that much ahead, stamped with
+the time they are for: flop_controller applies a setpoint from its stamp on, so it holds each one
+before its time comes and a lockstep closed loop does not depend on when the setpoint arrived. The
+tip load and pressures are applied on arrival and are never sent ahead.
 """
 
 from __future__ import annotations
@@ -34,6 +39,9 @@ from flop_ros.nodes.common import (
 )
 from flop_ros.scenarios import PRESSURE_PROFILE, Array, Scenario, load_scenario
 from msg_bridges import point_msg, pressure_msg, stamp_ns, time_msg, wrench_msg
+
+#: profiles flop_controller applies from their stamps (the others take effect on arrival)
+STAMPED_SETPOINTS = frozenset({'tip_setpoint', 'wrench_setpoint'})
 
 NS_PER_S = 1_000_000_000
 MESSAGE_TYPES: dict[str, Any] = {'tip_setpoint': PointStamped, 'wrench_setpoint': WrenchStamped,
@@ -70,6 +78,8 @@ class ScenarioNode(Node):
                   '(config/scenarios/<name>.yaml)', read_only=True),
             Param('lockstep', False, 'sample on every `state` and tag pressure commands as its answer', read_only=True),
             Param('exit_at_end', True, 'end the process (exit code 0) when the scenario ends', read_only=True),
+            Param('lookahead', 0.0, 'send tip_setpoint and wrench_setpoint this far ahead, stamped with the time '
+                  'they are for', 's', 0.0, 10.0, read_only=True),
         ])
         self.scenario: Scenario = load_scenario(scenario_path(self.values['file']))
         if self.scenario.n_modules != config.n_modules:
@@ -81,6 +91,7 @@ class ScenarioNode(Node):
         self.start_ns: int | None = None
         self.next_sample_ns = 0
         self.period_ns = round(NS_PER_S / self.scenario.rate_hz)
+        self.lookahead_ns = round(self.values['lookahead'] * NS_PER_S)
         self.finished = False
         if self.values['lockstep']:
             self.create_subscription(JointState, 'state', self.state_callback, 10)
@@ -110,17 +121,22 @@ class ScenarioNode(Node):
                 self.get_logger().info('ROS time jumped back: restarting the scenario')
             self.start_ns, self.next_sample_ns = now_ns, now_ns
         t = (now_ns - self.start_ns) / NS_PER_S
-        samples = self.scenario.sample(t)
-        header = Header(stamp=time_msg(now_ns), frame_id=self.values['base_frame'])
         # the timer ticks at the file's rate; in lockstep the states come faster, so the other topics
         # are published on the file's rate grid of scenario time
         on_rate = lockstep_ns is None or now_ns >= self.next_sample_ns
         if on_rate:
             self.next_sample_ns = self.start_ns + ((now_ns - self.start_ns) // self.period_ns + 1) * self.period_ns
+        samples = self.scenario.sample(t)
+        if self.lookahead_ns:  # setpoints go out ahead, stamped with the time they are for
+            ahead = self.scenario.sample(t + self.lookahead_ns / NS_PER_S)
+            samples = {topic: value for topic, value in samples.items() if topic not in STAMPED_SETPOINTS}
+            samples.update({topic: value for topic, value in ahead.items() if topic in STAMPED_SETPOINTS})
         for topic, value in samples.items():
             if topic == PRESSURE_PROFILE and lockstep_ns is not None:
                 self.publishers_by_topic[topic].publish(pressure_msg(value, lockstep_ns))
             elif on_rate:
+                shift = self.lookahead_ns if topic in STAMPED_SETPOINTS else 0
+                header = Header(stamp=time_msg(now_ns + shift), frame_id=self.values['base_frame'])
                 self.publishers_by_topic[topic].publish(self.message(topic, value, header))
         if self.scenario.finished(t):
             self.finished = True

@@ -39,18 +39,23 @@ def start(ros, path, **params):
     return ros.add(ScenarioNode(context=ros.context, parameter_overrides=overrides))
 
 
-def test_it_plays_the_file_on_sim_time_and_ends_with_exit_code_zero(ros, scenario_file):
-    node = start(ros, scenario_file)
-    setpoints = ros.collect(PointStamped, 'tip_setpoint')
-    loads = ros.collect(WrenchStamped, 'external_wrench')
+def run_clock(ros, node, seconds):
+    """Publish /clock from T0 in 10 ms steps, each once the node has followed, until it ends or `seconds` pass."""
     clock = ros.node('clock_source').create_publisher(Clock, '/clock', 10)
-    expected = load_scenario(scenario_file)
-    for k in range(0, 121):  # 1.2 s of sim time in 10 ms steps, as fast as the node follows
+    for k in range(round(seconds * 100) + 1):
         t_ns = T0 + k * 10**7
         clock.publish(Clock(clock=time_msg(t_ns)))
         wait_for(lambda t_ns=t_ns: node.get_clock().now().nanoseconds >= t_ns, what=f'the node at {t_ns} ns')
         if node.exit_code() is not None:
             break
+
+
+def test_it_plays_the_file_on_sim_time_and_ends_with_exit_code_zero(ros, scenario_file):
+    node = start(ros, scenario_file)
+    setpoints = ros.collect(PointStamped, 'tip_setpoint')
+    loads = ros.collect(WrenchStamped, 'external_wrench')
+    expected = load_scenario(scenario_file)
+    run_clock(ros, node, 1.2)
     assert node.exit_code() == 0
     start_ns = stamp_ns(setpoints.wait_count(1)[0].header.stamp)
     wait_for(lambda: stamp_ns(setpoints.latest.header.stamp) - start_ns >= 10**9, what='the last setpoint')
@@ -62,6 +67,21 @@ def test_it_plays_the_file_on_sim_time_and_ends_with_exit_code_zero(ros, scenari
     # the load is silent until its first segment starts at 0.5 s
     first_load = (stamp_ns(loads.messages[0].header.stamp) - start_ns) / 1e9
     assert 0.5 <= first_load < 0.6 and loads.messages[0].wrench.force.x == 0.2
+
+
+def test_lookahead_sends_setpoints_ahead_stamped_with_their_time_but_not_the_load(ros, scenario_file):
+    node = start(ros, scenario_file, lookahead=0.2)
+    setpoints = ros.collect(PointStamped, 'tip_setpoint')
+    loads = ros.collect(WrenchStamped, 'external_wrench')
+    run_clock(ros, node, 0.7)
+    expected = load_scenario(scenario_file)
+    first = setpoints.wait_count(1)[0]
+    start_ns = stamp_ns(first.header.stamp) - 200_000_000  # the first tick, 0.2 s before the first stamp
+    for msg in setpoints.messages:
+        t = (stamp_ns(msg.header.stamp) - start_ns) / 1e9
+        np.testing.assert_allclose([msg.point.x, msg.point.y, msg.point.z], expected.sample(t)['tip_setpoint'])
+    load = loads.wait_count(1)[0]
+    assert 0.5 <= (stamp_ns(load.header.stamp) - start_ns) / 1e9 < 0.6  # the load is applied on arrival: not ahead
 
 
 def test_in_lockstep_every_state_gets_one_tagged_pressure_command(ros, scenario_file):
