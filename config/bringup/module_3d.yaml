@@ -9,4 +9,4 @@ nodes:
     parameters: {use_sim_time: false, publish_clock: true, realtime_factor: 0.0, lockstep: true}
   - executable: flop_static_solver
   - executable: flop_scenario
-    parameters: {file: module_3d, lockstep: true}
+    parameters: {file: module_3d, start_time: 0.0, lockstep: true}

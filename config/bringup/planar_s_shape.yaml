@@ -11,4 +11,4 @@ nodes:
   - executable: flop_static_solver
     parameters: {pressures: [150000.0, 0.0, 0.0], tip_force: [1.0, 0.0, 0.0]}
   - executable: flop_scenario
-    parameters: {file: planar_s_shape, lockstep: true}
+    parameters: {file: planar_s_shape, start_time: 0.0, lockstep: true}

@@ -8,4 +8,4 @@ nodes:
     parameters: {use_sim_time: false, publish_clock: true, realtime_factor: 0.0, lockstep: true}
   - executable: flop_static_solver
   - executable: flop_scenario
-    parameters: {file: two_modules, lockstep: true}
+    parameters: {file: two_modules, start_time: 0.0, lockstep: true}

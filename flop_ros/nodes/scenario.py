@@ -3,9 +3,11 @@
 Publishes `tip_setpoint` (PointStamped), `wrench_setpoint` and `external_wrench` (WrenchStamped) and
 `pressure_command` (Float64MultiArray), whichever the file has profiles for, sampled on ROS time:
 with `use_sim_time: true` it follows `/clock`, so a sim-time or lockstep run plays the same profile
-however fast it goes. The scenario starts at the first sample (scenario time 0) and the process ends
-with exit code 0 once scenario time reaches the file's `duration` (so `flop_bringup` can end the run),
-unless `exit_at_end` is false. If ROS time jumps back (a driver reset), the scenario restarts.
+however fast it goes. The scenario starts at the first sample (scenario time 0), or at ROS time
+`start_time` when that is >= 0 (0.0 in a sim-time run: scenario time is then the driver's sim time,
+whenever this node started), and the process ends with exit code 0 once scenario time reaches the
+file's `duration` (so `flop_bringup` can end the run), unless `exit_at_end` is false. If ROS time
+jumps back (a driver reset) before a first-sample start, the scenario restarts.
 
 With `lockstep: true` it samples on every `state` message instead (at that state's stamp) and tags
 its pressure command as the answer to that state (`lockstep:<t_ns>`), so an open-loop pressure
@@ -78,6 +80,8 @@ class ScenarioNode(Node):
                   '(config/scenarios/<name>.yaml)', read_only=True),
             Param('lockstep', False, 'sample on every `state` and tag pressure commands as its answer', read_only=True),
             Param('exit_at_end', True, 'end the process (exit code 0) when the scenario ends', read_only=True),
+            Param('start_time', -1.0, 'ROS time that is scenario time 0; < 0: the first sample', 's', -1.0, 1e10,
+                  read_only=True),
             Param('lookahead', 0.0, 'send tip_setpoint and wrench_setpoint this far ahead, stamped with the time '
                   'they are for', 's', 0.0, 10.0, read_only=True),
         ])
@@ -88,7 +92,8 @@ class ScenarioNode(Node):
             raise ConfigError(msg)
         self.publishers_by_topic = {topic: self.create_publisher(MESSAGE_TYPES[topic], topic, 10)
                                     for topic in self.scenario.profiles}
-        self.start_ns: int | None = None
+        start_time = self.values['start_time']
+        self.start_ns: int | None = None if start_time < 0.0 else round(start_time * NS_PER_S)
         self.next_sample_ns = 0
         self.period_ns = round(NS_PER_S / self.scenario.rate_hz)
         self.lookahead_ns = round(self.values['lookahead'] * NS_PER_S)
@@ -116,7 +121,10 @@ class ScenarioNode(Node):
         """Publish the profiles at ROS time now_ns (the scenario starts at the first call)."""
         if self.finished:
             return
-        if self.start_ns is None or now_ns < self.start_ns:
+        if self.values['start_time'] >= 0.0:
+            if now_ns < self.start_ns:
+                return  # before the start
+        elif self.start_ns is None or now_ns < self.start_ns:
             if self.start_ns is not None:
                 self.get_logger().info('ROS time jumped back: restarting the scenario')
             self.start_ns, self.next_sample_ns = now_ns, now_ns

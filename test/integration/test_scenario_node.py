@@ -84,6 +84,19 @@ def test_lookahead_sends_setpoints_ahead_stamped_with_their_time_but_not_the_loa
     assert 0.5 <= (stamp_ns(load.header.stamp) - start_ns) / 1e9 < 0.6  # the load is applied on arrival: not ahead
 
 
+def test_a_fixed_start_time_makes_scenario_time_ros_time_minus_it(ros, scenario_file):
+    start_s = 100.255  # between two 10 ms clock steps: the first sample is the first tick after it
+    node = start(ros, scenario_file, start_time=start_s)
+    setpoints = ros.collect(PointStamped, 'tip_setpoint')
+    run_clock(ros, node, 0.6)
+    expected = load_scenario(scenario_file)
+    assert stamp_ns(setpoints.wait_count(3)[0].header.stamp) >= start_s * 1e9
+    for msg in setpoints.messages:
+        t = stamp_ns(msg.header.stamp) / 1e9 - start_s
+        np.testing.assert_allclose([msg.point.x, msg.point.y, msg.point.z], expected.sample(t)['tip_setpoint'],
+                                   atol=1e-12)
+
+
 def test_in_lockstep_every_state_gets_one_tagged_pressure_command(ros, scenario_file):
     start(ros, scenario_file, lockstep=True)
     commands = ros.collect(Float64MultiArray, 'pressure_command')
