@@ -7,8 +7,9 @@ pressures.png       applied and commanded pressure of every input, with the boun
 wrench.png          estimated against applied tip force
 timing.png          achieved rate of every topic; real-time factor and missed periods over time
 
-Long series are thinned to at most MAX_POINTS points per line (every k-th sample), which keeps a
-100 s, 500 Hz run well under a second of plotting.
+Long series are decimated to the figure's pixel resolution: per pixel column of consecutive samples
+the smallest and the largest of every value are kept, so peaks and steps look as they
+would with every sample drawn, and a 100 s, 500 Hz run draws a few thousand points per figure.
 """
 
 from __future__ import annotations
@@ -22,13 +23,24 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from flop_ros.bags.analyze import Run
 
-MAX_POINTS = 1500
 DPI = 90
+PIXELS = int(0.87 * 8 * DPI)  # width of the widest axes [px] (8 in figures, 87 % of it inside the margins)
 
 
-def _thin(*arrays: NDArray[Any]) -> list[NDArray[Any]]:
-    step = max(1, len(arrays[0]) // MAX_POINTS)
-    return [a[::step] for a in arrays]
+def _thin(t: NDArray[Any], *values: NDArray[Any]) -> list[NDArray[Any]]:
+    """The samples of (t, values) a line PIXELS wide needs: per bin (pixel column), each column's min and max."""
+    n = len(t)
+    k = n // PIXELS
+    if k < 3:
+        return [t, *values]
+    m = PIXELS * k
+    base = np.arange(0, m, k)
+    keep = [base[:1], np.arange(m, n)]
+    for v in values:
+        bins = v[:m].reshape(PIXELS, k, -1)
+        keep += [(bins.argmin(axis=1) + base[:, None]).ravel(), (bins.argmax(axis=1) + base[:, None]).ravel()]
+    idx = np.unique(np.concatenate(keep))
+    return [t[idx], *(v[idx] for v in values)]
 
 
 def write_plots(run: Run, metrics: dict[str, Any], out: Path) -> list[Path]:
@@ -37,8 +49,9 @@ def write_plots(run: Run, metrics: dict[str, Any], out: Path) -> list[Path]:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     # fixed margins instead of a layout engine: tight or constrained layout doubles the drawing time
+    # a fixed title height: matplotlib otherwise measures every tick label to place each title
     plt.rcParams.update({'figure.subplot.left': 0.1, 'figure.subplot.right': 0.97, 'figure.subplot.bottom': 0.13,
-                         'figure.subplot.top': 0.93, 'figure.subplot.hspace': 0.3})
+                         'figure.subplot.top': 0.93, 'figure.subplot.hspace': 0.3, 'axes.titley': 1.0})
 
     written: list[Path] = []
 
@@ -50,17 +63,17 @@ def write_plots(run: Run, metrics: dict[str, Any], out: Path) -> list[Path]:
 
     num, t0 = run.numeric, run.t0
     if 'tip_pose' in num and len(num['tip_pose'].log_time):
-        t_tip, tip = _thin(run.sim_time('tip_pose') - t0, num['tip_pose'].values[:, :3] * 1e3)
+        t_tip, tip = run.sim_time('tip_pose') - t0, num['tip_pose'].values[:, :3] * 1e3
         has_sp = 'tip_setpoint' in num and len(num['tip_setpoint'].log_time) > 0
         if has_sp:
-            t_sp, sp = _thin(run.sim_time('tip_setpoint') - t0, num['tip_setpoint'].values * 1e3)
+            t_sp, sp = run.sim_time('tip_setpoint') - t0, num['tip_setpoint'].values * 1e3
         # x and y share one axes (the tracked directions), z (near the length) has its own
         fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, gridspec_kw={'height_ratios': [2, 1]})
         for ax, components in zip(axes, ((0, 1), (2,)), strict=True):
             for i in components:
-                line, = ax.plot(t_tip, tip[:, i], lw=1.0, label=f'tip {"xyz"[i]}')
+                line, = ax.plot(*_thin(t_tip, tip[:, i]), lw=1.0, label=f'tip {"xyz"[i]}')
                 if has_sp:
-                    ax.step(t_sp, sp[:, i], where='post', lw=1.0, ls='--', color=line.get_color(),
+                    ax.step(*_thin(t_sp, sp[:, i]), where='post', lw=1.0, ls='--', color=line.get_color(),
                             label=f'setpoint {"xyz"[i]}')
             ax.grid(alpha=0.3)
             ax.legend(loc='upper right', fontsize=7, ncol=2)
@@ -71,14 +84,16 @@ def write_plots(run: Run, metrics: dict[str, Any], out: Path) -> list[Path]:
         save(fig, 'tracking_time.png')
 
         fig, ax = plt.subplots(figsize=(6, 6))
-        ax.plot(tip[:, 0], tip[:, 1], lw=1.0, label='tip')
+        path = _thin(np.arange(len(tip)), tip[:, :2])[1]
+        ax.plot(path[:, 0], path[:, 1], lw=1.0, label='tip')
         if has_sp:
-            ax.plot(sp[:, 0], sp[:, 1], ls='--', lw=1.0, label='setpoint')
+            path = _thin(np.arange(len(sp)), sp[:, :2])[1]
+            ax.plot(path[:, 0], path[:, 1], ls='--', lw=1.0, label='setpoint')
         ax.set_xlabel('x [mm]')
         ax.set_ylabel('y [mm]')
         ax.set_aspect('equal', adjustable='datalim')
         ax.grid(alpha=0.3)
-        ax.legend()
+        ax.legend(loc='upper right')
         ax.set_title('task space (flop_base, x-y)')
         save(fig, 'task_space.png')
 
@@ -87,10 +102,11 @@ def write_plots(run: Run, metrics: dict[str, Any], out: Path) -> list[Path]:
             t_all = run.sim_time('tip_pose')
             target, valid = held(run.sim_time('tip_setpoint'), num['tip_setpoint'].values, t_all)
             err = (num['tip_pose'].values[:, :3] - target)[valid] * 1e3
-            t_err, xy, xyz = _thin(t_all[valid] - t0, np.hypot(err[:, 0], err[:, 1]), np.linalg.norm(err, axis=1))
+            t_err = t_all[valid] - t0
+            xy, xyz = np.hypot(err[:, 0], err[:, 1]), np.linalg.norm(err, axis=1)
             fig, ax = plt.subplots(figsize=(8, 3.5))
-            ax.plot(t_err, xy, lw=1.0, label='x-y')
-            ax.plot(t_err, xyz, lw=0.8, alpha=0.7, label='3D')
+            ax.plot(*_thin(t_err, xy), lw=1.0, label='x-y')
+            ax.plot(*_thin(t_err, xyz), lw=0.8, alpha=0.7, label='3D')
             rms = ((metrics.get('tracking') or {}).get('xy_m') or {}).get('rms')
             if rms is not None:
                 ax.axhline(rms * 1e3, color='k', lw=0.8, ls=':', label=f'x-y rms {rms * 1e3:.3g} mm')
@@ -105,10 +121,10 @@ def write_plots(run: Run, metrics: dict[str, Any], out: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(8, 4))
         colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
         for role, style in zip(pressure_roles, ('-', '--'), strict=False):
-            t_p, p = _thin(run.sim_time(role) - t0, num[role].values * 1e-3)
+            t_p, p = run.sim_time(role) - t0, num[role].values * 1e-3
             for i in range(p.shape[1]):
                 label = f'{"applied" if role == "applied_pressure" else "command"} m{i // 3}_p{i % 3 + 1}'
-                ax.plot(t_p, p[:, i], ls=style, lw=1.0, color=colors[i % len(colors)], label=label)
+                ax.plot(*_thin(t_p, p[:, i]), ls=style, lw=1.0, color=colors[i % len(colors)], label=label)
         ax.axhline(0.0, color='k', lw=0.8)
         bound = (metrics.get('pressure') or {}).get('pressure_max_pa')
         if bound is not None:
@@ -128,9 +144,10 @@ def write_plots(run: Run, metrics: dict[str, Any], out: Path) -> list[Path]:
             style, width = ('--', 0.8) if w_role == 'estimated_wrench' else ('-', 1.5)
             if w_role not in num or not len(num[w_role].log_time):
                 continue
-            t_w, w = _thin(run.sim_time(w_role) - t0, num[w_role].values)
+            t_w, w = run.sim_time(w_role) - t0, num[w_role].values
             for i in range(3):
-                ax.plot(t_w, w[:, i], ls=style, lw=width, color=colors[i], label=f'{w_role.split("_")[0]} F{"xyz"[i]}')
+                ax.plot(*_thin(t_w, w[:, i]), ls=style, lw=width, color=colors[i],
+                        label=f'{w_role.split("_")[0]} F{"xyz"[i]}')
         ax.set_ylabel('tip force [N]')
         ax.set_xlabel('sim time [s]')
         ax.grid(alpha=0.3)
