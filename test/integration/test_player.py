@@ -83,3 +83,28 @@ def test_remap_entries_are_from_to_pairs_and_malformed_ones_are_refused():
         '/pressure_command': '/replayed/pressure', '/state': 'other_state'}
     with pytest.raises(ConfigError, match='from:=to'):
         parse_remaps(['/pressure_command=/replayed'])
+
+
+def test_player_loops_over_the_chosen_topics_only(ros, launcher, tmp_path):
+    bag = tmp_path / 'sample'
+    n = 20
+    written = write_sample_bag(bag, n=n, period_ns=5_000_000)
+    node = ros.node('player_loop_listener')
+    poses = TimedRawCollector(node, PoseStamped, '/tip_pose')
+    player = launcher.start('flop_player', {'bag': str(bag), 'loop': True, 'topics': ['/tip_pose']})
+    wait_for(lambda: len(poses) >= 3 * n, 30.0, 'three passes over the bag')
+    assert player.running()  # looping: it does not finish by itself
+    assert node.get_publishers_info_by_topic('/pressure_command') == []  # filtered out: not even advertised
+    assert player.stop() == 0, player.log_path.read_text()
+    assert [d for _, d in poses.items[:3 * n]] == 3 * written['/tip_pose']
+
+
+def test_player_refuses_topics_the_bag_does_not_hold(launcher, tmp_path):
+    bag = tmp_path / 'sample'
+    write_sample_bag(bag, n=10)
+    player = launcher.start('flop_player', {'bag': str(bag), 'topics': ['/tip_pose', '/no_such_topic']})
+    wait_for(lambda: not player.running(), 30.0, 'the player to refuse')
+    code, output = player.stop(), player.log_path.read_text()
+    errors = [line for line in output.splitlines() if '[ERROR]' in line]
+    assert code != 0 and 'Traceback' not in output, output
+    assert len(errors) == 1 and '/no_such_topic' in errors[0] and '/tip_pose' not in errors[0], output
