@@ -167,6 +167,8 @@ def extract(run: Run, *, min_rest: float = 0.5, rest_window: float = 0.3, rest_s
     t_p, p = run.sim_time(p_role), run.numeric[p_role].values
     if w_role is not None:
         t_w, w = run.sim_time(w_role), run.numeric[w_role].values
+        if w_role == 'applied_wrench' and len(t_w) >= 2:  # the driver's echo: the load of the period ending there
+            t_w = np.concatenate([[2 * t_w[0] - t_w[1]], t_w[:-1]])
         t_input = np.union1d(t_p, t_w)
         wrench = held(t_w, w, t_input)[0]
     else:
@@ -264,7 +266,8 @@ class Model:
         t_end = float(seg.t_tip[-1]) if len(seg.t_tip) else seg.t_start
         n_steps = math.ceil((t_end - seg.t_start) / dt - 1e-9)
         grid: Array = seg.t_start + dt * np.arange(n_steps + 1, dtype=np.float64)
-        p_held = np.column_stack([np.interp(grid, seg.t_input, seg.pressures[:, j])
+        # step k uses the pressure at its end, as the driver does (actuator lag, then the dynamics)
+        p_held = np.column_stack([np.interp(grid + dt, seg.t_input, seg.pressures[:, j])
                                   for j in range(seg.pressures.shape[1])])
         w_held = held(seg.t_input, seg.wrench, grid)[0]
         if seg.q0 is not None and seg.q0.shape == (dyn.system.n_q,):

@@ -295,20 +295,22 @@ def simulate_run(modules: Sequence[Any], duration: float, pressure: Profile, tip
     applied_out, command_out = np.empty((n_periods, n_in)), np.empty((n_periods, n_in))
     wrench = np.zeros((n_periods, 6))
     bones: list[Array] = []
+    force = np.asarray(force_of(0.0), dtype=float).reshape(3)
     for k in range(n_periods):
         t = float(t_pub[k])
         command = np.asarray(pressure(t), dtype=float).reshape(n_in)
-        force = np.asarray(force_of(t), dtype=float).reshape(3)
         tip[k, :3], tip[k, 3:] = dyn.tip_position, dyn.tip_orientation
         state[k, :n_q], state[k, n_q:] = dyn.q, dyn.v
+        # as stiff_flop_driver publishes: the applied pressure of the last step, the load of the period that ends here
         applied_out[k], command_out[k], wrench[k, :3] = applied, command, force
+        force = np.asarray(force_of(t), dtype=float).reshape(3)
         if visual_every and k % visual_every == 0:
             bones.append(dyn.backbone(20).ravel())
         if k == n_periods - 1:
             break
-        for _ in range(per_period):
-            dyn.step(cfg.dt, applied, force)
+        for _ in range(per_period):  # the driver's step: actuator lag first, then the dynamics
             applied = command + lag * (applied - command)
+            dyn.step(cfg.dt, applied, force)
         if dyn.status == 'failed':
             raise DynamicsError(dyn.message)
     rng = np.random.default_rng(cfg.seed)
