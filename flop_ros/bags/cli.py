@@ -9,6 +9,7 @@ A bag that cannot be read gives one line on stderr and exit code 1, never a trac
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from flop_ros.bags.errors import BagError
@@ -28,9 +29,12 @@ def main(argv: list[str] | None = None) -> int:
             print(bag_info(args.bag))
         else:
             print(repair_bag(args.bag).describe())
+        sys.stdout.flush()
     except BagError as exc:
         print(f'flop_bag {args.command}: error: {exc}', file=sys.stderr)
         return 1
+    except BrokenPipeError:  # `flop_bag info BAG | head`: the reader left; stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 
