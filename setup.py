@@ -37,7 +37,7 @@ setup(
     ],
     python_requires='>=3.10',
     install_requires=['numpy>=1.26,<2.5', 'scipy>=1.11,<1.18', 'numba>=0.60,<0.69', 'matplotlib>=3.8',
-                      'rosbags>=0.11,<0.12', 'mcap>=1.6,<2', 'zstandard>=0.22',
+                      'rosbags>=0.11,<0.12', 'mcap>=1.6,<2', 'zstandard>=0.22', 'lz4>=4',
                       'PyYAML>=6'],
     extras_require={
         'ros': ROS_WHEELS,

@@ -20,7 +20,8 @@ COLCON_VENV = REPO / '.venv' / 'colcon'
 #: rosdep keys of the Python libraries the package imports at run time
 PYTHON_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'numba': 'python3-numba',
                'matplotlib': 'python3-matplotlib', 'yaml': 'python3-yaml', 'psutil': 'python3-psutil',
-               'mcap': 'python3-mcap', 'rosbags': 'python3-rosbags', 'zstandard': 'python3-zstandard'}
+               'mcap': 'python3-mcap', 'rosbags': 'python3-rosbags', 'zstandard': 'python3-zstandard',
+               'lz4': 'python3-lz4'}
 OWN = {'flop_ros', 'msg_bridges'}
 
 
