@@ -8,8 +8,9 @@
 - Work per control period, in-process: a StiffFlopDriver with its timers stopped and a matched
   subscriber on every output, its step, its `_publish_period` (state, tip_pose with the tip
   orientation, applied_pressure, applied_wrench) and `_publish_visuals` (backbone, markers) called
-  directly (medians), and what they add up to at the default rates in cores (target: well under
-  DRIVER_CORES_TARGET; the executor's own overhead comes on top, see the process CPU below).
+  directly (medians of the calling thread's CPU time per call), and what they add up to at the
+  default rates in cores (target: well under DRIVER_CORES_TARGET; the executor's own overhead and
+  the DDS threads come on top, see the process CPU below).
 - The node: the real console script in a fresh process, real time, at its default rate (250 Hz) and
   at 1 kHz, WINDOW seconds each, observed by this process over tip_pose: achieved rate (received
   messages / wall time; target within 1 %), period jitter |interval - 1/rate| of the receive times
@@ -77,14 +78,15 @@ def model_forms() -> None:
 
 
 def _median_us(call: Callable[[], object], n: int, repeats: int = 5) -> float:
+    """Median over repeats of the mean CPU time [us] of this thread per call (not inflated by preemption)."""
     for _ in range(20):
         call()
     runs = []
     for _ in range(repeats):
-        t0 = time.perf_counter_ns()
+        t0 = time.thread_time_ns()
         for _ in range(n):
             call()
-        runs.append((time.perf_counter_ns() - t0) / n * 1e-3)
+        runs.append((time.thread_time_ns() - t0) / n * 1e-3)
     return sorted(runs)[repeats // 2]
 
 
