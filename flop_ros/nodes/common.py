@@ -6,6 +6,8 @@
   `/**:`), so the driver integrates, and the controller, observer and static solver invert, one form.
 - `Health`: counters of rejected inputs and throttled warnings, for the diagnostics.
 - `RollingStats`: percentiles of the last N samples (step times, latencies).
+- `quiet_publisher_events()`: publisher event callbacks without rclpy's default handlers (each is a
+  waitable the executor adds to its wait set on every wake-up), for fast publishers.
 - `SerializedMessage`: a message kept as CDR bytes whose numbers and stamps are rewritten in place, so
   a fast publisher skips rclpy's field-by-field conversion (`publisher.publish(serialized.data)`).
 - `run_node(factory, args)`: the main() of every node (own SIGINT/SIGTERM handling, one
@@ -29,6 +31,7 @@ from typing import Any, Protocol
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -419,6 +422,17 @@ class RollingStats:
 
 
 # --- publishing without rclpy's message conversion -------------------------------------------------
+
+def quiet_publisher_events() -> PublisherEventCallbacks:
+    """Event callbacks for `create_publisher(..., event_callbacks=...)` that register no event handler.
+
+    By default rclpy gives every publisher two handlers (incompatible QoS, incompatible type) that only
+    log a warning; each is a waitable that the SingleThreadedExecutor re-adds to its wait set on every
+    wake-up (the driver's 8 publishers: 16 of its ~24). The subscribing side still warns about an
+    incompatible QoS (its own default handlers).
+    """
+    return PublisherEventCallbacks(use_default_callbacks=False)
+
 
 class SerializedMessage:
     """A message kept as serialized (CDR) bytes whose float64 fields and stamp are rewritten in place.

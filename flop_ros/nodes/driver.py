@@ -61,6 +61,7 @@ from flop_ros.nodes.common import (
     SerializedMessage,
     declare_model_parameters,
     declare_parameters,
+    quiet_publisher_events,
     run_node,
 )
 from msg_bridges import (
@@ -252,15 +253,18 @@ class StiffFlopDriver(LifecycleNode):
                                    radius=self.model_config.module.outer_radius)
         self.raw_markers = SerializedMessage(markers, fill_backbone_markers, (blank,), visual_header.stamp)
 
-        pub = self.create_lifecycle_publisher
-        self.pub_pose = pub(PoseStamped, 'tip_pose', PUBLISHER_DEPTH)
-        self.pub_state = pub(JointState, 'state', PUBLISHER_DEPTH)
-        self.pub_pressure = pub(Float64MultiArray, 'applied_pressure', PUBLISHER_DEPTH)
-        self.pub_wrench = pub(WrenchStamped, 'applied_wrench', PUBLISHER_DEPTH)
-        self.pub_backbone = pub(Path, 'backbone', PUBLISHER_DEPTH)
-        self.pub_markers = pub(MarkerArray, 'markers', PUBLISHER_DEPTH)
-        self.pub_diagnostics = pub(DiagnosticArray, 'diagnostics', PUBLISHER_DEPTH)
-        self.pub_clock = pub(ClockMsg, '/clock', PUBLISHER_DEPTH) if self.p['publish_clock'] else None
+        def pub(msg_type: Any, topic: str) -> Any:
+            return self.create_lifecycle_publisher(msg_type, topic, PUBLISHER_DEPTH,
+                                                   event_callbacks=quiet_publisher_events())
+
+        self.pub_pose = pub(PoseStamped, 'tip_pose')
+        self.pub_state = pub(JointState, 'state')
+        self.pub_pressure = pub(Float64MultiArray, 'applied_pressure')
+        self.pub_wrench = pub(WrenchStamped, 'applied_wrench')
+        self.pub_backbone = pub(Path, 'backbone')
+        self.pub_markers = pub(MarkerArray, 'markers')
+        self.pub_diagnostics = pub(DiagnosticArray, 'diagnostics')
+        self.pub_clock = pub(ClockMsg, '/clock') if self.p['publish_clock'] else None
         self.awaiting_ns = self.sim_time_ns
         self._own_subscriptions = [
             self.create_subscription(Float64MultiArray, 'pressure_command', self.command_callback, DEPTH),
