@@ -53,7 +53,7 @@ class TopicData:
         log_ns: receive (log) time of each message [ns].
         sizes: CDR payload size of each message [bytes] (0 for a topic whose payloads were not kept).
         data: the payloads, back to back.
-        publish_ns: publish time of each message [ns].
+        publish_ns: publish time of each message [ns] (scans with `publish_times` only).
         schema: the channel's schema (encoding, definition text), e.g. ('ros2msg', b'...').
         metadata: the channel's metadata (rosbag2: offered_qos_profiles, topic_type_hash).
     """
@@ -180,13 +180,14 @@ def _metadata_files(meta: Path) -> list[str]:
 
 
 def scan_bag(path: Path | str, wanted: Callable[[str, str], bool] | None = None,
-             progress: Callable[[int, int], None] | None = None) -> BagScan:
+             progress: Callable[[int, int], None] | None = None, *, publish_times: bool = False) -> BagScan:
     """Read every message record of a bag into per-topic payload lists.
 
     Args:
         path: a rosbag2 directory or an .mcap file.
         wanted: (topic, msgtype) -> keep its payloads; others are only counted (sizes 0).
         progress: called as progress(bytes_done, bytes_total) after each chunk.
+        publish_times: also keep every message's publish time (TopicData.publish_ns).
 
     Returns:
         The scan; a truncated or corrupt file ends it early with a warning, not an exception.
@@ -204,7 +205,7 @@ def scan_bag(path: Path | str, wanted: Callable[[str, str], bool] | None = None,
             if not scan.warnings:
                 scan.warnings.append(f'{file.name}: not an MCAP file (bad magic bytes)')
             continue
-        walker = _Walker(scan, wanted or (lambda topic, msgtype: True))
+        walker = _Walker(scan, wanted or (lambda topic, msgtype: True), publish_times)
         before = scan.message_count
         try:
             walker.walk(data, len(MAGIC), len(data), top_level=True, done_before=done, progress=progress)
@@ -276,9 +277,10 @@ class _CorruptError(Exception):
 class _Walker:
     """One pass over the records of one file (chunks recursed into)."""
 
-    def __init__(self, scan: BagScan, wanted: Callable[[str, str], bool]) -> None:
+    def __init__(self, scan: BagScan, wanted: Callable[[str, str], bool], publish_times: bool) -> None:
         self.scan = scan
         self.wanted = wanted
+        self.publish_times = publish_times
         self.schemas: dict[int, tuple[str, str, bytes]] = {}  # id -> (name, encoding, definition)
         self.channels: dict[int, tuple[TopicData, bool]] = {}
 
@@ -286,6 +288,7 @@ class _Walker:
              progress: Callable[[int, int], None] | None = None, log_range: tuple[int, int] = (0, 2**63 - 1)) -> None:
         # the hot loop: one unpack reads a record header plus, for a message, its channel and log time
         head, record, channels = _HEAD.unpack_from, _RECORD.unpack_from, self.channels
+        publish_times = self.publish_times
         log_lo, log_hi = log_range
         view = memoryview(buf)
         while pos < end:
@@ -306,7 +309,8 @@ class _Walker:
                     raise _CorruptError(f'bad message record (channel {channel_id}, {length} bytes) at byte {body - 9}')
                 topic = entry[0]
                 topic.log_ns.append(log_ns)
-                topic.publish_ns.append(publish_ns)
+                if publish_times:
+                    topic.publish_ns.append(publish_ns)
                 if entry[1]:
                     topic.data += view[body + 22:pos]
                     topic.sizes.append(pos - body - 22)
@@ -385,7 +389,8 @@ class _Walker:
             topic, keep = self.channels[cid]
             mine = channel == cid
             topic.log_ns.extend(log[mine].tolist())
-            topic.publish_ns.extend(fields['publish_time'][mine].tolist())
+            if self.publish_times:
+                topic.publish_ns.extend(fields['publish_time'][mine].tolist())
             if not keep:
                 topic.sizes.extend([0] * int(mine.sum()))
                 continue
@@ -535,6 +540,38 @@ def _typestore() -> Any:
     return get_typestore(Stores.ROS2_JAZZY)
 
 
+def _store_for(topic: TopicData) -> Any:
+    """A typestore for the topic's type: its own (ros2msg) schema from the bag, else rosbags' Jazzy store.
+
+    The bag's definitions are a few types, parsed in milliseconds; the Jazzy store imports and builds
+    every ROS 2 type, which costs a fresh `flop_analyze` a third of a second.
+    """
+    encoding, definition = topic.schema
+    if encoding != 'ros2msg' or not definition:
+        return _typestore()
+    return _store_from_definition(topic.msgtype, definition) or _typestore()
+
+
+@functools.lru_cache(maxsize=64)
+def _store_from_definition(msgtype: str, definition: bytes) -> Any:
+    """The typestore of `msgtype` as rosbag2 defines it (main text, `MSG: pkg/Type` sections); None if unparsable."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    try:
+        main, *sections = definition.decode('utf-8').split('=' * 80 + '\n')
+        types = dict(get_types_from_msg(main, msgtype))
+        for section in sections:
+            head, _, text = section.partition('\n')
+            name = head.removeprefix('MSG:').strip()
+            if '/msg/' not in name:
+                name = name.replace('/', '/msg/', 1)
+            types.update(get_types_from_msg(text, name))
+        store = get_typestore(Stores.EMPTY)
+        store.register(types)
+    except Exception:  # an unusual or damaged definition: rosbags' own Jazzy types instead
+        return None
+    return store
+
+
 def decode_numeric(topic: TopicData, typestore: Any | None = None) -> Numeric:
     """Stamp and float64 tail of every message of a topic whose type is in NUMERIC_LAYOUTS.
 
@@ -544,7 +581,7 @@ def decode_numeric(topic: TopicData, typestore: Any | None = None) -> Numeric:
     if topic.msgtype not in NUMERIC_LAYOUTS:
         msg = f'`topic` {topic.topic}: type {topic.msgtype!r} has no numeric layout'
         raise ValueError(msg)
-    store = typestore or _typestore()
+    store = typestore or _store_for(topic)
     stamped, values_of = NUMERIC_LAYOUTS[topic.msgtype]
     n = len(topic.sizes)
     width = _width(topic, store, values_of)
@@ -620,7 +657,7 @@ def decode_messages(topic: TopicData, typestore: Any | None = None, indices: Ite
     Returns:
         (log time [s], or with `with_index` the message's index; the message) per readable message.
     """
-    store = typestore or _typestore()
+    store = typestore or _store_for(topic)
     out = []
     for i in range(len(topic.sizes)) if indices is None else indices:
         try:

@@ -79,7 +79,7 @@ def repair_bag(bag: str | Path) -> RepairReport:
 def _readable_prefix(source: Path) -> BagScan:
     """Every message of the complete chunks of `source`; BagError when there is none."""
     try:
-        return scan_bag(source)
+        return scan_bag(source, publish_times=True)
     except BagError:
         if source.read_bytes()[:len(MAGIC)] != MAGIC:
             raise BagError(f'{source} is not an MCAP file (bad magic bytes)') from None

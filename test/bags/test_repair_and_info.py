@@ -3,12 +3,15 @@ import subprocess
 import sys
 
 import pytest
+from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 
 from flop_ros.bags import BagError, BagWriter, iter_messages, open_bag, repair_bag
 from flop_ros.bags.cli import main as flop_bag
 from flop_ros.bags.info import bag_info
 from test.bags.bag_samples import POSE, T0_NS, corrupt_a_chunk, pose_bytes, write_sample_bag
+
+PUBLISH_LEAD_NS = 700  # publish times differ from the receive (log) times, as in any real recording
 
 
 def killed_recording(tmp_path, closed_chunks=3, per_chunk=20, open_messages=7):
@@ -18,7 +21,7 @@ def killed_recording(tmp_path, closed_chunks=3, per_chunk=20, open_messages=7):
     i = 0
     for _ in range(closed_chunks):
         for _ in range(per_chunk):
-            writer.write(topic, T0_NS + i * 1000, pose_bytes(i))
+            writer.write(topic, T0_NS + i * 1000, pose_bytes(i), publish_time_ns=T0_NS + i * 1000 - PUBLISH_LEAD_NS)
             i += 1
         writer.flush()
     for _ in range(open_messages):
@@ -41,6 +44,9 @@ def test_repair_turns_a_killed_recording_into_a_normal_bag(tmp_path, capsys):
     with Reader(bag) as reader:
         data = [bytes(raw) for _, _, raw in reader.messages()]
     assert data == [pose_bytes(i) for i in range(kept)]
+    with next(bag.glob('*.mcap')).open('rb') as stream:
+        times = [(m.log_time, m.publish_time) for _, _, m in make_reader(stream).iter_messages()]
+    assert times == [(T0_NS + i * 1000, T0_NS + i * 1000 - PUBLISH_LEAD_NS) for i in range(kept)]
     assert open_bag(bag).message_count == kept
     assert repair_bag(bag).repaired is False  # an intact bag is left alone
 
