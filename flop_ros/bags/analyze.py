@@ -61,6 +61,7 @@ DRIVER_KEYS = ('sim_time', 'realtime_factor', 'realtime_factor_target', 'steps',
                'rejected_commands', 'rejected_wrenches', 'stale_commands', 'dropped_steps', 'step_time_us_p50',
                'step_time_us_p99', 'tick_time_us_p50', 'tick_time_us_p99', 'pressure_max')
 DRIVER_PRESSURE_MAX = 150e3  # [Pa] stiff_flop_driver's default `pressure_max`, the bound when the bag does not say
+SIM_LOG_TIME_LIMIT_NS = 10**18  # [ns] receive times before 2001-09-09 are not wall-clock times
 SETPOINT_JUMP = 2e-3  # [m] a setpoint change larger than this starts a settling interval
 
 
@@ -309,6 +310,10 @@ def _number(text: str | None) -> float | None:
 def timing_metrics(run: Run) -> dict[str, Any]:
     """Real-time factor (sim s per log s), its source, and the driver's last diagnostics."""
     out: dict[str, Any] = {'realtime_factor': None, 'realtime_factor_source': None}
+    log0 = min((t.log_ns[0] for t in run.scan.topics.values() if t.log_ns), default=0)
+    if log0 < SIM_LOG_TIME_LIMIT_NS:  # a recorder with use_sim_time: receive times are sim time too
+        out['realtime_factor_source'] = 'none: the log times are sim time (recorder with use_sim_time)'
+        return _driver_timing(run, out)
     for role in ('clock', 'tip_pose'):
         num = run.numeric.get(role)
         if num is not None and len(num.log_time) >= 2 and (num.stamp != 0.0).any():
@@ -317,6 +322,11 @@ def timing_metrics(run: Run) -> dict[str, Any]:
                 out['realtime_factor'] = float(num.stamp[-1] - num.stamp[0]) / span
                 out['realtime_factor_source'] = run.topics[role].topic
                 break
+    return _driver_timing(run, out)
+
+
+def _driver_timing(run: Run, out: dict[str, Any]) -> dict[str, Any]:
+    """`out` with the driver's last diagnostics added."""
     last = run.driver[-1][1] if run.driver else {}
     out['driver_status'] = last.get('status')
     out['driver'] = {key: _number(last.get(key)) for key in DRIVER_KEYS if key in last}
@@ -389,7 +399,9 @@ def metrics_table(m: dict[str, Any]) -> str:
               f'{_fmt(we.get("force_lateral_rms_n"))} / {_fmt(we.get("force_axial_rms_n"))}')]
     tm = m['timing']
     target = tm['driver'].get('realtime_factor_target')
-    rows += [('real-time factor', f'{_fmt(tm["realtime_factor"])} (from {tm["realtime_factor_source"] or "n/a"})'
+    source = tm['realtime_factor_source'] or 'none'
+    rows += [('real-time factor', f'{_fmt(tm["realtime_factor"])} ' + (f'({source})' if source.startswith('none')
+                                                                       else f'(from {source})')
               + (f', target {_fmt(target)}' if target is not None else '')),
              ('missed periods', _fmt(tm.get('missed_periods'), digits=9)),
              ('rejected commands', _fmt(tm.get('rejected_commands'), digits=9)),

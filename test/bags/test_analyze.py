@@ -196,3 +196,9 @@ def test_indexed_and_record_by_record_scans_agree(big_bag_original: Path, monkey
     for name, topic in indexed.topics.items():
         other = walked.topics[name]
         assert (topic.log_ns, topic.sizes, topic.data) == (other.log_ns, other.sizes, other.data), name
+
+
+def test_a_bag_logged_in_sim_time_has_no_real_time_factor(tmp_path: Path) -> None:
+    bag = write_suite_bag(tmp_path / 'sim_logged', known_recording(1.0), start_ns=0)
+    timing = analyze.analyze(analyze.load_run(bag))['timing']
+    assert timing['realtime_factor'] is None and 'use_sim_time' in timing['realtime_factor_source']
