@@ -23,6 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from flop_ros.model import STATIC_METHODS, Manipulator, ModuleParams, RitzDynamics, _cache
+from flop_ros.model.control import compile_control_kernels
 
 
 def _robot() -> Manipulator:
@@ -54,11 +55,17 @@ def statics() -> None:
         robot.solve_static([30e3, 0.0, 0.0], method=method)  # type: ignore[arg-type]
 
 
+def control() -> None:
+    """TipController and ForceObserver ticks on both forms (the controller and observer nodes)."""
+    compile_control_kernels(((1, 3, False), (1, 3, True)))
+
+
 #: (name, what it compiles); add an entry for every new compiled component
 WARMUPS: dict[str, Callable[[], None]] = {
     'positions_only_dynamics': positions_only_dynamics,
     'sheared_dynamics': sheared_dynamics,
     'statics': statics,
+    'control': control,
 }
 
 
