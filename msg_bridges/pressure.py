@@ -4,6 +4,9 @@ Layout: `data` = flattened gauge pressures `[m0_p1, m0_p2, m0_p3, m1_p1, ...]` [
 Lockstep tag (NODES_CONTRACT.md): a command that answers the `state` stamped t carries one
 `layout.dim` entry whose label is `lockstep:<t in integer ns>`; a command without it is an ordinary
 command. The tag rides in the standard layout field, so any Float64MultiArray tool still reads `data`.
+`applied_pressure` carries the same tag with the stamp of the control period whose pressures it holds
+(in every timing mode), so a reader pairs it with that period's `tip_pose`/`state` by stamp
+(`applied_pressure_stamp`).
 """
 
 from __future__ import annotations
@@ -48,9 +51,14 @@ def pressure_msg(pressures: Sequence[float] | Array, lockstep_ns: int | None = N
     return msg
 
 
-def fill_pressure_msg(msg: Float64MultiArray, pressures: Array) -> None:
-    """Overwrite `data` of a pre-allocated message with float64 pressures (one buffer copy)."""
+def fill_pressure_msg(msg: Float64MultiArray, pressures: Array, lockstep_ns: int | None = None) -> None:
+    """Overwrite `data` of a pre-allocated message with float64 pressures (one buffer copy).
+
+    With lockstep_ns, also rewrite the tag of a message built tagged (pressure_msg(..., lockstep_ns)).
+    """
     msg.data = array.array('d', pressures.tobytes())
+    if lockstep_ns is not None:
+        msg.layout.dim[0].label = lockstep_label(lockstep_ns)
 
 
 def lockstep_label(t_ns: int) -> str:
@@ -78,3 +86,16 @@ def lockstep_stamp(msg: Float64MultiArray) -> int | None:
     except ValueError:
         msg_text = f"lockstep label '{dims[0].label}' does not end in integer nanoseconds"
         raise BridgeError(msg_text) from None
+
+
+def applied_pressure_stamp(msg: Float64MultiArray) -> int:
+    """The stamp [ns] of the control period an `applied_pressure` message belongs to.
+
+    Raises:
+        BridgeError: the message carries no tag (it does not come from this suite's driver) or a bad one.
+    """
+    t_ns = lockstep_stamp(msg)
+    if t_ns is None:
+        text = 'applied_pressure without a period stamp (layout.dim[0].label "lockstep:<ns>")'
+        raise BridgeError(text)
+    return t_ns

@@ -2,9 +2,10 @@
 
 It integrates the suite's model (`ModelConfig.dynamics()`) at `dt` behind a first-order pressure lag
 and publishes what a real arm's drivers would: `tip_pose`, `state`, `applied_pressure`,
-`applied_wrench` every control period (1/`rate_hz`), `backbone` and `markers` at `visual_rate_hz`,
-`diagnostics` at 1 Hz (wall clock), and `/clock` when it owns time. Outputs are kept serialized and
-refilled in place (common.SerializedMessage: the bytes rclpy would send, without its per-field
+`applied_wrench` every control period (1/`rate_hz`; applied_pressure is tagged with its period's
+stamp, read by msg_bridges.applied_pressure_stamp), `backbone` and `markers` at `visual_rate_hz`,
+`diagnostics` at 1 Hz (wall clock), and `/clock` when it owns time. Outputs other than applied_pressure
+are kept serialized and refilled in place (common.SerializedMessage: the bytes rclpy would send, without its per-field
 conversion); tip_pose and the visuals are computed only while someone subscribes to them.
 
 Time (one integer step counter k, sim time k dt; stamps are exact nanoseconds):
@@ -25,6 +26,15 @@ Time (one integer step counter k, sim time k dt; stamps are exact nanoseconds):
   command arrives the driver re-publishes period 0 every lockstep_timeout without advancing (so a
   controller that is still discovering the topics misses nothing and runs stay bit-identical).
 
+Tip loads (`external_wrench`) apply by their header stamp, in the driver's time base (sim time with
+publish_clock, the system clock in real time): a wrench stamped t takes effect from the first control
+period that starts at or after t (a stamp already past applies from the next period), and stamp 0
+means at once. Stamped wrenches wait in a queue of at most WRENCH_QUEUE entries, in stamp order; one
+that does not fit, or is stamped more than WRENCH_HORIZON ahead of the driver's time, is rejected.
+So a load step sent ahead of its time lands on the same period in every lockstep run; in lockstep a
+wrench that arrives after its period started is counted in `late_wrenches` (it lands one period or
+more later, depending on arrival order).
+
 Inputs are validated at the edge (msg_bridges): a command with NaN/inf, the wrong length or a pressure
 outside [0, pressure_max] is rejected, not clamped; a wrench with NaN/inf, in a frame other than
 base_frame (an empty frame means base_frame) or above force_max/torque_max is rejected. Each is counted
@@ -35,6 +45,7 @@ and state stop (nothing wrong is published as an answer) until `~/reset`.
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from typing import Any
@@ -82,6 +93,7 @@ from msg_bridges import (
     pressure_msg,
     pressures_from_msg,
     set_stamp,
+    stamp_ns,
     wrench_from_msg,
     wrench_msg,
 )
@@ -92,6 +104,8 @@ MAX_CATCH_UP = 0.1  # [s] of backlog a real-time tick still steps through; more 
 MAX_PERIODS_PER_TICK = 10  # sim time with realtime_factor > 0: periods one tick may catch up; more are dropped
 DEPTH = 10  # subscriptions
 PUBLISHER_DEPTH = 100  # history kept for reliable delivery through a stalled reader
+WRENCH_QUEUE = 16  # stamped external wrenches waiting for their period
+WRENCH_HORIZON = 600.0  # [s] a wrench stamped further ahead of the driver's time is rejected
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])  # quaternion (x, y, z, w)
 
 PARAMS = [
@@ -222,6 +236,8 @@ class StiffFlopDriver(LifecycleNode):
         self._delta = np.zeros(n)
         self.force = np.zeros(3)
         self.torque = np.zeros(3)
+        self._wrench_queue: list[tuple[int, int, np.ndarray, np.ndarray]] = []  # (stamp, arrival, force, torque)
+        self._wrench_arrivals = 0
         self._stuck_value = 0.0
         self._update_lag()
         self.k = 0
@@ -240,7 +256,7 @@ class StiffFlopDriver(LifecycleNode):
                                            (zeros_q, zeros_q), header.stamp)
         self.raw_pose = SerializedMessage(pose_from_tip(np.zeros(3), IDENTITY, header), fill_pose,
                                           (np.zeros(3), IDENTITY), header.stamp)
-        self.raw_pressure = SerializedMessage(pressure_msg(np.zeros(n)), fill_pressure_msg, (np.zeros(n),))
+        self.applied_msg = pressure_msg(np.zeros(n), lockstep_ns=0)  # its label changes length: not kept serialized
         self.raw_wrench = SerializedMessage(wrench_msg(self.force, self.torque, header), fill_wrench,
                                             (self.force, self.torque), header.stamp)
         clock = ClockMsg()
@@ -394,6 +410,7 @@ class StiffFlopDriver(LifecycleNode):
             self.health.count('dropped_steps', behind - limit)
             self.anchor_k -= behind - limit  # the excess is forgiven, not stepped
             behind = limit
+        self._apply_due_wrenches()
         for _ in range(behind):
             if not self._step():
                 break
@@ -434,6 +451,7 @@ class StiffFlopDriver(LifecycleNode):
     def _advance_period(self) -> bool:
         """Step one control period and publish its outputs; False when the model failed."""
         start = time.perf_counter_ns()
+        self._apply_due_wrenches()
         for _ in range(self.steps_per_period):
             if not self._step():
                 return False
@@ -518,8 +536,8 @@ class StiffFlopDriver(LifecycleNode):
             else:
                 raw.fill(frozen[0], frozen[1])
             self.pub_pose.publish(raw.data)
-        self.raw_pressure.fill(self.applied)
-        self.pub_pressure.publish(self.raw_pressure.data)
+        fill_pressure_msg(self.applied_msg, self.applied, t_ns)
+        self.pub_pressure.publish(self.applied_msg)
         self.raw_wrench.set_stamp(t_ns)
         self.pub_wrench.publish(self.raw_wrench.data)
         self.published_periods += 1
@@ -565,11 +583,13 @@ class StiffFlopDriver(LifecycleNode):
             'sim_time': self.k * self.dt_ns * 1e-9,
             'realtime_factor': achieved,
             'realtime_factor_target': self.p['realtime_factor'] if self.p['publish_clock'] else 1.0,
+            'pressure_max': self.p['pressure_max'],
             'steps': self.k,
             'published_periods': self.published_periods,
             'missed_periods': self.missed_periods,
-            **self.health.values('rejected_commands', 'rejected_wrenches', 'stale_commands', 'dropped_steps',
-                                 'dropped_outputs'),
+            **self.health.values('rejected_commands', 'rejected_wrenches', 'stale_commands', 'late_wrenches',
+                                 'dropped_steps', 'dropped_outputs'),
+            'queued_wrenches': len(self._wrench_queue),
             'step_time_us_p50': self.step_time.percentile(50),
             'step_time_us_p99': self.step_time.percentile(99),
             'tick_time_us_p50': self.tick_time.percentile(50),
@@ -618,12 +638,43 @@ class StiffFlopDriver(LifecycleNode):
                 self._pump.reset()
 
     def wrench_callback(self, msg: WrenchStamped) -> None:
-        """external_wrench: validate and apply from the next step (also echoed on applied_wrench)."""
+        """external_wrench: validate; apply at once (stamp 0) or queue it for its period (module docstring)."""
         try:
             force, torque = wrench_from_msg(msg, self.p['base_frame'], self.p['force_max'], self.p['torque_max'])
         except BridgeError as err:
             self.health.reject('rejected_wrenches', str(err))
             return
+        t_ns = stamp_ns(msg.header.stamp)
+        if t_ns == 0:
+            self._apply_wrench(force, torque)
+            return
+        now_ns = self.sim_time_ns
+        if t_ns - now_ns > WRENCH_HORIZON * 1e9:
+            self.health.reject('rejected_wrenches', f'wrench stamped t = {t_ns * 1e-9:.6f} s, more than '
+                               f'{WRENCH_HORIZON:g} s ahead of the driver\'s time {now_ns * 1e-9:.6f} s (stamp it '
+                               'in the driver\'s time base, or 0 for at once)')
+            return
+        if len(self._wrench_queue) >= WRENCH_QUEUE:
+            self.health.reject('rejected_wrenches', f'{WRENCH_QUEUE} stamped wrenches already wait for their '
+                               f'periods; wrench stamped t = {t_ns * 1e-9:.6f} s dropped')
+            return
+        if self.p['lockstep'] and t_ns < now_ns:
+            self.health.count('late_wrenches')
+        self._wrench_arrivals += 1
+        bisect.insort(self._wrench_queue, (t_ns, self._wrench_arrivals, force, torque), key=lambda e: e[:2])
+
+    def _apply_due_wrenches(self) -> None:
+        """At the start of a control period: apply the queued wrenches stamped at or before it (the last wins)."""
+        queue = self._wrench_queue
+        if not queue or queue[0][0] > self.sim_time_ns:
+            return
+        due = bisect.bisect_right(queue, self.sim_time_ns, key=lambda e: e[0])
+        _, _, force, torque = queue[due - 1]
+        del queue[:due]
+        self._apply_wrench(force, torque)
+
+    def _apply_wrench(self, force: np.ndarray, torque: np.ndarray) -> None:
+        """The tip load from the next step on (also echoed on applied_wrench)."""
         self.force, self.torque = force, torque
         self._loaded = bool(np.any(force) or np.any(torque))
         self.raw_wrench.fill(force, torque)
@@ -637,8 +688,8 @@ class StiffFlopDriver(LifecycleNode):
         self.command = np.zeros(self.model_config.n_inputs)
         self.applied[:] = 0.0
         self._stuck_value = 0.0
-        self.force, self.torque, self._loaded = np.zeros(3), np.zeros(3), False
-        self.raw_wrench.fill(self.force, self.torque)
+        self._wrench_queue.clear()
+        self._apply_wrench(np.zeros(3), np.zeros(3))
         self.failed = ''
         self._frozen = None
         self._reset_counters()

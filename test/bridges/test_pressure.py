@@ -4,6 +4,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from msg_bridges import (
     BridgeError,
+    applied_pressure_stamp,
     fill_pressure_msg,
     lockstep_label,
     lockstep_stamp,
@@ -57,3 +58,13 @@ def test_a_malformed_lockstep_label_is_an_error():
     msg.layout.dim = [MultiArrayDimension(label='lockstep:soon')]
     with pytest.raises(BridgeError, match='integer nanoseconds'):
         lockstep_stamp(msg)
+
+
+def test_applied_pressure_carries_its_period_stamp_through_refills():
+    msg = pressure_msg([0.0, 0.0, 0.0], lockstep_ns=0)
+    fill_pressure_msg(msg, np.array([1.0, 2.0, 3.0]), 10**10 + 4_000_000)
+    assert applied_pressure_stamp(msg) == 10**10 + 4_000_000 and list(msg.data) == [1.0, 2.0, 3.0]
+    fill_pressure_msg(msg, np.array([4.0, 5.0, 6.0]), 8_000_000)  # a shorter label
+    assert applied_pressure_stamp(msg) == 8_000_000
+    with pytest.raises(BridgeError, match='without a period stamp'):
+        applied_pressure_stamp(pressure_msg([1.0, 2.0, 3.0]))

@@ -19,7 +19,15 @@ from visualization_msgs.msg import MarkerArray
 
 from flop_ros.model import ConfigError
 from flop_ros.nodes.driver import StiffFlopDriver
-from msg_bridges import find_status, pressure_msg, stamp_ns, status_values, wrench_msg
+from msg_bridges import (
+    applied_pressure_stamp,
+    find_status,
+    pressure_msg,
+    stamp_ns,
+    status_values,
+    time_msg,
+    wrench_msg,
+)
 from test.integration.ros_helpers import wait_for
 
 FAST = {'publish_clock': True, 'realtime_factor': 0.0}
@@ -73,6 +81,10 @@ def test_sim_time_outputs_come_every_control_period_with_exact_stamps(ros):
     assert np.all(stamps % 4_000_000 == 0) and np.all(np.diff(stamps) > 0), 'tip_pose at 4 ms of sim time (250 Hz)'
     assert stamps[0] == 4_000_000 and np.sum(stamps <= 10**9) >= 248, 'every period from the first (transport: a few)'
     assert len(states) > 200 and len(applied) > 200 and len(wrench) > 200
+    applied_stamps = [applied_pressure_stamp(m) for m in applied.messages]
+    assert set(applied_stamps) <= {stamp_ns(m.header.stamp) for m in states.messages} | {0}, \
+        'applied_pressure carries the stamp of its period'
+    assert np.all(np.diff(applied_stamps) == 4_000_000)
     state = states.latest
     assert state.name == driver.model_config.state_names() and len(state.position) == len(state.velocity) == 12
     assert state.header.frame_id == 'flop_base' and poses.latest.header.frame_id == 'flop_base'
@@ -168,6 +180,7 @@ def test_bad_commands_and_wrenches_are_rejected_counted_and_harmless(ros):
              and driver.health.counts.get('rejected_wrenches', 0) == 2, what='7 rejections')
     values = diagnostics_of(ros, driver)
     assert (values['rejected_commands'], values['rejected_wrenches'], values['status']) == ('5', '2', 'running')
+    assert float(values['pressure_max']) == 150000.0, 'the bound commands were checked against'
     assert np.array_equal(driver.command, before) and not np.any(driver.force)
     n = len(poses)
     poses.wait_count(n + 5)  # still publishing
@@ -283,3 +296,52 @@ def test_noise_is_on_the_published_pose_only(ros):
     state_x = np.array([m.position[tip_index] for m in states.messages[-150:]])
     assert 0.7e-3 < np.std(x) < 1.3e-3
     assert np.std(state_x) < 1e-6, 'the arm at rest: state is exact'
+
+
+def lockstep_run_with_a_load_step(ros, namespace, load_ns, periods=40):
+    """Lockstep answered by the test, a load stamped load_ns queued before the start: (applied_wrench stamp and
+    force x of each period, final tip, driver)."""
+    states = ros.collect(JointState, f'{namespace}/state', depth=1000)
+    wrenches = ros.collect(WrenchStamped, f'{namespace}/applied_wrench', depth=1000)
+    overrides = [Parameter(k, value=v) for k, v in
+                 {'autostart': False, 'publish_clock': True, 'lockstep': True, 'lockstep_timeout': 5.0}.items()]
+    driver = ros.add(StiffFlopDriver(context=ros.context, namespace=namespace, parameter_overrides=overrides))
+    helper = ros.node('answer', namespace=namespace)
+    commands = helper.create_publisher(Float64MultiArray, 'pressure_command', 10)
+    loads = helper.create_publisher(WrenchStamped, 'external_wrench', 10)
+    service = f'{namespace}/stiff_flop_driver/change_state'
+    for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+        if transition == Transition.TRANSITION_ACTIVATE:
+            wait_for(lambda: states.subscription.get_publisher_count() > 0
+                     and wrenches.subscription.get_publisher_count() > 0 and commands.get_subscription_count() > 0
+                     and loads.get_subscription_count() > 0, what='matched')
+            loads.publish(wrench_msg(np.array([0.3, 0.0, 0.0]), np.zeros(3), Header(stamp=time_msg(load_ns))))
+            wait_for(lambda: len(driver._wrench_queue) == 1, what='the load queued for its period')
+        assert ros.call(ChangeState, service, ChangeState.Request(transition=Transition(id=transition))).success
+    for period in range(periods):
+        commands.publish(pressure_msg([2e4, 0.0, 0.0], lockstep_ns=period * 4_000_000))
+        states.wait_until(lambda m, p=period: stamp_ns(m.header.stamp) == (p + 1) * 4_000_000)
+    wrenches.wait_until(lambda m: stamp_ns(m.header.stamp) == periods * 4_000_000)
+    return [(stamp_ns(m.header.stamp), m.wrench.force.x) for m in wrenches.messages], driver
+
+
+def test_lockstep_load_step_sent_ahead_lands_on_the_same_period_in_two_runs(ros):
+    load_ns = 50_000_000 + 1  # just after the start of period 12 (48 ms): the first period starting after is 13
+    first, driver_a = lockstep_run_with_a_load_step(ros, '/run_a', load_ns)
+    second, driver_b = lockstep_run_with_a_load_step(ros, '/run_b', load_ns)
+    onset = next(t for t, fx in first if fx != 0.0)
+    assert onset == 14 * 4_000_000, 'applied over period 13 (52-56 ms): applied_wrench stamped 56 ms shows it'
+    assert [fx for _, fx in first] == [0.3 if t >= onset else 0.0 for t, _ in first]
+    assert first == second and np.array_equal(driver_a.dyn.q, driver_b.dyn.q), 'bit-identical runs'
+    assert not driver_a._wrench_queue and 'late_wrenches' not in driver_a.health.counts
+
+
+def test_wrenches_apply_at_once_with_stamp_zero_and_far_future_stamps_are_refused(ros):
+    driver = start_driver(ros, **FAST)
+    loads = ros.node('loads').create_publisher(WrenchStamped, 'external_wrench', 10)
+    wait_for(lambda: loads.get_subscription_count() > 0)
+    loads.publish(wrench_msg(np.array([0.1, 0.0, 0.0]), np.zeros(3), Header()))
+    wait_for(lambda: driver.force[0] == 0.1, what='stamp 0 applied at once')
+    loads.publish(wrench_msg(np.array([0.2, 0.0, 0.0]), np.zeros(3), Header(stamp=time_msg(10**12))))
+    wait_for(lambda: driver.health.counts.get('rejected_wrenches', 0) == 1, what='1000 s ahead: refused')
+    assert driver.force[0] == 0.1 and not driver._wrench_queue
