@@ -17,6 +17,12 @@
   (p50, p99; target p99 < 1 ms; transport jitter included, as a subscriber sees it), the drift of the
   stamps against the wall clock over the window, the driver's CPU (utime + stime of its process from
   /proc over the window, in cores) and its own step-time percentiles and dropped steps from diagnostics.
+  At 250 Hz on both executors run_node offers (FLOP_EXECUTOR=single, the default, and events).
+- Lockstep across processes, on each executor: the driver's console script (lockstep, publish_clock) and
+  a minimal controller process (`python -m bench.nodes_driver --answer`: answers every `state` with one
+  tagged constant command, no model), LOCKSTEP_WINDOW seconds: control periods per second from the
+  driver's own step counter (its diagnostics), missed periods, CPU of both processes. Target >= 800
+  periods/s. The transport floor of the loop; bench/nodes_loop.py measures it with the real controller.
 """
 
 from __future__ import annotations
@@ -27,12 +33,16 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from flop_ros.model import Manipulator, ModuleParams, RitzDynamics
 
 WINDOW = 10.0  # [s] of real time per rate
+LOCKSTEP_WINDOW = 5.0  # [s] of lockstep per executor
+LOCKSTEP_TARGET = 800.0  # periods/s across processes
+STEPS_PER_PERIOD = 4  # the driver's defaults: dt 1 ms, rate_hz 250
 TIP_LOADS = [(0.0, 0.0, 0.0), (0.5, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.7, 0.7, 0.0),
              (0.0, 0.0, 1.0), (0.0, 0.0, -1.0)]
 PRESSURES = [np.zeros(3), np.array([1e5, 0.0, 0.0])]
@@ -148,28 +158,56 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def node_rates() -> None:
+def _stop(proc: subprocess.Popen[bytes], what: str) -> None:
+    proc.send_signal(2)
+    try:
+        code = proc.wait(timeout=5.0)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        code = proc.wait()
+    if code != 0:
+        print(f'  {what} exit code {code} (expected 0)')
+
+
+def _probe(name: str) -> tuple[Any, Any, Any]:
+    """A private context, a node and its executor in this process."""
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import PoseStamped
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
 
-    from msg_bridges import find_status, stamp_ns, status_values
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node(name, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    return context, node, executor
 
+
+def _close(context: Any, node: Any, executor: Any) -> None:
+    executor.shutdown(timeout_sec=1.0)
+    node.destroy_node()
+    context.try_shutdown()
+
+
+def _ros_env(executor: str) -> dict[str, str]:
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 90))
+    return {**os.environ, 'FLOP_EXECUTOR': executor}
+
+
+def node_rates() -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+
+    from msg_bridges import find_status, stamp_ns, status_values
+
     exe = Path(sys.executable).parent / 'stiff_flop_driver'
     print(f'driver in real time, {WINDOW:g} s per rate, observed over tip_pose from another process '
           f'(targets: rate within {RATE_TOLERANCE:.0%}, p99 jitter < {JITTER_P99_TARGET_MS:g} ms)')
-    for rate in (250.0, 1000.0):
+    for rate, executor_kind in ((250.0, 'single'), (1000.0, 'single'), (250.0, 'events')):
         proc = subprocess.Popen([str(exe), '--ros-args', '-p', f'rate_hz:={rate!r}'], stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL, start_new_session=True)
-        context = Context()
-        rclpy.init(context=context)
-        node = rclpy.create_node('bench_driver_probe', context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
+                                stderr=subprocess.DEVNULL, start_new_session=True, env=_ros_env(executor_kind))
+        context, node, executor = _probe('bench_driver_probe')
         arrivals: list[int] = []
         stamps: list[int] = []
         diagnostics: list[DiagnosticArray] = []
@@ -180,12 +218,13 @@ def node_rates() -> None:
 
         node.create_subscription(PoseStamped, 'tip_pose', on_pose, 100)
         node.create_subscription(DiagnosticArray, 'diagnostics', diagnostics.append, 10)
+        label = f'{rate:6.0f} Hz, {executor_kind:<6} executor'
         try:
             deadline = time.monotonic() + 120.0
             while len(arrivals) < int(rate) and time.monotonic() < deadline:  # start-up and one second of warm-up
                 executor.spin_once(timeout_sec=0.1)
             if len(arrivals) < int(rate):
-                print(f'  {rate:6.0f} Hz: the driver published nothing within 120 s  MISS')
+                print(f'  {label}: the driver published nothing within 120 s  MISS')
                 continue
             cpu0, first = _cpu_seconds(proc.pid), len(arrivals)
             wall0 = time.monotonic_ns()
@@ -203,27 +242,98 @@ def node_rates() -> None:
             status = find_status(diagnostics[-1], 'stiff_flop_driver') if diagnostics else None
             values = status_values(status) if status is not None else {}
             ok = abs(achieved / rate - 1.0) <= RATE_TOLERANCE and p99 < JITTER_P99_TARGET_MS
-            print(f'  {rate:6.0f} Hz: achieved {achieved:8.2f} Hz ({achieved / rate - 1.0:+.2%}), jitter p50 '
+            print(f'  {label}: achieved {achieved:8.2f} Hz ({achieved / rate - 1.0:+.2%}), jitter p50 '
                   f'{p50:.3f} ms p99 {p99:.3f} ms, stamp drift {drift:+.2f} ms over {wall:.1f} s, driver CPU '
                   f'{cpu:.2f} cores, step p50/p99 {values.get("step_time_us_p50", "?")}/'
                   f'{values.get("step_time_us_p99", "?")} us, tick p50/p99 {values.get("tick_time_us_p50", "?")}/'
                   f'{values.get("tick_time_us_p99", "?")} us, dropped steps {values.get("dropped_steps", "?")}'
                   f'  {_verdict(ok)}')
         finally:
-            executor.shutdown(timeout_sec=1.0)
-            node.destroy_node()
-            context.try_shutdown()
-            proc.send_signal(2)
-            try:
-                code = proc.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                code = proc.wait()
-            if code != 0:
-                print(f'  driver exit code {code} (expected 0)')
+            _close(context, node, executor)
+            _stop(proc, 'driver')
+
+
+def answer() -> int:
+    """`python -m bench.nodes_driver --answer`: a minimal lockstep controller (one tagged command per state)."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from flop_ros.nodes.common import run_node
+    from msg_bridges import pressure_msg, set_lockstep_tag, stamp_ns
+
+    def build() -> Any:
+        node = rclpy.create_node('bench_answer')
+        publisher = node.create_publisher(Float64MultiArray, 'pressure_command', 10)
+        command = pressure_msg([2e4, 0.0, 0.0], lockstep_ns=0)
+
+        def on_state(msg: JointState) -> None:
+            set_lockstep_tag(command, stamp_ns(msg.header.stamp))
+            publisher.publish(command)
+
+        node.create_subscription(JointState, 'state', on_state, 10)
+        return node
+
+    return run_node(build)
+
+
+def lockstep_processes() -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from msg_bridges import find_status, status_values
+
+    exe = Path(sys.executable).parent / 'stiff_flop_driver'
+    root = Path(__file__).resolve().parent.parent
+    print(f'lockstep across processes: driver + minimal controller (answers each state, no model), '
+          f'{LOCKSTEP_WINDOW:g} s per executor (target >= {LOCKSTEP_TARGET:g} periods/s)')
+    for executor_kind in ('single', 'events'):
+        env = _ros_env(executor_kind)
+        driver = subprocess.Popen([str(exe), '--ros-args', '-p', 'publish_clock:=true', '-p', 'lockstep:=true'],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True, env=env)
+        controller = subprocess.Popen([sys.executable, '-m', 'bench.nodes_driver', '--answer'], cwd=root,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+                                      env=env)
+        context, node, executor = _probe('bench_lockstep_probe')
+        seen: list[tuple[int, dict[str, str]]] = []
+
+        def on_diagnostics(msg: DiagnosticArray, seen: list[tuple[int, dict[str, str]]] = seen) -> None:
+            status = find_status(msg, 'stiff_flop_driver')
+            if status is not None:
+                seen.append((time.monotonic_ns(), status_values(status)))
+
+        node.create_subscription(DiagnosticArray, 'diagnostics', on_diagnostics, 10)
+        try:
+            deadline = time.monotonic() + 120.0
+            while time.monotonic() < deadline and not (seen and int(seen[-1][1]['steps']) > 0):
+                executor.spin_once(timeout_sec=0.1)  # start-up until the loop runs
+            if not seen or int(seen[-1][1]['steps']) == 0:
+                print(f'  {executor_kind:<6} executor: the loop did not start within 120 s  MISS')
+                continue
+            first = len(seen)
+            cpu0, cpu_wall0 = (_cpu_seconds(driver.pid), _cpu_seconds(controller.pid)), time.monotonic()
+            end = time.monotonic() + LOCKSTEP_WINDOW
+            while time.monotonic() < end or len(seen) < first + 2:
+                executor.spin_once(timeout_sec=0.05)
+            cpu1, span = (_cpu_seconds(driver.pid), _cpu_seconds(controller.pid)), time.monotonic() - cpu_wall0
+            (wall0, v0), (wall1, v1) = seen[first], seen[-1]
+            wall = (wall1 - wall0) * 1e-9
+            periods = (int(v1['steps']) - int(v0['steps'])) / STEPS_PER_PERIOD / wall
+            missed = int(v1['missed_periods']) - int(v0['missed_periods'])
+            print(f'  {executor_kind:<6} executor: {periods:7.0f} periods/s, missed {missed}, CPU driver '
+                  f'{(cpu1[0] - cpu0[0]) / span:.2f} + controller {(cpu1[1] - cpu0[1]) / span:.2f} cores  '
+                  f'{_verdict(periods >= LOCKSTEP_TARGET and missed == 0)}')
+        finally:
+            _close(context, node, executor)
+            _stop(controller, 'controller')
+            _stop(driver, 'driver')
 
 
 def run() -> None:
     model_forms()
     period_cost()
     node_rates()
+    lockstep_processes()
+
+
+if __name__ == '__main__':
+    raise SystemExit(answer() if sys.argv[1:] == ['--answer'] else run())

@@ -33,7 +33,7 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
@@ -589,23 +589,57 @@ def use_fast_discovery() -> None:
             pass
 
 
-def run_node(factory: Callable[[], Node | Sequence[Node]], args: Sequence[str] | None = None) -> int:
-    """The main() of a node: init, build, spin on one SingleThreadedExecutor until stopped, finalise.
+EXECUTOR_ENV = 'FLOP_EXECUTOR'  # environment variable that picks run_node's executor
+EXECUTORS = ('single', 'events')
 
-    SIGINT and SIGTERM set a flag that ends spinning (rclpy's own handler is off, so nothing shuts the
-    context down under the executor); then every node is destroyed (override `destroy_node` to
-    finalise) and the context shut down. A node with `exit_code()` (see `Finishing`) ends the run when
-    that returns a code.
+
+def make_executor(kind: str | None = None, context: Any = None) -> Executor:
+    """The executor a node runs on: 'single' (SingleThreadedExecutor, the default) or 'events'.
+
+    'events' is rclpy.experimental.EventsExecutor: no wait set rebuilt per turn, less CPU per callback.
+
+    Args:
+        kind: 'single' or 'events'; None reads the FLOP_EXECUTOR environment variable (unset or empty: 'single').
+        context: the rclpy Context (None: the default one).
+
+    Raises:
+        ConfigError: any other kind.
+    """
+    chosen = kind if kind is not None else (os.environ.get(EXECUTOR_ENV, '') or 'single')
+    if chosen == 'single':
+        return SingleThreadedExecutor(context=context)
+    if chosen == 'events':
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    text = f'executor (`{EXECUTOR_ENV}`) must be one of {", ".join(EXECUTORS)}, got {chosen!r}'
+    raise ConfigError(text)
+
+
+def run_node(factory: Callable[[], Node | Sequence[Node]], args: Sequence[str] | None = None,
+             executor: str | None = None) -> int:
+    """The main() of a node: init, build, spin on one executor until stopped, finalise.
+
+    The executor is `make_executor(executor)`: SingleThreadedExecutor unless `executor` or the
+    FLOP_EXECUTOR environment variable says 'events'. SIGINT and SIGTERM set a flag that ends spinning
+    (rclpy's own handler is off, so nothing shuts the context down under the executor); then every node
+    is destroyed (override `destroy_node` to finalise) and the context shut down. A node with
+    `exit_code()` (see `Finishing`) ends the run when that returns a code.
 
     Returns:
         0 on a clean stop; 2 when the node refused its configuration (ConfigError/ValueError at build,
-        logged); a node's own exit_code() otherwise.
+        logged) or the executor is unknown; a node's own exit_code() otherwise.
     """
     use_fast_discovery()
     rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        chosen = make_executor(executor)
+    except ConfigError as err:
+        rclpy.logging.get_logger(PACKAGE).error(f'bad configuration: {err}')
+        rclpy.try_shutdown()
+        return 2
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
-    executor = SingleThreadedExecutor()
     nodes: list[Node] = []
     code: int | None = None
     try:
@@ -616,17 +650,17 @@ def run_node(factory: Callable[[], Node | Sequence[Node]], args: Sequence[str] |
             return 2
         nodes = [built] if isinstance(built, Node) else list(built)
         for node in nodes:
-            executor.add_node(node)
+            chosen.add_node(node)
         finishing = [n for n in nodes if callable(getattr(n, 'exit_code', None))]
         while code is None and not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+            chosen.spin_once(timeout_sec=0.1)
             for node in finishing:
                 code = node.exit_code()  # type: ignore[attr-defined]
                 if code is not None:
                     break
         return 0 if code is None else code
     finally:
-        executor.shutdown(timeout_sec=1.0)
+        chosen.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -16,6 +16,7 @@ from flop_ros.nodes.common import (
     declare_model_parameters,
     declare_parameters,
     find_config,
+    make_executor,
 )
 from msg_bridges import (
     backbone_markers,
@@ -145,3 +146,21 @@ def test_a_serialized_message_refuses_what_it_cannot_place():
     raw = SerializedMessage(msg, fill_pose, [np.zeros(3), np.zeros(4)], header.stamp)
     with pytest.raises(ValueError, match='2 entries for a slot of 3'):
         raw.fill(np.zeros(2), np.zeros(4))
+
+
+def test_the_executor_is_chosen_by_keyword_or_environment(ros, monkeypatch):
+    from rclpy.executors import SingleThreadedExecutor
+
+    def kind_of(**kwargs):
+        executor = make_executor(context=ros.context, **kwargs)
+        executor.shutdown(timeout_sec=1.0)
+        return 'single' if isinstance(executor, SingleThreadedExecutor) else type(executor).__name__
+
+    monkeypatch.delenv('FLOP_EXECUTOR', raising=False)
+    assert kind_of() == 'single', 'the default'
+    monkeypatch.setenv('FLOP_EXECUTOR', 'events')
+    assert kind_of() == 'EventsExecutor'
+    assert kind_of(kind='single') == 'single', 'the keyword wins'
+    monkeypatch.setenv('FLOP_EXECUTOR', 'multi')
+    with pytest.raises(ConfigError, match="FLOP_EXECUTOR.*single, events, got 'multi'"):
+        make_executor(context=ros.context)

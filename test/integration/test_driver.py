@@ -345,3 +345,48 @@ def test_wrenches_apply_at_once_with_stamp_zero_and_far_future_stamps_are_refuse
     loads.publish(wrench_msg(np.array([0.2, 0.0, 0.0]), np.zeros(3), Header(stamp=time_msg(10**12))))
     wait_for(lambda: driver.health.counts.get('rejected_wrenches', 0) == 1, what='1000 s ahead: refused')
     assert driver.force[0] == 0.1 and not driver._wrench_queue
+
+
+def test_lockstep_on_the_events_executor_resets_its_timeout_and_still_times_out():
+    """rclpy 7.1.6's EventsExecutor (FLOP_EXECUTOR=events) with the lockstep pump's timer reset()."""
+    import rclpy
+    from rclpy.context import Context
+
+    from flop_ros.nodes.common import make_executor
+
+    context = Context()
+    rclpy.init(context=context)
+    executor = make_executor('events', context=context)
+    overrides = [Parameter('publish_clock', value=True), Parameter('lockstep', value=True),
+                 Parameter('lockstep_timeout', value=0.25)]
+    driver = StiffFlopDriver(context=context, namespace='/events', parameter_overrides=overrides)
+    controller = rclpy.create_node('answer', namespace='/events', context=context)
+    commands = controller.create_publisher(Float64MultiArray, 'pressure_command', 10)
+    answering = [True]
+
+    def on_state(msg):
+        if answering[0]:
+            commands.publish(pressure_msg([1e4, 0.0, 0.0], lockstep_ns=stamp_ns(msg.header.stamp)))
+
+    controller.create_subscription(JointState, 'state', on_state, 10)
+
+    def spin_until(predicate, timeout):
+        deadline = time.monotonic() + timeout
+        while not predicate() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        return predicate()
+
+    try:
+        for node in (driver, controller):
+            executor.add_node(node)
+        assert spin_until(lambda: driver.lockstep_started, 20.0), 'the loop starts'
+        answered_until = time.monotonic() + 1.5  # six timeouts: a reset that did not hold would miss periods
+        spin_until(lambda: time.monotonic() > answered_until, 2.0)
+        assert driver.missed_periods == 0 and driver.k > 100 * driver.steps_per_period
+        answering[0] = False
+        assert spin_until(lambda: driver.missed_periods >= 2, 5.0), 'unanswered periods time out'
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        for node in (driver, controller):
+            node.destroy_node()
+        context.try_shutdown()
