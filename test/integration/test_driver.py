@@ -82,9 +82,8 @@ def test_sim_time_outputs_come_every_control_period_with_exact_stamps(ros):
     assert stamps[0] == 4_000_000 and np.sum(stamps <= 10**9) >= 248, 'every period from the first (transport: a few)'
     assert len(states) > 200 and len(applied) > 200 and len(wrench) > 200
     applied_stamps = [applied_pressure_stamp(m) for m in applied.messages]
-    assert set(applied_stamps) <= {stamp_ns(m.header.stamp) for m in states.messages} | {0}, \
-        'applied_pressure carries the stamp of its period'
-    assert np.all(np.diff(applied_stamps) == 4_000_000)
+    assert applied_stamps[0] == stamps[0] and np.all(np.diff(applied_stamps) == 4_000_000), \
+        'applied_pressure carries the stamp of its period, as tip_pose does'
     state = states.latest
     assert state.name == driver.model_config.state_names() and len(state.position) == len(state.velocity) == 12
     assert state.header.frame_id == 'flop_base' and poses.latest.header.frame_id == 'flop_base'
