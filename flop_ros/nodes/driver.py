@@ -680,7 +680,7 @@ class StiffFlopDriver(LifecycleNode):
         self.raw_wrench.fill(force, torque)
 
     def reset_callback(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        """~/reset: the rest state, no pressure, no load, counters cleared, a failure cleared; time goes on."""
+        """~/reset: rest state, no pressure, no load (queued ones dropped), counters and failure cleared."""
         if self.dyn is None:
             response.success, response.message = False, 'not configured'
             return response
