@@ -272,7 +272,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--kpa', action='store_true', help='the values are in kPa')
     p = sub.add_parser('setpoint', parents=[common, repeat], help='publish a tip setpoint [m]',
                        description='Publish tip_setpoint (PointStamped in flop_base).')
-    p.add_argument('point', type=float, nargs=3, metavar=('X', 'Y', 'Z'))
+    p.add_argument('point', type=float, nargs=3, metavar='C', help='X Y Z')
     p.add_argument('--mm', action='store_true', help='the values are in mm')
     p = sub.add_parser('wrench', parents=[common, repeat], help='publish a tip wrench [N, N m]',
                        description='Publish a WrenchStamped: the tip load (external_wrench) or wrench_setpoint.')

@@ -75,3 +75,9 @@ def test_nothing_answering_is_a_clear_error_within_the_timeout():
     assert done.returncode == 2
     assert 'no service /nobody/flop_static_solver/set_parameters_atomically after 1 s' not in done.stderr
     assert 'no service /nobody/flop_static_solver/solve after 1 s' in done.stderr
+
+
+def test_every_command_prints_its_help():
+    for command in ('pressure', 'setpoint', 'wrench', 'echo', 'solve', 'diagnostics'):
+        done = flop(command, '--help')
+        assert done.returncode == 0 and 'usage: flop' in done.stdout, (command, done.stderr)
