@@ -55,6 +55,7 @@ from numpy.typing import ArrayLike, NDArray
 from flop_ros.model import _dynamics_kernels as _k
 from flop_ros.model import _packed
 from flop_ros.model import _shear_kernels as _s
+from flop_ros.model import _tip_kernels as _tip
 from flop_ros.model.errors import ConfigError, FlopError
 from flop_ros.model.integrators import (
     DRIVER_MAX_SUBSTEP,
@@ -63,7 +64,6 @@ from flop_ros.model.integrators import (
     sim_views,
     simulator_buffer,
 )
-from flop_ros.model.kinematics import quaternion_from_matrix
 from flop_ros.model.series import Series
 from flop_ros.model.validation import as_vector3, check_points_per_module, is_integer, positive_seconds
 
@@ -265,14 +265,6 @@ def _lagrange(degree: int, x: Array, derivative: int = 0) -> Array:
     return np.array(rows)
 
 
-def _shortest_arc(w: Array) -> Array:
-    """Rotation taking e_z to the unit vector w by the shortest arc, shape (3, 3)."""
-    opc = 1.0 + w[2]
-    return np.array([[1.0 - w[0] ** 2 / opc, -w[0] * w[1] / opc, w[0]],
-                     [-w[0] * w[1] / opc, 1.0 - w[1] ** 2 / opc, w[1]],
-                     [-w[0], -w[1], w[2]]])
-
-
 class RitzSystem:
     """The Ritz EOM of one arm: precomputed series maps and module constants, compiled evaluation.
 
@@ -417,6 +409,12 @@ class RitzSystem:
             self.basis = np.stack([d1.sum(axis=2), d2.sum(axis=2)], axis=2)  # the one nonzero entry of each column
             self.model = _packed.pack(_packed.KIRCHHOFF, 0, 0, gauss_points, self.softening, self.law, self.coef,
                                       self.basis, self.weights, self.mass_t, self.gravity_force)
+        #: the tip-pose kernel of this form and its arrays (module tips only)
+        self._tip_pose_kernel = _tip.tip_pose_sheared if shear else _tip.tip_pose_kirchhoff
+        self._tip_arrays: tuple[Array, ...] = (np.ascontiguousarray(self.tip_d1),)
+        if shear:
+            self._tip_arrays += (d1_base, np.ascontiguousarray(shear_basis[:, -1, 0]),
+                                 np.ascontiguousarray(twist_basis[:, -1, 0]))
         self.fd_step = 1e-7 * float(np.sum(robot.lengths))
         #: the packed model's kind, and its compiled entry points (only this kind's kernel is compiled)
         self.kind = _packed.SHEARED if shear else _packed.KIRCHHOFF
@@ -613,24 +611,26 @@ class RitzSystem:
         return Energy(kinetic=0.5 * float(v_arr @ mass @ v_arr), elastic=float(elastic), pressure=float(pressure),
                       gravity=-float(self.gravity_force @ q_arr), load=-float(loads[:3] @ q_arr[self.tip_slice]))
 
-    def tip_frame(self, q: ArrayLike) -> Array:
-        """R at the tip of the last module, shape (3, 3).
+    def tip_pose(self, q: Array) -> Array:
+        """R at the tip of the last module row by row, then its quaternion (x, y, z, w), w >= 0, shape (13,).
 
-        Kirchhoff: the shortest arcs of the tangents composed module by module; sheared: the section frame.
+        q is taken as it is (a float64 array of shape (n_q,), as the simulator's own state); public callers
+        use `tip_frame`. Kirchhoff: the shortest arcs of the tangents composed module by module; sheared:
+        the section frame. One compiled call over the module tips (`_tip_kernels`).
+
+        Raises:
+            DynamicsError: the frame is undefined at q (status message).
         """
-        q_arr = self.validated_state(q, 'q')
-        if self.shear:
-            n = self.n_q
-            loads = np.zeros(6 + 3 * self.n_modules)
-            out = self._sheared_eom(q_arr, np.zeros(n), loads, 1.0, np.empty((0, 0, 6)), np.empty((n, n)),
-                                    np.empty(n), np.empty((n, n)))
-            frame: Array = out[2:].reshape(3, 3).copy()
-            return frame
-        rot = np.eye(3)
-        for k in range(self.n_modules):
-            a = self.tip_d1[k] @ q_arr
-            rot = rot @ _shortest_arc(rot.T @ (a / np.linalg.norm(a)))
-        return rot
+        out = np.empty(13)
+        status = self._tip_pose_kernel(q, *self._tip_arrays, out)  # type: ignore[call-arg]
+        if status != _k.OK:
+            raise DynamicsError(STATUS_MESSAGES[status])
+        return out
+
+    def tip_frame(self, q: ArrayLike) -> Array:
+        """R at the tip of the last module, shape (3, 3) (see `tip_pose`)."""
+        frame: Array = self.tip_pose(self.validated_state(q, 'q'))[:9].reshape(3, 3)
+        return frame
 
     def backbone(self, q: ArrayLike, n: int = 50) -> Array:
         """Points of rho* = Psi q, n of them evenly spaced in reference arc length along the arm, shape (n, 3) [m]."""
@@ -737,7 +737,8 @@ class RitzDynamics:
     @property
     def tip_orientation(self) -> Array:
         """Tip frame R(L) as a quaternion (x, y, z, w), w >= 0, shape (4,)."""
-        return quaternion_from_matrix(self.system.tip_frame(self.q))
+        out: Array = self.system.tip_pose(self._y[:self.system.n_q])[9:]
+        return out
 
     def backbone(self, n: int = 50) -> Array:
         """Points of the current backbone rho* = Psi q, n of them evenly spaced in arc length, shape (n, 3) [m]."""

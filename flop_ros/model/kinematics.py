@@ -26,7 +26,8 @@ def quaternion_from_matrix(rot: Array) -> Array:
     rot = np.asarray(rot, dtype=float)
     if not np.all(np.isfinite(rot)):
         return np.full(4, np.nan)
-    r = orthonormalize(rot)
+    # an orthonormal matrix (to rounding) is its own nearest rotation: the SVD (~40 us) only when needed
+    r = rot if np.max(np.abs(rot.T @ rot - np.eye(3))) <= 1e-12 and np.linalg.det(rot) > 0.0 else orthonormalize(rot)
     trace = np.trace(r)
     if trace > 0.0:
         s = 2.0 * np.sqrt(trace + 1.0)
