@@ -133,8 +133,9 @@ def input_forms(checks: list[tuple[str, float, str, bool]]) -> None:
 ACCURACY_T = 0.3
 #: (label, RitzDynamics options) of the stepper choices; the first is the default
 CHOICES: list[tuple[str, dict[str, object]]] = [
-    ('ROS2, 0.5 ms substeps (default)', {}),
+    ('ROS2, driver default (0.5/0.33 ms)', {}),
     ('ROS2, one step per period', {'max_substep': None}),
+    ('ROS2, 0.5 ms substeps', {'max_substep': 5e-4}),
     ('ROS2, 1/3 ms substeps', {'max_substep': 1e-3 / 3}),
     ('linearly implicit Euler, 1 step', {'method': 'implicit_euler', 'max_substep': None}),
 ]
@@ -184,9 +185,11 @@ def accuracy_and_cost(checks: list[tuple[str, float, str, bool]]) -> None:
             deviation = float(np.max(np.linalg.norm(_tips(dyn, DT, round(ACCURACY_T / DT)) - reference, axis=1)))
             rtf = _rtf(RitzDynamics(robot, points, shear=shear, **options))  # type: ignore[arg-type]
             cells.append(f'{deviation * 1e3:8.3f} mm {rtf:7.1f}x  ')
-            if not options and not shear:
-                checks.append(('default stepper deviation (pos-only 3 pts)', deviation * 1e3,
+            if not options and points == 3:
+                form = 'sheared' if shear else 'pos-only'
+                checks.append((f'default stepper deviation ({form} 3 pts)', deviation * 1e3,
                                f'<= {TARGET_DEVIATION_MM} mm', deviation * 1e3 <= TARGET_DEVIATION_MM))
+            if not options and not shear:
                 checks.append(('default stepper real time (pos-only 3 pts)', rtf, f'>= {TARGET_RTF:g}x',
                                rtf >= TARGET_RTF))
         print(f'{label:34s} ' + ' '.join(cells))

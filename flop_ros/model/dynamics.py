@@ -59,6 +59,7 @@ from flop_ros.model import _tip_kernels as _tip
 from flop_ros.model.errors import ConfigError, FlopError
 from flop_ros.model.integrators import (
     DRIVER_MAX_SUBSTEP,
+    DRIVER_MAX_SUBSTEP_SHEARED,
     MAX_SUBSTEPS,
     compiled_stepper,
     sim_views,
@@ -663,9 +664,10 @@ class RitzDynamics:
         damping: 'lumped' (c = mu l, default) or 'distributed' (c = mu per metre), see the module docstring.
         shear: add shear and twist coordinates (`_shear_kernels`); False is the paper's positions-only form.
         shear_nodes, twist_degree: shear nodes and twist polynomial degree per module (sheared model).
-        max_substep: the longest internal step [s]: step(dt) takes ceil(dt / max_substep) equal substeps
-            (default DRIVER_MAX_SUBSTEP = 0.5 ms, driver-grade accuracy at a 1 ms period, see
-            `flop_ros.model.integrators`); None takes dt in one step.
+        max_substep: the longest internal step [s]: step(dt) takes ceil(dt / max_substep) equal substeps;
+            'driver' (default) is the form's driver-grade substep for a 1 ms period (0.5 ms positions-only,
+            DRIVER_MAX_SUBSTEP; 1/3 ms sheared, DRIVER_MAX_SUBSTEP_SHEARED; see `flop_ros.model.integrators`);
+            None takes dt in one step.
         jacobian_every: the implicit steppers refresh dQ/dq (finite differences) after this many (sub)steps...
         jacobian_move: ...or when a node has moved by more than this since [m].
 
@@ -682,7 +684,7 @@ class RitzDynamics:
     def __init__(self, robot: Manipulator, points_per_module: int = 3, method: Method = 'rosenbrock2',
                  axial_law: AxialLaw = 'linear', gauss_points: int | None = None, damping: Damping = 'lumped',
                  jacobian_every: int = 100, jacobian_move: float = 6e-3, shear: bool = False, shear_nodes: int = 1,
-                 twist_degree: int = 2, max_substep: float | None = DRIVER_MAX_SUBSTEP) -> None:
+                 twist_degree: int = 2, max_substep: float | Literal['driver'] | None = 'driver') -> None:
         if method not in METHODS:
             msg = f'`method` must be one of {METHODS}, got {method!r}'
             raise ConfigError(msg)
@@ -692,7 +694,9 @@ class RitzDynamics:
         if isinstance(jacobian_move, bool) or not (isinstance(jacobian_move, (int, float)) and jacobian_move > 0.0):
             msg = f'`jacobian_move` must be a positive length [m], got {jacobian_move!r}'
             raise ConfigError(msg)
-        if max_substep is not None:
+        if isinstance(max_substep, str) and max_substep == 'driver':
+            max_substep = DRIVER_MAX_SUBSTEP_SHEARED if shear else DRIVER_MAX_SUBSTEP
+        elif max_substep is not None:
             max_substep = positive_seconds(max_substep, 'max_substep')
         self.max_substep = max_substep
         self.system = RitzSystem(robot, points_per_module, axial_law, gauss_points, damping, shear, shear_nodes,
@@ -1010,7 +1014,7 @@ def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: I
              tip_torque: Input = _ZERO3, dt: float = 1e-3, q0: ArrayLike | None = None,
              v0: ArrayLike | None = None, method: Method = 'rosenbrock2', points_per_module: int = 3,
              axial_law: AxialLaw = 'linear', damping: Damping = 'lumped', shear: bool = False,
-             max_substep: float | None = DRIVER_MAX_SUBSTEP) -> Trajectory:
+             max_substep: float | Literal['driver'] | None = 'driver') -> Trajectory:
     """Simulate the Ritz dynamics for `duration` seconds (DESIGN.md section 3, Manipulator.simulate).
 
     Inputs may be constants or functions of t [s]; each is sampled at the start of every step and
@@ -1031,7 +1035,8 @@ def simulate(robot: Manipulator, duration: float, pressures: Input, tip_force: I
         axial_law: 'linear' or 'neo_hookean'.
         damping: 'lumped' or 'distributed' (see the module docstring).
         shear: the sheared model (shear and twist coordinates appended to q, see `_shear_kernels`).
-        max_substep: the longest internal step [s] (`RitzDynamics`); None steps by dt exactly.
+        max_substep: the longest internal step [s], or 'driver' (the form's default, `RitzDynamics`); None
+            steps by dt exactly.
 
     Returns:
         The trajectory at t = 0 and after every step; status 'failed' ends it at the last good state.

@@ -17,9 +17,10 @@
   zero (L-stable) for both roots g = 1 +- 1/sqrt 2, and it is A-stable for g >= 1/4. Verwer et al.
   take 1 + 1/sqrt 2 for positivity; we take g = 1 - 1/sqrt 2, whose error constant is smaller.
   Driver-grade accuracy comes from substeps (`substepped`): the simulator splits a step of dt into
-  ceil(dt / max_substep) equal steps; the default max_substep = 0.5 ms (DRIVER_MAX_SUBSTEP) keeps the
-  peak tip deviation from fine RK4 after a 100 kPa step at 1 ms within 0.15 mm (one module, 3 points:
-  0.35 mm with one ROS2 step, 0.14 mm with two; bench/dynamics.py prints the table).
+  ceil(dt / max_substep) equal steps; the default max_substep, 0.5 ms positions-only (DRIVER_MAX_SUBSTEP)
+  and 1/3 ms sheared (DRIVER_MAX_SUBSTEP_SHEARED), keeps the peak tip deviation from fine RK4 after a
+  100 kPa step at 1 ms within 0.15 mm (one module, 3 points: positions-only 0.35 mm with one ROS2 step,
+  0.14 mm with two; sheared 0.37 / 0.154 / 0.077 mm with one / two / three; bench/core_speed.py prints the table).
 - `rk4_step`: classical fixed-step RK4, for reference (stable for dt <~ 2.7 ms at 3 points and
   lumped damping, 0.3 ms with distributed damping, one module; less with more points or modules).
 
@@ -80,8 +81,10 @@ Array = NDArray[np.float64]
 #: argument costs ~0.2 us of numba dispatch):
 #: [n_q, n_in, max_substep, y (2 n_q), force (3), torque (3), work, scratch, model]
 SIM_HEADER = 3
-#: the substep length the driver uses [s] (see the module docstring)
+#: the substep length the driver uses [s] (see the module docstring): positions-only form ...
 DRIVER_MAX_SUBSTEP = 5e-4
+#: ... and sheared form (its fast shear modes need three substeps per 1 ms period for 0.15 mm)
+DRIVER_MAX_SUBSTEP_SHEARED = 1e-3 / 3
 #: the most substeps one step may take (a longer dt is refused: every step ends in bounded time)
 MAX_SUBSTEPS = 10_000
 #: every stepper's one compiled signature, (sim, h, pressures) -> status (see `compiled_stepper`)

@@ -284,16 +284,19 @@ def _step_response_tips(dyn, dt, n_steps, every=1):
     return np.array(tips)
 
 
-@pytest.mark.parametrize('n_modules', [1, 2])
-def test_default_stepper_is_driver_grade_at_1ms(n_modules):
-    """The default stepper (ROS2 in 0.5 ms substeps) at a 1 ms period stays within 0.15 mm of fine RK4
-    over the 0.3 s after a 100 kPa step, when the lightly damped 46 Hz axial mode rings; one ROS2 step
-    per period does not (positions-only form, 3 points)."""
+@pytest.mark.parametrize(('n_modules', 'shear'), [(1, False), (2, False), (1, True)])
+def test_default_stepper_is_driver_grade_at_1ms(n_modules, shear):
+    """The default stepper (ROS2 in 0.5 ms substeps, 1/3 ms sheared) at a 1 ms period stays within 0.15 mm
+    of fine RK4 over the 0.3 s after a 100 kPa step, when the lightly damped 46 Hz axial mode rings; one
+    ROS2 step per period does not (3 points)."""
     robot = Manipulator([ModuleParams.stiff_flop()] * n_modules)
-    reference = _step_response_tips(RitzDynamics(robot, method='rk4', max_substep=None), 2e-5, 15000, every=50)
-    deviation = np.max(np.linalg.norm(_step_response_tips(RitzDynamics(robot), 1e-3, 300) - reference, axis=1))
-    assert deviation <= 0.15 * MM  # measured 0.138 mm (one module), 0.073 mm (two)
-    one_step = RitzDynamics(robot, max_substep=None)
+    h = 5e-6 if shear else 2e-5  # RK4 within its stability limit (the sheared form's fast shear modes)
+    fine = RitzDynamics(robot, method='rk4', max_substep=None, shear=shear)
+    reference = _step_response_tips(fine, h, round(0.3 / h), every=round(1e-3 / h))
+    deviation = np.max(np.linalg.norm(_step_response_tips(RitzDynamics(robot, shear=shear), 1e-3, 300) - reference,
+                                      axis=1))
+    assert deviation <= 0.15 * MM  # measured 0.138 mm (one module), 0.073 mm (two), sheared 0.077 mm
+    one_step = RitzDynamics(robot, max_substep=None, shear=shear)
     assert np.max(np.linalg.norm(_step_response_tips(one_step, 1e-3, 300) - reference, axis=1)) > 1.5 * deviation
 
 
