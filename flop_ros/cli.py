@@ -139,9 +139,12 @@ def publish(tool: Tool, topic: str, msg_type: Any, make: Callable[[], Any], rate
     return 0
 
 
-def header(tool: Tool, frame: str) -> Header:
-    """A header stamped now in `frame`."""
-    return Header(stamp=tool.node.get_clock().now().to_msg(), frame_id=frame)
+def header(frame: str) -> Header:
+    """A header in `frame` stamped 0, which the driver (loads) and the controller (setpoints) apply at once.
+
+    A wall-clock stamp would be hours ahead of a sim-time suite, which would hold it back or refuse it.
+    """
+    return Header(frame_id=frame)
 
 
 # --- echo ----------------------------------------------------------------------------------------------
@@ -311,14 +314,14 @@ def run(args: argparse.Namespace) -> int:
                            args.count, args.duration)
         if args.command == 'setpoint':
             point = [v * (1e-3 if args.mm else 1.0) for v in args.point]
-            return publish(tool, 'tip_setpoint', PointStamped, lambda: point_msg(point, header(tool, args.frame)),
+            return publish(tool, 'tip_setpoint', PointStamped, lambda: point_msg(point, header(args.frame)),
                            args.rate, args.count, args.duration)
         if args.command == 'wrench':
             if len(args.wrench) not in (3, 6):
                 print('flop wrench: give FX FY FZ [N] or FX FY FZ TX TY TZ [N, N m]', file=sys.stderr)
                 return 1
             w = [*args.wrench, 0.0, 0.0, 0.0][:6]
-            return publish(tool, args.topic, WrenchStamped, lambda: wrench_msg(w[:3], w[3:], header(tool, args.frame)),
+            return publish(tool, args.topic, WrenchStamped, lambda: wrench_msg(w[:3], w[3:], header(args.frame)),
                            args.rate, args.count, args.duration)
         if args.command == 'echo':
             return echo(tool, args.topic, args.count)
