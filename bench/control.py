@@ -28,7 +28,7 @@
   circle (nominal, E -10 %, E +10 %) and the observer (matched, E -10 %, E +10 %), same metrics.
 - Tick cost: `TipController.update` and `ForceObserver.update` as a node calls them (float64 arrays,
   and lists), median over 2000 ticks on a held state, beside the bare compiled tick
-  (`_kernels.tip_tick` / `observer_tick` with the same prepared arguments), for one module
+  (`_kernels.TIP_TICKS` / `OBSERVER_TICKS` of the kind, with the same prepared arguments), for one module
   positions-only (3 points), two modules, one module sheared (5 points); targets 60 / 120 / 150 us.
 """
 
@@ -185,7 +185,8 @@ def tick_costs(n_modules: int, points: int, shear: bool) -> dict[str, float]:
     args = (ctl.system.model, ctl._cfg, ctl._task_q, ctl._is_force, ctl._p_cols, ctl._load_map, ctl._per_p,
             ctl._lower, ctl._upper, ctl._p_ref, ctl._extra, ctl._extra_e, ctl._extra_vz, q, v, sp_rows, zero, zero,
             False, forces)
-    out['ctl_kernel'] = _median_us(lambda i: _kn.tip_tick(*args, 1e-3, ctl._state, ctl._out))
+    ctl_tick = _kn.TIP_TICKS[ctl.system.kind]
+    out['ctl_kernel'] = _median_us(lambda i: ctl_tick(*args, 1e-3, ctl._state, ctl._out))
     obs = ForceObserver(robot, points_per_module=points, shear=shear)
     p_obs = np.full(3 * n_modules, 50 * KPA)
     obs.reset(pressures=p_obs)
@@ -197,8 +198,9 @@ def tick_costs(n_modules: int, points: int, shear: bool) -> dict[str, float]:
     tau = np.zeros(3)
     o_args = (obs.system.model, obs._cfg, obs._columns, obs._combine, obs.system.gravity_force, obs._tip_q,
               obs._load_map, tip, p_obs, tau)
-    out['obs_kernel'] = _median_us(lambda i: _kn.observer_tick(*o_args, 1e-3, False, obs._phi, obs._a_q, obs._a_v,
-                                                               obs._state, obs._out))
+    obs_tick = _kn.OBSERVER_TICKS[obs.system.kind]
+    out['obs_kernel'] = _median_us(lambda i: obs_tick(*o_args, 1e-3, False, obs._phi, obs._a_q, obs._a_v, obs._state,
+                                                      obs._out))
     return out
 
 

@@ -116,18 +116,6 @@ def evaluate_sheared(model, n_mod, n_g, q, v, loads, softening, law, want_matric
                   want_matrices != _k.FORCE_ONLY, m, f, c, view3(f, 0, 0, 0, 6), np.empty(11))
 
 
-@njit(cache=True)
-def evaluate(model, n_mod, n_g, q, v, loads, softening, law, want_matrices, m, f, c):  # type: ignore[no-untyped-def]
-    """M, Q and C of either kind, chosen at run time: a caller compiled with it links both kernels.
-
-    For code that serves both kinds from one compiled function (the controllers' kernels); the
-    steppers use their kind's own `evaluate_kirchhoff` or `evaluate_sheared`.
-    """
-    if model[0] == KIRCHHOFF:
-        return evaluate_kirchhoff(model, n_mod, n_g, q, v, loads, softening, law, want_matrices, m, f, c)  # type: ignore[no-untyped-call]
-    return evaluate_sheared(model, n_mod, n_g, q, v, loads, softening, law, want_matrices, m, f, c)  # type: ignore[no-untyped-call]
-
-
 #: per kind: (its kernel, the kernel's one signature, what it is called in the cold-start line, how long it compiles)
 _KERNELS: dict[int, tuple[Any, Any, str, str]] = {
     KIRCHHOFF: (_k.eom, _k.EOM_SIGNATURE, 'the positions-only dynamics', 'about 20-40 s on 2 cores'),

@@ -1,7 +1,8 @@
 """Compiled Eq. 23 core of the controllers and the observer: input matrices, small solves, bounded LSQ.
 
 One call per tick from Python: `input_terms` evaluates M, h and the input columns of the model at the
-measured (or observer) state through `_packed.evaluate` (either kinematic form), `task_solve` is the
+measured (or observer) state through the kind's `evaluate` (`_packed.evaluate_kirchhoff` or
+`evaluate_sheared`), `task_solve` is the
 bounded task solve of `bounded.bounded_task_solve`, `active_set` its box-constrained least-squares
 solver (the primal active-set method, a port of the former numpy one). Everything works on small
 dense arrays with explicit loops (no temporaries on the hot path).
@@ -17,6 +18,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
 from flop_ros.model import _dynamics_kernels as _k
 from flop_ros.model import _packed
@@ -65,17 +67,17 @@ def cholesky_solve(low, b):  # type: ignore[no-untyped-def]
             b[i, c] = s / low[i, i]
 
 
-@njit(cache=True)
-def input_terms(model, q, v, loads, columns, mass, h, b_cols):  # type: ignore[no-untyped-def]
+@register_jitable
+def input_terms(evaluate, model, q, v, loads, columns, mass, h, b_cols):  # type: ignore[no-untyped-def]
     """M(q) into `mass`, h = Q(q, v, loads) into `h`, dQ/dloads[j] for j in `columns` into `b_cols`.
 
     Q is linear in the loads vector, so column k is Q(q, v, loads + e_j) - h exactly (rounding
-    aside): 1 + len(columns) evaluations of the EOM of either kind. Returns the EOM's status.
+    aside): 1 + len(columns) evaluations of the EOM by `evaluate`, the model kind's. Returns the EOM's status.
     """
     n_mod, n_g, softening, law = _packed.dimensions(model)
     n_q = q.shape[0]
     scratch = np.empty((n_q, n_q))
-    status = _packed.evaluate(model, n_mod, n_g, q, v, loads, softening, law, _k.MASS, mass, h, scratch)
+    status = evaluate(model, n_mod, n_g, q, v, loads, softening, law, _k.MASS, mass, h, scratch)
     if status != _k.OK:
         return status
     work = loads.copy()
@@ -83,8 +85,7 @@ def input_terms(model, q, v, loads, columns, mass, h, b_cols):  # type: ignore[n
     for k in range(columns.shape[0]):
         j = columns[k]
         work[j] = loads[j] + 1.0
-        status = _packed.evaluate(model, n_mod, n_g, q, v, work, softening, law, _k.FORCE_ONLY, scratch, f_j,
-                                  scratch)
+        status = evaluate(model, n_mod, n_g, q, v, work, softening, law, _k.FORCE_ONLY, scratch, f_j, scratch)
         work[j] = loads[j]
         if status != _k.OK:
             return status
@@ -348,10 +349,12 @@ def tip_offsets(n_t, n_in, n_q):  # type: ignore[no-untyped-def]
             o_err, o_dem, o_fc, o_res, o_qdd, o_tr, o_h, o_g, o_sol, o_gain, o_tg, o_new, o_new + 3 * n_t)
 
 
-@njit(cache=True)
-def tip_tick(model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, hi, u_ref, extra, extra_rhs, extra_vz,  # type: ignore[no-untyped-def]
+@register_jitable
+def tip_tick(evaluate, model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, hi, u_ref, extra, extra_rhs, extra_vz,  # type: ignore[no-untyped-def]
              q, v, sp, sp_v, sp_a, has_derivatives, forces, dt, state, out):
     """One `TipController` tick: reference, PID, the model at (q, v), the bounded solve and the state update.
+
+    evaluate: the model kind's (compiled per kind: `tip_tick_kirchhoff`, `tip_tick_sheared`).
 
     Task row r controls q[task_q[r]]; sp, sp_v, sp_a are its reference components (the derivatives
     are used when has_derivatives, else the prefilter makes them); forces = [f_known, tau, f_sp,
@@ -408,7 +411,7 @@ def tip_tick(model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, hi, u_re
         loads[i] = acc
     mass, h = np.empty((n_q, n_q)), np.empty(n_q)
     b_cols = np.empty((n_q, p_cols.shape[0]))
-    status = input_terms(model, q, v, loads, p_cols, mass, h, b_cols)
+    status = input_terms(evaluate, model, q, v, loads, p_cols, mass, h, b_cols)  # type: ignore[no-untyped-call]
     if status != _k.OK:
         return -100 - status
     c_p = b_cols @ per_p
@@ -506,8 +509,8 @@ def _small_inverse(a, inv):  # type: ignore[no-untyped-def]
     return True
 
 
-@njit(cache=True)
-def observer_step(model, q, v, loads, columns, combine, gravity, tip_q, b_tip, scale_offset, dt, a_q, a_v,  # type: ignore[no-untyped-def]
+@register_jitable
+def observer_step(evaluate, model, q, v, loads, columns, combine, gravity, tip_q, b_tip, scale_offset, dt, a_q, a_v,  # type: ignore[no-untyped-def]
                   implicit, q_new, v_new, out):
     """Eq. 23 with the tip force unknown at the observer's state, then one semi-implicit Euler step.
 
@@ -525,12 +528,12 @@ def observer_step(model, q, v, loads, columns, combine, gravity, tip_q, b_tip, s
     n_q, n_u = q.shape[0], combine.shape[1]
     mass, h = np.empty((n_q, n_q)), np.empty(n_q)
     b_cols = np.empty((n_q, columns.shape[0]))
-    status = input_terms(model, q, v, loads, columns, mass, h, b_cols)
+    status = input_terms(evaluate, model, q, v, loads, columns, mass, h, b_cols)  # type: ignore[no-untyped-call]
     if status != _k.OK:
         return status
     zero_v, zero_loads, q_static = np.zeros(n_q), np.zeros(loads.shape[0]), np.empty(n_q)
-    status = _packed.evaluate(model, n_mod, n_g, q, zero_v, zero_loads, softening, law, _k.FORCE_ONLY,
-                              mass[:0, :0], q_static, mass[:0, :0])
+    status = evaluate(model, n_mod, n_g, q, zero_v, zero_loads, softening, law, _k.FORCE_ONLY, mass[:0, :0],
+                      q_static, mass[:0, :0])
     if status != _k.OK:
         return status
     sol = np.empty((n_q, n_u + 2))  # M^-1 [C_u, internal, h]
@@ -635,10 +638,12 @@ def _low_pass_gain(dt, tau):  # type: ignore[no-untyped-def]
     return 1.0 - math.exp(-dt / tau) if tau > 0.0 else 1.0
 
 
-@njit(cache=True)
-def observer_tick(model, cfg, columns, combine, gravity, tip_q, load_map, x_m, p, tau, dt, restart, phi,  # type: ignore[no-untyped-def]
+@register_jitable
+def observer_tick(evaluate, model, cfg, columns, combine, gravity, tip_q, load_map, x_m, p, tau, dt, restart, phi,  # type: ignore[no-untyped-def]
                   a_q, a_v, state, out):
     """One `ForceObserver` tick: the tip filter, Eq. 23 with the tip force unknown, the model step, the outputs.
+
+    evaluate: the model kind's (compiled per kind: `observer_tick_kirchhoff`, `observer_tick_sheared`).
 
     tip_q: q indices of the tip's x, y, z; the first n_u (= combine's columns) are the task rows.
     phi: exp(A dt) of the tip filter (`filters.second_order_transition`). Layouts: the S_* and O_*
@@ -679,7 +684,7 @@ def observer_tick(model, cfg, columns, combine, gravity, tip_q, load_map, x_m, p
         b_tip[r] = new[S_AFILT + r] + cfg[OBS_KD] * (new[S_VF + r] - v_hat[tip_q[r]]) + \
             cfg[OBS_KP] * (new[S_XF + r] - q_hat[tip_q[r]])
     core = out[O_CORE:O_CORE + 3 * n_ax]
-    status = observer_step(model, q_hat, v_hat, loads, columns, combine, gravity, tip_q[:n_ax], b_tip,
+    status = observer_step(evaluate, model, q_hat, v_hat, loads, columns, combine, gravity, tip_q[:n_ax], b_tip,  # type: ignore[no-untyped-call]
                            state[S_SCALE] - 1.0 if identify else 0.0, min(dt, cfg[OBS_MAX_STEP]), a_q, a_v,
                            cfg[OBS_IMPLICIT] != 0.0, new[S_Q:S_Q + n_q], new[S_Q + n_q:S_Q + 2 * n_q], core)
     if status != _k.OK:
@@ -747,3 +752,42 @@ def _identify_scale(cfg, dt, n_static, d_n, new):  # type: ignore[no-untyped-def
     s = new[S_SCALE]
     target = w * (s - n_static / d_bar) + (1.0 - w) if w > 0.0 else 1.0
     new[S_SCALE] = min(max(s + a * (target - s), cfg[OBS_SCALE_LO]), cfg[OBS_SCALE_HI])
+
+
+# the compiled ticks, one per model kind: a configuration compiles (and links) only its own EOM kernel
+
+@njit(cache=True)
+def tip_tick_kirchhoff(model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, hi, u_ref, extra, extra_rhs,  # type: ignore[no-untyped-def]
+                       extra_vz, q, v, sp, sp_v, sp_a, has_derivatives, forces, dt, state, out):
+    """`tip_tick` of a KIRCHHOFF model."""
+    return tip_tick(_packed.evaluate_kirchhoff, model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, hi,  # type: ignore[no-untyped-call]
+                    u_ref, extra, extra_rhs, extra_vz, q, v, sp, sp_v, sp_a, has_derivatives, forces, dt, state, out)
+
+
+@njit(cache=True)
+def tip_tick_sheared(model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, hi, u_ref, extra, extra_rhs,  # type: ignore[no-untyped-def]
+                     extra_vz, q, v, sp, sp_v, sp_a, has_derivatives, forces, dt, state, out):
+    """`tip_tick` of a SHEARED model."""
+    return tip_tick(_packed.evaluate_sheared, model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, hi,  # type: ignore[no-untyped-call]
+                    u_ref, extra, extra_rhs, extra_vz, q, v, sp, sp_v, sp_a, has_derivatives, forces, dt, state, out)
+
+
+@njit(cache=True)
+def observer_tick_kirchhoff(model, cfg, columns, combine, gravity, tip_q, load_map, x_m, p, tau, dt, restart,  # type: ignore[no-untyped-def]
+                            phi, a_q, a_v, state, out):
+    """`observer_tick` of a KIRCHHOFF model."""
+    return observer_tick(_packed.evaluate_kirchhoff, model, cfg, columns, combine, gravity, tip_q, load_map,  # type: ignore[no-untyped-call]
+                         x_m, p, tau, dt, restart, phi, a_q, a_v, state, out)
+
+
+@njit(cache=True)
+def observer_tick_sheared(model, cfg, columns, combine, gravity, tip_q, load_map, x_m, p, tau, dt, restart,  # type: ignore[no-untyped-def]
+                          phi, a_q, a_v, state, out):
+    """`observer_tick` of a SHEARED model."""
+    return observer_tick(_packed.evaluate_sheared, model, cfg, columns, combine, gravity, tip_q, load_map,  # type: ignore[no-untyped-call]
+                         x_m, p, tau, dt, restart, phi, a_q, a_v, state, out)
+
+
+#: per model kind (`_packed.KIRCHHOFF`, `_packed.SHEARED`): its compiled controller and observer ticks
+TIP_TICKS = {_packed.KIRCHHOFF: tip_tick_kirchhoff, _packed.SHEARED: tip_tick_sheared}
+OBSERVER_TICKS = {_packed.KIRCHHOFF: observer_tick_kirchhoff, _packed.SHEARED: observer_tick_sheared}

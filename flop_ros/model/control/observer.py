@@ -414,9 +414,9 @@ class ForceObserver:
         out = self._out
         if self._cfg[_kn.OBS_IMPLICIT] and dt > 0.0 and (self._ticks + 1) % _JACOBIAN_EVERY == 0:
             self._a_q, self._a_v = self._constrained_jacobians()
-        status = _kn.observer_tick(system.model, self._cfg, self._columns, self._combine, system.gravity_force,
-                                   self._tip_q, self._load_map, x_m, p, tau, dt, restart, self._phi, self._a_q,
-                                   self._a_v, self._state, out)
+        tick = _kn.OBSERVER_TICKS[system.kind]
+        status = tick(system.model, self._cfg, self._columns, self._combine, system.gravity_force, self._tip_q,
+                      self._load_map, x_m, p, tau, dt, restart, self._phi, self._a_q, self._a_v, self._state, out)
         if status != _kn.OK:
             return self._held(tick_failure(-100 - status if status > 0 else status))
         self._t = t

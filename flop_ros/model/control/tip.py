@@ -344,7 +344,7 @@ class TipController:
                                  directions=directions)
 
     def _compile_task(self) -> None:
-        """The constant arrays of the compiled tick (`_kernels.tip_tick`) and its state and output buffers."""
+        """The constant arrays of the compiled tick (`_kernels.tip_tick`, one per kind), its state and buffers."""
         par, system = self.params, self.system
         n_t, n_in, n_q = self._task_rows.shape[0], self._lower.shape[0], system.n_q
         self._task_q = self._task_index
@@ -455,10 +455,10 @@ class TipController:
         forces[12] = float(measured_force is not None)
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
         out = self._out
-        status = _kn.tip_tick(system.model, self._cfg, self._task_q, self._is_force, self._p_cols, self._load_map,
-                              self._per_p, self._lower, self._upper, self._p_ref, self._extra, self._extra_e,
-                              self._extra_vz, q_arr,
-                              v_arr, sp, sp_v, sp_a, has_derivatives, forces, dt, self._state, out)
+        tick = _kn.TIP_TICKS[system.kind]
+        status = tick(system.model, self._cfg, self._task_q, self._is_force, self._p_cols, self._load_map, self._per_p,
+                      self._lower, self._upper, self._p_ref, self._extra, self._extra_e, self._extra_vz, q_arr, v_arr,
+                      sp, sp_v, sp_a, has_derivatives, forces, dt, self._state, out)
         if status == _kn.NOT_CONVERGED:
             status = self._fallback_solve(dt)
         if status < 0:

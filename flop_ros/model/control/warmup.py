@@ -2,8 +2,8 @@
 
 `compile_control_kernels()` builds a `TipController` and a `ForceObserver` for each default
 configuration (one module and two modules positions-only with 3 points, one module sheared with 5
-points) and runs one tick of each, which compiles (or loads from the cache) `tip_tick`,
-`observer_tick` and everything they call; `bounded_task_solve` and `bounded_lsq` are ticked once too.
+points) and runs one tick of each, which compiles (or loads from the cache) that kind's
+`tip_tick_*` and `observer_tick_*` and everything they call; `bounded_task_solve` and `bounded_lsq` are ticked once too.
 """
 
 from __future__ import annotations
