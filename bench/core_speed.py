@@ -12,6 +12,8 @@ All in one run, PASS/MISS per target:
   fine RK4 over the 0.3 s after a 100 kPa step, and the real-time factor of one module (2 s run),
   for positions-only 3 points and sheared 3 and 5 points. Target (the default, positions-only,
   3 points): <= 0.15 mm at >= 50x real time.
+- The tip orientation the driver publishes every period (`RitzDynamics.tip_orientation`, one
+  compiled call over the module tips) beside `tip_position`, both forms. Target: <= 5 us.
 - Start-up in fresh processes on a throw-away cache directory: cold (empty cache) and warm, import
   -> first step and import -> first static solve, and which kernels cost what cold (numba's compile
   events). Targets: warm <= 3 s each; cold first step <= 45 s for one configuration.
@@ -41,6 +43,7 @@ TARGET_SIMULATE = 1.3
 TARGET_FORMS = 1.5
 TARGET_DEVIATION_MM = 0.15
 TARGET_RTF = 50.0
+TARGET_TIP_US = 5.0
 TARGET_WARM_S = 3.0
 TARGET_COLD_S = 45.0
 
@@ -222,6 +225,26 @@ print(json.dumps({'import': t1 - t0, 'step': t2 - t0, 'static': t3 - t2 + (t1 - 
 """
 
 
+def _read(dyn: RitzDynamics, name: str, n: int) -> None:
+    for _ in range(n):
+        getattr(dyn, name)
+
+
+def tip_pose_cost(checks: list[tuple[str, float, str, bool]]) -> None:
+    """Median cost of the driver's per-period pose reads, one module, each form, on a bent state."""
+    print('\nPose reads per driver period [us] (one module, bent state): tip_orientation, tip_position')
+    robot = Manipulator([ModuleParams.stiff_flop()])
+    for points, shear in ((3, False), (3, True), (5, True)):
+        dyn = RitzDynamics(robot, points, shear=shear)
+        dyn.reset(dyn.equilibrium([60e3, 0.0, 20e3]).q)
+        costs = [1e6 * _median_per_step(partial(_read, dyn, name, 200), 200)
+                 for name in ('tip_orientation', 'tip_position')]
+        label = f'{"sheared" if shear else "pos-only"} {points} pts'
+        print(f'  {label:18s} {costs[0]:7.2f} {costs[1]:7.2f}')
+        checks.append((f'tip_orientation ({label})', costs[0], f'<= {TARGET_TIP_US:g} us',
+                       costs[0] <= TARGET_TIP_US))
+
+
 def _fresh_process(cache: str, form: str) -> dict[str, object]:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache)
     out = subprocess.run([sys.executable, '-c', _START, form], env=env, capture_output=True, text=True, check=True)
@@ -258,6 +281,7 @@ def run() -> None:
     checks: list[tuple[str, float, str, bool]] = []
     input_forms(checks)
     accuracy_and_cost(checks)
+    tip_pose_cost(checks)
     start_up(checks)
     print('\ntargets')
     for what, value, target, ok in checks:

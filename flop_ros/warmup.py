@@ -31,10 +31,11 @@ def _robot() -> Manipulator:
 
 
 def _dynamics(shear: bool) -> None:
-    """The driver's stepper (ROS2), its start (equilibrium) and the controllers' input matrices, one kind."""
+    """The driver's stepper (ROS2), start (equilibrium), tip pose and the controllers' input matrices, one kind."""
     dyn = RitzDynamics(_robot(), shear=shear)
     dyn.reset(dyn.equilibrium(np.zeros(3)).q)
     dyn.step(1e-3, np.zeros(3))
+    dyn.tip_orientation  # noqa: B018 (compiles the tip-pose kernel the driver calls every period)
     dyn.system.force_and_inputs(dyn.q, dyn.v)
 
 
