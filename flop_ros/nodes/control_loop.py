@@ -129,13 +129,16 @@ def build_law(settings: ControlSettings, system: RitzSystem) -> Law | None:
     robot, points, shear = system.robot, system.points_per_module, system.shear
     params = settings.controller_params()
     if settings.mode == 'configuration':
-        if shear:
-            msg = ("`mode` 'configuration' needs the positions-only model form (shear: false): the model layer's "
-                   'ConfigurationController does not invert the sheared form')
-            raise ConfigError(msg)
         outer = settings.outer_gain if settings.outer_gain > 0.0 else None
-        return ConfigurationController(robot, ConfigurationParams(node=node, outer_gain=outer, inner=params), points)
-    return TipController(robot, params, points, shear=shear)
+        law: Law = ConfigurationController(robot, ConfigurationParams(node=node, outer_gain=outer, inner=params),
+                                           points, shear=shear)
+    else:
+        law = TipController(robot, params, points, shear=shear)
+    # one tick now loads (or compiles) the law's kernels, so that its first real period is answered at once
+    q = system.straight_q()
+    law.update(0.0, q, np.zeros_like(q), q[law.nodes[0]])
+    law.reset()
+    return law
 
 
 @dataclass(frozen=True)

@@ -98,6 +98,9 @@ class ObserverNode(Node):
                                 max_step=self.max_step)
         self.observer = ForceObserver(self.model.manipulator(), params, self.model.points_per_module,
                                       shear=self.model.shear)
+        # one tick at start loads (or compiles) the observer's kernels: the first measurement is answered at once
+        self.observer.update(0.0, self.observer.q_hat[self.observer.tip], np.zeros(self.model.n_inputs))
+        self.observer.reset()
         self.health = Health(self)
         self.update_us = RollingStats(1000)
         self.stats = {'estimates': 0, 'held_ticks': 0, 'waiting_for_pressure': 0, 'resets': 0, 'model_failures': 0}

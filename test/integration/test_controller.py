@@ -117,22 +117,23 @@ def test_mode_switches_at_run_time_and_bad_modes_are_refused(ros, lockstep):
     assert controller.loop.settings.mode == 'force' and np.all(np.isfinite(msg.data))
     # a new mode holds its point (the tip) where it is until a setpoint arrives
     assert np.allclose(controller.loop.setpoint, arm.q[3:6])
-    refused = controller.set_parameters([Parameter('mode', value='configuration')])[0]
-    assert not refused.successful and 'shear' in refused.reason  # the suite's sheared form
-    assert controller.loop.settings.mode == 'force'
     assert np.all(np.isfinite(answer(commands, arm).data))
 
 
-def test_configuration_mode_holds_the_mid_node_with_the_positions_only_form(ros):
+@pytest.mark.parametrize('shear', [True, False], ids=['sheared (default)', 'positions-only'])
+def test_configuration_mode_holds_the_mid_node_on_either_form(ros, shear):
     controller = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
-        Parameter('shear', value=False), Parameter('lockstep', value=True), Parameter('mode', value='position')]))
+        Parameter('shear', value=shear), Parameter('lockstep', value=True), Parameter('mode', value='position')]))
     commands = ros.collect(Float64MultiArray, 'pressure_command')
     arm = FakeArm(ros, controller)
     wait_for(lambda: arm.pub.get_subscription_count() and controller.pub.get_subscription_count(), what='discovery')
     answer(commands, arm)
     assert controller.set_parameters([Parameter('mode', value='configuration')])[0].successful
-    assert np.all(np.isfinite(answer(commands, arm).data))
+    held = answer(commands, arm).data
+    assert np.all(np.isfinite(held)) and all(0.0 <= p <= 150e3 for p in held)
     assert np.allclose(controller.loop.setpoint, arm.q[0:3])  # m0_mid, held where it is
+    # the arm rests at the common-mode equilibrium with m0_mid on its setpoint: the command stays near it
+    assert np.allclose(held, 75e3, atol=5e3), held
 
 
 def test_real_time_acts_at_rate_on_the_state_stream_and_ignores_stale_states(ros):
