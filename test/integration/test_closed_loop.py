@@ -39,17 +39,24 @@ def controller_values(diagnostics) -> dict[str, str]:
     return {}
 
 
-def circle_rms(poses, t0_ns: int, start: float, end: float) -> float:
-    """RMS [m] of the tip's lateral distance to the circle over [start, end] s after t0_ns."""
+def circle_rms(poses, t0_ns: int, start: float, end: float, lag: float = 0.0) -> float:
+    """RMS [m] of the tip's lateral distance to the circle delayed by lag [s] over [start, end] s after t0_ns."""
     errors = []
     for msg in poses:
         t = (stamp_ns(msg.header.stamp) - t0_ns) * 1e-9
         if start <= t <= end:
-            ref = CIRCLE(t)[0]
+            ref = CIRCLE(t - lag)[0]
             p = msg.pose.position
             errors.append(np.hypot(p.x - ref[0], p.y - ref[1]))
     assert len(errors) > 0.2 * (end - start) * RATE_HZ, 'too few tip poses in the window'  # a loaded machine drops some
     return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def best_lag(poses, t0_ns: int, start: float, end: float, max_lag: float) -> tuple[float, float]:
+    """The delay [s] (in 4 ms steps up to max_lag) that best aligns the tip with the circle, and that RMS [m]."""
+    fits = [(circle_rms(poses, t0_ns, start, end, lag), lag) for lag in np.arange(0.0, max_lag + 1e-9, 0.004)]
+    rms, lag = min(fits)
+    return float(lag), rms
 
 
 def send_circle(publisher, t0_ns: int) -> int:
@@ -110,8 +117,11 @@ def test_real_time_circle_tracks(ros, launcher):
     """Real time, with the closed-loop poles at 20 rad/s: the default 50 rad/s loop needs every 4 ms period
     answered in time, and on a loaded machine the driver's and the controller's late ticks add tens of ms
     of delay; at 20 rad/s the loop rides through that, with a phase lag on the circle (a bare point
-    setpoint brings no velocity feed-forward): about 2 mm RMS on the 5 mm circle, against 5 mm for a tip
-    left at the centre. The precise figure is the lockstep test's."""
+    setpoint brings no velocity feed-forward). The lag grows with the machine's load (2.0 mm RMS against
+    the undelayed circle at a lag of 0.19 s on a quiet machine, 3.7 mm seen on a loaded one), so the test
+    asserts what load does not change: delayed by its best lag (at most 0.5 s, 60 degrees of the 3 s
+    circle), the tip follows the circle within 1 mm RMS. A tip left at the centre or a loop gone unstable
+    misses by 5 mm or more at every lag; the precise figure is the lockstep test's."""
     driver = launcher.start('stiff_flop_driver', {'rate_hz': RATE_HZ})
     controller = launcher.start('flop_controller', {'rate_hz': RATE_HZ, 'diagnostics_period': 0.2,
                                                     'kp': 1200.0, 'kd': 60.0, 'ki': 8000.0})
@@ -128,10 +138,13 @@ def test_real_time_circle_tracks(ros, launcher):
                      what='the end of the circle')
     values = controller_values(diagnostics)
     rms = circle_rms(poses.messages, t0_ns, 1.5, DURATION)
+    lag, lagged_rms = best_lag(poses.messages, t0_ns, 1.5, DURATION, max_lag=0.5)
     assert driver.running() and controller.running()
     assert launcher.stop_all() == [0, 0]
     assert values['rejected_states'] == '0' and values['rejected_setpoints'] == '0'
-    assert rms <= 3.0e-3, f'real-time circle RMS {rms * 1e3:.3f} mm'
+    figures = f'RMS {rms * 1e3:.3f} mm; best lag {lag * 1e3:.0f} ms, RMS {lagged_rms * 1e3:.3f} mm then'
+    print(f'real-time circle: {figures}')
+    assert lagged_rms <= 1.0e-3 and lag < 0.5, f'real-time circle: {figures}'
 
 
 def test_observer_estimates_a_lateral_tip_load_within_ten_percent(ros, launcher):
