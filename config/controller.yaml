@@ -5,9 +5,9 @@ flop_controller:
   ros__parameters:
     mode: 'position'           # off | position | configuration | force (run time)
     axes: 'xy'                 # 'xy': the common-mode row holds the height, a setpoint's z is not commanded
-    kp: 7500.0                 # [1/s^2]  three closed-loop poles at 50 rad/s
-    kd: 150.0                  # [1/s]
-    ki: 125000.0               # [1/s^3]
+    kp: 4800.0                 # [1/s^2]  three closed-loop poles at 40 rad/s (stable behind the 10 ms actuator lag)
+    kd: 120.0                  # [1/s]
+    ki: 64000.0                # [1/s^3]
     pressure_min: 0.0          # [Pa]
     pressure_max: 150000.0     # [Pa]  keep <= the driver's pressure_max
     common_mode: 75000.0       # [Pa]  mean chamber pressure per module (sets the height with axes 'xy')

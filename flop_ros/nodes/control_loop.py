@@ -43,6 +43,12 @@ Mode = Literal['off', 'position', 'configuration', 'force']
 MODES: tuple[str, ...] = ('off', 'position', 'configuration', 'force')
 Law = TipController | ConfigurationController
 _DEFAULTS = ControllerParams()
+#: the node's closed-loop poles [rad/s] (three at -NODE_POLE: kp = 3 a^2, kd = 3 a, ki = a^3). The model
+#: layer's 50 rad/s assumes a 1 kHz loop; at the suite's 250 Hz behind the driver's 10 ms actuator lag the
+#: 50 rad/s loop and the axial mode (38 Hz) it leaves free couple, and the circle blows up after 3-4 s
+#: (tip 9-13 mm off, inputs hammering between the bounds); at 40 rad/s the 4 mm circle tracks at 0.16 mm
+#: RMS for as long as it runs.
+NODE_POLE = 40.0
 
 
 @dataclass(frozen=True)
@@ -52,7 +58,7 @@ class ControlSettings:
     Attributes:
         mode: one of MODES.
         axes: commanded components of the controlled point, 'xy' (with the common-mode row) or 'xyz'.
-        kp, kd, ki: PID gains on the task error [1/s^2], [1/s], [1/s^3] (`ControllerParams`).
+        kp, kd, ki: PID gains on the task error [1/s^2], [1/s], [1/s^3] (`ControllerParams`; poles NODE_POLE).
         pressure_min, pressure_max: command bounds [Pa].
         common_mode: mean chamber pressure per module held with axes 'xy' [Pa].
         reference_filter: time constant of the setpoint prefilter [s] (0 = setpoints pass as given).
@@ -66,9 +72,9 @@ class ControlSettings:
 
     mode: str = 'position'
     axes: str = _DEFAULTS.axes
-    kp: float = _DEFAULTS.kp
-    kd: float = _DEFAULTS.kd
-    ki: float = _DEFAULTS.ki
+    kp: float = NODE_POLE**2 * 3.0
+    kd: float = NODE_POLE * 3.0
+    ki: float = NODE_POLE**3
     pressure_min: float = _DEFAULTS.p_min
     pressure_max: float = _DEFAULTS.p_max
     common_mode: float = 75e3

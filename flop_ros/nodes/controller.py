@@ -18,7 +18,7 @@ the state stream: periods are due on a grid of 1/rate_hz stamps, the first state
 of a due stamp is answered at once (untagged) and the others of that period are skipped, a due stamp
 passed without a state counts in `missed_periods`, and a state older than `state_timeout` (ROS time; a
 backlog) is not acted on. A free-running timer would add up to a period of delay between the state
-and the driver's next step, which the default 50 rad/s loop behind the actuator lag does not
+and the driver's next step, which even the default 40 rad/s loop behind the actuator lag does not
 tolerate; answering the state keeps the delay at what lockstep has.
 
 The law, the modes and what happens to a setpoint's z: `flop_ros.nodes.control_loop`.

@@ -114,7 +114,7 @@ def test_lockstep_circle_tracks_within_0_3_mm_and_is_bit_identical_twice(ros, la
 
 
 def test_real_time_circle_tracks(ros, launcher):
-    """Real time, with the closed-loop poles at 20 rad/s: the default 50 rad/s loop needs every 4 ms period
+    """Real time, with the closed-loop poles at 20 rad/s: the default 40 rad/s loop needs every 4 ms period
     answered in time, and on a loaded machine the driver's and the controller's late ticks add tens of ms
     of delay; at 20 rad/s the loop rides through that, with a phase lag on the circle (a bare point
     setpoint brings no velocity feed-forward). The lag grows with the machine's load (2.0 mm RMS against
