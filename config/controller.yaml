@@ -12,6 +12,7 @@ flop_controller:
     pressure_max: 150000.0     # [Pa]  keep <= the driver's pressure_max
     common_mode: 75000.0       # [Pa]  mean chamber pressure per module (sets the height with axes 'xy')
     reference_filter: 0.0      # [s]   setpoint prefilter; 0.05 smooths step setpoints
+    axial_damping: 3000.0      # [Pa s/m] lockstep; 0.0 in real time (with kp 1200.0, kd 60.0, ki 8000.0)
     model_youngs_scale: 0.95   # the model's E over the arm's
     configuration_node: 'm0_mid'
     outer_gain: 0.0            # [1/s] configuration mode; 0 = automatic

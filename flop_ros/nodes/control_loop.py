@@ -63,6 +63,7 @@ class ControlSettings:
         common_mode: mean chamber pressure per module held with axes 'xy' [Pa].
         reference_filter: time constant of the setpoint prefilter [s] (0 = setpoints pass as given).
         model_youngs_scale: the controller's model E over the robot's [-] (`ControllerParams`).
+        axial_damping: common-mode damping of the axial mode [Pa s/m] (`ControllerParams`; 0 in real time).
         configuration_node: the point of configuration mode, a node name of the state ('m0_mid', 'm0_tip', ...).
         outer_gain: configuration mode's integral gain on the node error [1/s] (0 = automatic).
         force_axes: force-controlled tip components in force mode (a subset of `axes`).
@@ -80,6 +81,7 @@ class ControlSettings:
     common_mode: float = 75e3
     reference_filter: float = 0.0
     model_youngs_scale: float = _DEFAULTS.model_youngs_scale
+    axial_damping: float = _DEFAULTS.axial_damping
     configuration_node: str = 'm0_mid'
     outer_gain: float = 0.0
     force_axes: str = 'x'
@@ -95,7 +97,7 @@ class ControlSettings:
         return ControllerParams(
             kp=self.kp, kd=self.kd, ki=self.ki, p_min=self.pressure_min, p_max=self.pressure_max, axes=self.axes,
             common_mode=self.common_mode if self.axes == 'xy' else None, reference_filter=self.reference_filter,
-            model_youngs_scale=self.model_youngs_scale,
+            model_youngs_scale=self.model_youngs_scale, axial_damping=self.axial_damping,
             mode='force' if self.mode == 'force' else 'position',
             force_axes=self.force_axes if self.mode == 'force' else '', force_ki=self.force_ki,
             contact_kd=self.contact_kd)

@@ -90,6 +90,9 @@ LAW_PARAMS = [
     Param('common_mode', _D.common_mode, "mean chamber pressure per module held with axes 'xy'", 'Pa', 0.0, 1e6),
     Param('reference_filter', _D.reference_filter, 'time constant of the setpoint prefilter (0: setpoints pass '
           'as given, best for streamed trajectories; ~0.05 smooths steps)', 's', 0.0, 10.0),
+    Param('axial_damping', _D.axial_damping, "with axes 'xy': the common-mode target is lowered by this times the "
+          "tip's axial velocity, damping the free axial mode (38 Hz) in lockstep; set 0 in real time, where a "
+          'period of delay behind the actuator lag turns it into negative damping', 'Pa s/m', 0.0, 1e6),
     Param('model_youngs_scale', _D.model_youngs_scale, "the controller model's E over the arm's (below 1 keeps a "
           'stiffness error on the safe side)', '', 0.1, 10.0, positive=True),
     Param('configuration_node', _D.configuration_node, "the point of configuration mode, a node of the state "
