@@ -128,10 +128,10 @@ def test_real_time_circle_tracks(ros, launcher):
     late ticks add tens of ms of delay; at 20 rad/s the loop rides through that, with a phase lag on the
     circle (a bare point setpoint brings no velocity feed-forward). How far the tip is from the undelayed
     circle depends on the machine's load (1.9-2.0 mm RMS on a quiet machine, more on a loaded one; the
-    precise figure is the lockstep test's), so the test asserts what tracking means whatever the load: the tip goes round
-    the centre on the circle's radius (mean within 30 %, never beyond twice the radius) and turns through
-    the setpoint's angle (within 25 %). A tip left at the centre, a loop gone unstable or one that does
-    not follow fails each of these."""
+    precise figure is the lockstep test's), so the test asserts what tracking means whatever the load:
+    the tip goes round the centre on the circle's radius (mean within 30 %, never beyond twice the
+    radius) and turns through the setpoint's angle (within 25 %). A tip left at the centre, a loop gone
+    unstable or one that does not follow fails each of these."""
     driver = launcher.start('stiff_flop_driver', {'rate_hz': RATE_HZ})
     controller = launcher.start('flop_controller', {'rate_hz': RATE_HZ, 'diagnostics_period': 0.2,
                                                     'kp': 1200.0, 'kd': 60.0, 'ki': 8000.0,
