@@ -8,7 +8,8 @@ nodes:
   - executable: stiff_flop_driver
     parameters: {use_sim_time: false, publish_clock: true, realtime_factor: 2.0}
   - executable: flop_controller
-    parameters: {mode: position}
+    # not lockstep: poles at 20 rad/s, no axial damping (the lockstep defaults need every period on time)
+    parameters: {mode: position, kp: 1200.0, kd: 60.0, ki: 8000.0, axial_damping: 0.0}
     params_files: [controller.yaml]
   - executable: flop_observer
     params_files: [observer.yaml]
