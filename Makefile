@@ -14,7 +14,7 @@ export ROS_DOMAIN_ID ?= 42
 MODEL_HASH := $(shell find $(CURDIR)/flop_ros/model -name '*.py' | sort | xargs cat | sha1sum | cut -c1-12)
 WARM_STAMP := $(VENV)/.warm-$(MODEL_HASH)
 
-.PHONY: venv test lint typecheck unit demo bench clean
+.PHONY: venv test lint typecheck unit demo demo-static bench clean
 
 venv: $(STAMP) $(WARM_STAMP)
 
@@ -41,7 +41,17 @@ unit: venv
 
 test: lint typecheck unit
 
+# The suite demo (issue 10): driver, scenario, controller, observer, static solver and recorder in
+# lockstep sim time on the feasible circle with a tip-load step, recorded to report/demo_bag; then
+# flop_analyze prints the metrics table and writes metrics.json and the plots into report/demo/.
 demo: venv
+	rm -rf report/demo_bag report/demo
+	mkdir -p report
+	$(BIN)/flop_bringup demo_recorded --record report/demo_bag 2>&1 | tee report/demo_bringup.log | grep -E '^\[bringup\]'
+	$(BIN)/flop_analyze report/demo_bag --out report/demo
+
+# The model-level comparison (static solvers against each other, figures and plots in report/)
+demo-static: venv
 	$(BIN)/flop_demo --out report
 
 BENCH_STAMP := $(VENV)/.bench-installed

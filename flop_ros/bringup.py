@@ -7,7 +7,7 @@ ros2 launch is not available with the pip wheels; this plays its part. A bringup
     namespace: /arm1                  # optional: every node in this namespace (topics follow, all are relative)
     params_files: [stiff_flop.yaml]   # default; shared by every node (a path, beside this file, or shipped)
     parameters: {use_sim_time: true}  # optional: given to every node, after the params files
-    record: false                     # true, or {output: DIR, topics: [...]}: also run flop_recorder
+    record: false                     # true, or {output: DIR, topics: [...], compression: zstd}: flop_recorder too
     stop_timeout: 5.0                 # [s] from SIGINT to SIGTERM, and from SIGTERM to SIGKILL
     nodes:
       - executable: stiff_flop_driver # a console script of the suite
@@ -208,14 +208,15 @@ def _recorder(top: MappingReader, name: str, output: str | None) -> NodeSpec | N
     params: dict[str, Any] = {}
     if isinstance(value, dict):
         reader = top.child('record', value)
-        reader.check_keys(frozenset({'output', 'topics'}))
-        params = {'output': reader.text('output', ''), 'topics': reader.strings('topics')}
+        reader.check_keys(frozenset({'output', 'topics', 'compression'}))
+        params = {'output': reader.text('output', ''), 'topics': reader.strings('topics'),
+                  'compression': reader.text('compression', 'none')}
         if not params['output']:
             del params['output']
         if not params['topics']:
             del params['topics']
     elif not isinstance(value, bool):
-        top.fail(f'must be true, false or {{output: DIR, topics: [...]}}, got {value!r}', 'record')
+        top.fail(f'must be true, false or {{output: DIR, topics: [...], compression: zstd}}, got {value!r}', 'record')
     if output is not None:
         params['output'] = output
     params.setdefault('output', str(Path('bags') / f'{name}_{time.strftime("%Y%m%d_%H%M%S")}'))

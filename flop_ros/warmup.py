@@ -23,6 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from flop_ros.model import STATIC_METHODS, Manipulator, ModuleParams, RitzDynamics, _cache
+from flop_ros.model.control import compile_control_kernels
 
 
 def _robot() -> Manipulator:
@@ -54,11 +55,17 @@ def statics() -> None:
         robot.solve_static([30e3, 0.0, 0.0], method=method)  # type: ignore[arg-type]
 
 
+def control() -> None:
+    """The controller's and the observer's kernels (flop_ros.model.control.compile_control_kernels)."""
+    compile_control_kernels()
+
+
 #: (name, what it compiles); add an entry for every new compiled component
 WARMUPS: dict[str, Callable[[], None]] = {
     'positions_only_dynamics': positions_only_dynamics,
     'sheared_dynamics': sheared_dynamics,
     'statics': statics,
+    'control': control,
 }
 
 

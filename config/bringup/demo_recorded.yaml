@@ -1,0 +1,20 @@
+# `make demo`: the lockstep suite (driver, controller, observer, static solver) on the feasible circle
+# with a tip-load step (circle_load_step: a 4 mm circle, 0.15 N lateral load from 6 s, a 4 s hold),
+# recorded by flop_recorder (zstd MCAP; bags/ by default, `--record DIR` names the bag). The run ends
+# with the scenario; then `flop_analyze BAG` prints the metrics and writes the plots.
+name: demo_recorded
+description: lockstep sim time, closed-loop circle with a tip-load step, recorded to MCAP
+params_files: [stiff_flop.yaml]
+parameters: {use_sim_time: true}
+record: {compression: zstd}
+nodes:
+  - executable: stiff_flop_driver
+    parameters: {use_sim_time: false, publish_clock: true, realtime_factor: 0.0, lockstep: true}
+  - executable: flop_controller
+    parameters: {mode: position, lockstep: true}
+    params_files: [controller.yaml]
+  - executable: flop_observer
+    params_files: [observer.yaml]
+  - executable: flop_static_solver
+  - executable: flop_scenario
+    parameters: {file: circle_load_step, start_time: 0.0, lookahead: 0.1}
