@@ -15,4 +15,4 @@ nodes:
     params_files: [observer.yaml]
   - executable: flop_static_solver
   - executable: flop_scenario
-    parameters: {file: circle_load_step, start_time: 0.0, exit_at_end: false, lookahead: 0.1}
+    parameters: {file: circle_load_step, start_time: 0.0, exit_at_end: false, lookahead: 0.5}

@@ -23,4 +23,6 @@ nodes:
     params_files: [observer.yaml]
   - executable: flop_static_solver
   - executable: flop_scenario
-    parameters: {file: circle_load_step, start_time: 0.0, lookahead: 0.1}
+    # setpoints sent 0.5 s ahead (stamped; the controller applies them at their stamps): a scenario process
+    # starved for a moment on a loaded machine leaves no gap in the setpoint
+    parameters: {file: circle_load_step, start_time: 0.0, lookahead: 0.5}

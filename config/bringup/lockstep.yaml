@@ -14,4 +14,4 @@ nodes:
     params_files: [observer.yaml]
   - executable: flop_static_solver
   - executable: flop_scenario
-    parameters: {file: circle_load_step, start_time: 0.0, lookahead: 0.1}
+    parameters: {file: circle_load_step, start_time: 0.0, lookahead: 0.5}
