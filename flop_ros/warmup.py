@@ -56,8 +56,8 @@ def statics() -> None:
 
 
 def control() -> None:
-    """The controller's and the observer's kernels (flop_ros.model.control.compile_control_kernels)."""
-    compile_control_kernels()
+    """TipController and ForceObserver ticks on both forms (the controller and observer nodes)."""
+    compile_control_kernels(((1, 3, False), (1, 3, True)))
 
 
 #: (name, what it compiles); add an entry for every new compiled component
