@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import importlib
 import os
 import shutil
 import signal
@@ -62,13 +61,6 @@ TOP_LEVEL_KEYS = frozenset({'name', 'description', 'namespace', 'params_files', 
 NODE_KEYS = frozenset({'executable', 'name', 'namespace', 'parameters', 'params_files', 'remaps', 'on_exit'})
 ON_EXIT = ('fail', 'stop')
 DEFAULT_PARAMS_FILES = ('stiff_flop.yaml',)
-#: nodes `--one-process` can build besides flop_ros.nodes.compose.NODE_CLASSES (driver, controller,
-#: observer): executable -> 'module:Class', imported only when named
-MORE_COMPOSABLE = {
-    'flop_static_solver': 'flop_ros.nodes.static_solver:StaticSolverNode',
-    'flop_scenario': 'flop_ros.nodes.scenario:ScenarioNode',
-    'flop_recorder': 'flop_ros.nodes.recorder:Recorder',
-}
 POLL = 0.05
 
 
@@ -471,8 +463,8 @@ class Deadline(Node):
 def run_one_process(bringup: Bringup, output: Output, duration: float | None = None) -> int:
     """Every node in this process on one SingleThreadedExecutor (flop_ros.nodes.common.run_node)."""
     from flop_ros.nodes.common import run_node
-    from flop_ros.nodes.compose import NODE_CLASSES
-    known = sorted({*NODE_CLASSES, *MORE_COMPOSABLE})
+    from flop_ros.nodes.compose import NODE_CLASSES, node_class
+    known = sorted(NODE_CLASSES)
     missing = [s.executable for s in bringup.nodes if s.executable not in known]
     if missing:
         output.line('bringup', f'--one-process cannot build {missing}: it knows {known}')
@@ -484,11 +476,7 @@ def run_one_process(bringup: Bringup, output: Output, duration: float | None = N
         def build() -> list[Any]:
             nodes = []
             for spec in bringup.nodes:
-                node_class = NODE_CLASSES.get(spec.executable)
-                if node_class is None:
-                    module, name = MORE_COMPOSABLE[spec.executable].split(':')
-                    node_class = getattr(importlib.import_module(module), name)
-                nodes.append(node_class(cli_args=spec.ros_args(write_parameters(spec, Path(tmp)))))
+                nodes.append(node_class(spec.executable)(cli_args=spec.ros_args(write_parameters(spec, Path(tmp)))))
             output.line('bringup', f'{bringup.name}: {len(nodes)} node(s) in one process '
                         f'({time.monotonic() - start:.2f} s to build): {", ".join(s.label for s in bringup.nodes)}')
             if duration is not None:

@@ -1,13 +1,16 @@
 """Several nodes of the suite in one process, on one SingleThreadedExecutor (no DDS hop between them).
 
-`NODE_CLASSES` maps an executable name to its node class; `build(names, **kwargs)` makes the nodes
-(kwargs such as `context` and `parameter_overrides` go to every node), and `run(names, args)` is a
-main() that spins them together with `run_node` (the same signal handling and exit codes as one node;
-`--ros-args` apply to every node: params files with per-node sections, remaps, namespace).
+`NODE_CLASSES` maps an executable name to its node class ('module:Class', imported only when that node
+is built; `flop_bringup --one-process` uses the same map); `node_class(name)` imports one;
+`build(names, **kwargs)` makes the nodes (kwargs such as `context` and `parameter_overrides` go to
+every node), and `run(names, args)` is a main() that spins them together with `run_node` (the same
+signal handling and exit codes as one node; `--ros-args` apply to every node: params files with
+per-node sections, remaps, namespace).
 """
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Sequence
 from typing import Any
 
@@ -15,16 +18,30 @@ from rclpy.node import Node
 
 from flop_ros.model import ConfigError
 from flop_ros.nodes.common import run_node
-from flop_ros.nodes.controller import ControllerNode
-from flop_ros.nodes.driver import StiffFlopDriver
-from flop_ros.nodes.observer import ObserverNode
 
-#: executable name -> node class, for the nodes that can share a process
-NODE_CLASSES: dict[str, type[Node]] = {
-    'stiff_flop_driver': StiffFlopDriver,
-    'flop_controller': ControllerNode,
-    'flop_observer': ObserverNode,
+#: executable name -> 'module:Class' of every node of the suite that can share a process
+NODE_CLASSES: dict[str, str] = {
+    'stiff_flop_driver': 'flop_ros.nodes.driver:StiffFlopDriver',
+    'flop_controller': 'flop_ros.nodes.controller:ControllerNode',
+    'flop_observer': 'flop_ros.nodes.observer:ObserverNode',
+    'flop_static_solver': 'flop_ros.nodes.static_solver:StaticSolverNode',
+    'flop_scenario': 'flop_ros.nodes.scenario:ScenarioNode',
+    'flop_recorder': 'flop_ros.nodes.recorder:Recorder',
 }
+
+
+def node_class(name: str) -> type[Node]:
+    """The node class of executable `name`.
+
+    Raises:
+        ConfigError: an unknown name (the message lists the known ones).
+    """
+    if name not in NODE_CLASSES:
+        msg = f'cannot compose {name!r}: known nodes are {sorted(NODE_CLASSES)}'
+        raise ConfigError(msg)
+    module, cls = NODE_CLASSES[name].split(':')
+    found: type[Node] = getattr(importlib.import_module(module), cls)
+    return found
 
 
 def build(names: Sequence[str], **kwargs: Any) -> list[Node]:
@@ -37,7 +54,7 @@ def build(names: Sequence[str], **kwargs: Any) -> list[Node]:
     if unknown:
         msg = f'cannot compose {unknown}: known nodes are {sorted(NODE_CLASSES)}'
         raise ConfigError(msg)
-    return [NODE_CLASSES[name](**kwargs) for name in names]
+    return [node_class(name)(**kwargs) for name in names]
 
 
 def run(names: Sequence[str], args: Sequence[str] | None = None) -> int:
