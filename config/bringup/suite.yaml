@@ -6,7 +6,7 @@ params_files: [stiff_flop.yaml]
 nodes:
   - executable: stiff_flop_driver
   - executable: flop_controller
-    # real time: poles at 20 rad/s, no axial damping (the lockstep defaults need every period on time)
+    # real time: flop_ros.nodes.control_loop.REALTIME_GAINS (poles at 20 rad/s, no axial damping)
     parameters: {mode: position, kp: 1200.0, kd: 60.0, ki: 8000.0, axial_damping: 0.0}
     params_files: [controller.yaml]
   - executable: flop_observer

@@ -49,6 +49,11 @@ _DEFAULTS = ControllerParams()
 #: (tip 9-13 mm off, inputs hammering between the bounds); at 40 rad/s the 4 mm circle tracks at 0.16 mm
 #: RMS for as long as it runs.
 NODE_POLE = 40.0
+#: controller parameters for a loop that is not in lockstep (real time, or sim time paced by the driver):
+#: the state reaches the driver's next step a period late or more, behind the actuator lag, so the poles
+#: go to 20 rad/s and the axial damping, which that delay turns into negative damping, off (with the
+#: lockstep defaults, holding the rest in real time the driver's model failed after 6.5 s)
+REALTIME_GAINS: dict[str, float] = {'kp': 1200.0, 'kd': 60.0, 'ki': 8000.0, 'axial_damping': 0.0}
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from std_msgs.msg import Float64MultiArray, Header
 
 from flop_ros.model.control import CircleReference
+from flop_ros.nodes.control_loop import REALTIME_GAINS
 from msg_bridges import find_status, point_msg, pressure_msg, stamp_ns, status_values, time_msg, wrench_msg
 from test.integration.ros_helpers import wait_for
 
@@ -133,9 +134,7 @@ def test_real_time_circle_tracks(ros, launcher):
     radius) and turns through the setpoint's angle (within 25 %). A tip left at the centre, a loop gone
     unstable or one that does not follow fails each of these."""
     driver = launcher.start('stiff_flop_driver', {'rate_hz': RATE_HZ})
-    controller = launcher.start('flop_controller', {'rate_hz': RATE_HZ, 'diagnostics_period': 0.2,
-                                                    'kp': 1200.0, 'kd': 60.0, 'ki': 8000.0,
-                                                    'axial_damping': 0.0})
+    controller = launcher.start('flop_controller', {'rate_hz': RATE_HZ, 'diagnostics_period': 0.2, **REALTIME_GAINS})
     poses = ros.collect(PoseStamped, 'tip_pose', depth=DEPTH)
     diagnostics = ros.collect(DiagnosticArray, 'diagnostics')
     helper = ros.node('circle_rt')
