@@ -5,13 +5,14 @@ flop_controller:
   ros__parameters:
     mode: 'position'           # off | position | configuration | force (run time)
     axes: 'xy'                 # 'xy': the common-mode row holds the height, a setpoint's z is not commanded
-    kp: 7500.0                 # [1/s^2]  three closed-loop poles at 50 rad/s
-    kd: 150.0                  # [1/s]
-    ki: 125000.0               # [1/s^3]
+    kp: 4800.0                 # [1/s^2]  three closed-loop poles at 40 rad/s (stable behind the 10 ms actuator lag)
+    kd: 120.0                  # [1/s]
+    ki: 64000.0                # [1/s^3]
     pressure_min: 0.0          # [Pa]
     pressure_max: 150000.0     # [Pa]  keep <= the driver's pressure_max
     common_mode: 75000.0       # [Pa]  mean chamber pressure per module (sets the height with axes 'xy')
     reference_filter: 0.0      # [s]   setpoint prefilter; 0.05 smooths step setpoints
+    axial_damping: 3000.0      # [Pa s/m] lockstep; 0.0 in real time (with kp 1200.0, kd 60.0, ki 8000.0)
     model_youngs_scale: 0.95   # the model's E over the arm's
     configuration_node: 'm0_mid'
     outer_gain: 0.0            # [1/s] configuration mode; 0 = automatic

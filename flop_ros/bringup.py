@@ -7,7 +7,7 @@ ros2 launch is not available with the pip wheels; this plays its part. A bringup
     namespace: /arm1                  # optional: every node in this namespace (topics follow, all are relative)
     params_files: [stiff_flop.yaml]   # default; shared by every node (a path, beside this file, or shipped)
     parameters: {use_sim_time: true}  # optional: given to every node, after the params files
-    record: false                     # true, or {output: DIR, topics: [...]}: also run flop_recorder
+    record: false                     # true, or {output: DIR, topics: [...], compression: zstd}: flop_recorder too
     stop_timeout: 5.0                 # [s] from SIGINT to SIGTERM, and from SIGTERM to SIGKILL
     nodes:
       - executable: stiff_flop_driver # a console script of the suite
@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import importlib
 import os
 import shutil
 import signal
@@ -62,13 +61,6 @@ TOP_LEVEL_KEYS = frozenset({'name', 'description', 'namespace', 'params_files', 
 NODE_KEYS = frozenset({'executable', 'name', 'namespace', 'parameters', 'params_files', 'remaps', 'on_exit'})
 ON_EXIT = ('fail', 'stop')
 DEFAULT_PARAMS_FILES = ('stiff_flop.yaml',)
-#: nodes `--one-process` can build besides flop_ros.nodes.compose.NODE_CLASSES (driver, controller,
-#: observer): executable -> 'module:Class', imported only when named
-MORE_COMPOSABLE = {
-    'flop_static_solver': 'flop_ros.nodes.static_solver:StaticSolverNode',
-    'flop_scenario': 'flop_ros.nodes.scenario:ScenarioNode',
-    'flop_recorder': 'flop_ros.nodes.recorder:Recorder',
-}
 POLL = 0.05
 
 
@@ -208,14 +200,15 @@ def _recorder(top: MappingReader, name: str, output: str | None) -> NodeSpec | N
     params: dict[str, Any] = {}
     if isinstance(value, dict):
         reader = top.child('record', value)
-        reader.check_keys(frozenset({'output', 'topics'}))
-        params = {'output': reader.text('output', ''), 'topics': reader.strings('topics')}
+        reader.check_keys(frozenset({'output', 'topics', 'compression'}))
+        params = {'output': reader.text('output', ''), 'topics': reader.strings('topics'),
+                  'compression': reader.text('compression', 'none')}
         if not params['output']:
             del params['output']
         if not params['topics']:
             del params['topics']
     elif not isinstance(value, bool):
-        top.fail(f'must be true, false or {{output: DIR, topics: [...]}}, got {value!r}', 'record')
+        top.fail(f'must be true, false or {{output: DIR, topics: [...], compression: zstd}}, got {value!r}', 'record')
     if output is not None:
         params['output'] = output
     params.setdefault('output', str(Path('bags') / f'{name}_{time.strftime("%Y%m%d_%H%M%S")}'))
@@ -470,8 +463,8 @@ class Deadline(Node):
 def run_one_process(bringup: Bringup, output: Output, duration: float | None = None) -> int:
     """Every node in this process on one SingleThreadedExecutor (flop_ros.nodes.common.run_node)."""
     from flop_ros.nodes.common import run_node
-    from flop_ros.nodes.compose import NODE_CLASSES
-    known = sorted({*NODE_CLASSES, *MORE_COMPOSABLE})
+    from flop_ros.nodes.compose import NODE_CLASSES, node_class
+    known = sorted(NODE_CLASSES)
     missing = [s.executable for s in bringup.nodes if s.executable not in known]
     if missing:
         output.line('bringup', f'--one-process cannot build {missing}: it knows {known}')
@@ -483,11 +476,7 @@ def run_one_process(bringup: Bringup, output: Output, duration: float | None = N
         def build() -> list[Any]:
             nodes = []
             for spec in bringup.nodes:
-                node_class = NODE_CLASSES.get(spec.executable)
-                if node_class is None:
-                    module, name = MORE_COMPOSABLE[spec.executable].split(':')
-                    node_class = getattr(importlib.import_module(module), name)
-                nodes.append(node_class(cli_args=spec.ros_args(write_parameters(spec, Path(tmp)))))
+                nodes.append(node_class(spec.executable)(cli_args=spec.ros_args(write_parameters(spec, Path(tmp)))))
             output.line('bringup', f'{bringup.name}: {len(nodes)} node(s) in one process '
                         f'({time.monotonic() - start:.2f} s to build): {", ".join(s.label for s in bringup.nodes)}')
             if duration is not None:

@@ -43,6 +43,17 @@ Mode = Literal['off', 'position', 'configuration', 'force']
 MODES: tuple[str, ...] = ('off', 'position', 'configuration', 'force')
 Law = TipController | ConfigurationController
 _DEFAULTS = ControllerParams()
+#: the node's closed-loop poles [rad/s] (three at -NODE_POLE: kp = 3 a^2, kd = 3 a, ki = a^3). The model
+#: layer's 50 rad/s assumes a 1 kHz loop; at the suite's 250 Hz behind the driver's 10 ms actuator lag the
+#: 50 rad/s loop and the axial mode (38 Hz) it leaves free couple, and the circle blows up after 3-4 s
+#: (tip 9-13 mm off, inputs hammering between the bounds); at 40 rad/s the 4 mm circle tracks at 0.16 mm
+#: RMS for as long as it runs.
+NODE_POLE = 40.0
+#: controller parameters for a loop that is not in lockstep (real time, or sim time paced by the driver):
+#: the state reaches the driver's next step a period late or more, behind the actuator lag, so the poles
+#: go to 20 rad/s and the axial damping, which that delay turns into negative damping, off (with the
+#: lockstep defaults, holding the rest in real time the driver's model failed after 6.5 s)
+REALTIME_GAINS: dict[str, float] = {'kp': 1200.0, 'kd': 60.0, 'ki': 8000.0, 'axial_damping': 0.0}
 
 
 @dataclass(frozen=True)
@@ -52,11 +63,12 @@ class ControlSettings:
     Attributes:
         mode: one of MODES.
         axes: commanded components of the controlled point, 'xy' (with the common-mode row) or 'xyz'.
-        kp, kd, ki: PID gains on the task error [1/s^2], [1/s], [1/s^3] (`ControllerParams`).
+        kp, kd, ki: PID gains on the task error [1/s^2], [1/s], [1/s^3] (`ControllerParams`; poles NODE_POLE).
         pressure_min, pressure_max: command bounds [Pa].
         common_mode: mean chamber pressure per module held with axes 'xy' [Pa].
         reference_filter: time constant of the setpoint prefilter [s] (0 = setpoints pass as given).
         model_youngs_scale: the controller's model E over the robot's [-] (`ControllerParams`).
+        axial_damping: common-mode damping of the axial mode [Pa s/m] (`ControllerParams`; 0 in real time).
         configuration_node: the point of configuration mode, a node name of the state ('m0_mid', 'm0_tip', ...).
         outer_gain: configuration mode's integral gain on the node error [1/s] (0 = automatic).
         force_axes: force-controlled tip components in force mode (a subset of `axes`).
@@ -66,14 +78,15 @@ class ControlSettings:
 
     mode: str = 'position'
     axes: str = _DEFAULTS.axes
-    kp: float = _DEFAULTS.kp
-    kd: float = _DEFAULTS.kd
-    ki: float = _DEFAULTS.ki
+    kp: float = NODE_POLE**2 * 3.0
+    kd: float = NODE_POLE * 3.0
+    ki: float = NODE_POLE**3
     pressure_min: float = _DEFAULTS.p_min
     pressure_max: float = _DEFAULTS.p_max
     common_mode: float = 75e3
     reference_filter: float = 0.0
     model_youngs_scale: float = _DEFAULTS.model_youngs_scale
+    axial_damping: float = _DEFAULTS.axial_damping
     configuration_node: str = 'm0_mid'
     outer_gain: float = 0.0
     force_axes: str = 'x'
@@ -89,7 +102,7 @@ class ControlSettings:
         return ControllerParams(
             kp=self.kp, kd=self.kd, ki=self.ki, p_min=self.pressure_min, p_max=self.pressure_max, axes=self.axes,
             common_mode=self.common_mode if self.axes == 'xy' else None, reference_filter=self.reference_filter,
-            model_youngs_scale=self.model_youngs_scale,
+            model_youngs_scale=self.model_youngs_scale, axial_damping=self.axial_damping,
             mode='force' if self.mode == 'force' else 'position',
             force_axes=self.force_axes if self.mode == 'force' else '', force_ki=self.force_ki,
             contact_kd=self.contact_kd)
@@ -129,13 +142,16 @@ def build_law(settings: ControlSettings, system: RitzSystem) -> Law | None:
     robot, points, shear = system.robot, system.points_per_module, system.shear
     params = settings.controller_params()
     if settings.mode == 'configuration':
-        if shear:
-            msg = ("`mode` 'configuration' needs the positions-only model form (shear: false): the model layer's "
-                   'ConfigurationController does not invert the sheared form')
-            raise ConfigError(msg)
         outer = settings.outer_gain if settings.outer_gain > 0.0 else None
-        return ConfigurationController(robot, ConfigurationParams(node=node, outer_gain=outer, inner=params), points)
-    return TipController(robot, params, points, shear=shear)
+        law: Law = ConfigurationController(robot, ConfigurationParams(node=node, outer_gain=outer, inner=params),
+                                           points, shear=shear)
+    else:
+        law = TipController(robot, params, points, shear=shear)
+    # one tick now loads (or compiles) the law's kernels, so that its first real period is answered at once
+    q = system.straight_q()
+    law.update(0.0, q, np.zeros_like(q), q[law.nodes[0]])
+    law.reset()
+    return law
 
 
 @dataclass(frozen=True)

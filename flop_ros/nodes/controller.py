@@ -18,7 +18,7 @@ the state stream: periods are due on a grid of 1/rate_hz stamps, the first state
 of a due stamp is answered at once (untagged) and the others of that period are skipped, a due stamp
 passed without a state counts in `missed_periods`, and a state older than `state_timeout` (ROS time; a
 backlog) is not acted on. A free-running timer would add up to a period of delay between the state
-and the driver's next step, which the default 50 rad/s loop behind the actuator lag does not
+and the driver's next step, which even the default 40 rad/s loop behind the actuator lag does not
 tolerate; answering the state keeps the delay at what lockstep has.
 
 The law, the modes and what happens to a setpoint's z: `flop_ros.nodes.control_loop`.
@@ -90,6 +90,9 @@ LAW_PARAMS = [
     Param('common_mode', _D.common_mode, "mean chamber pressure per module held with axes 'xy'", 'Pa', 0.0, 1e6),
     Param('reference_filter', _D.reference_filter, 'time constant of the setpoint prefilter (0: setpoints pass '
           'as given, best for streamed trajectories; ~0.05 smooths steps)', 's', 0.0, 10.0),
+    Param('axial_damping', _D.axial_damping, "with axes 'xy': the common-mode target is lowered by this times the "
+          "tip's axial velocity, damping the free axial mode (38 Hz) in lockstep; set 0 in real time, where a "
+          'period of delay behind the actuator lag turns it into negative damping', 'Pa s/m', 0.0, 1e6),
     Param('model_youngs_scale', _D.model_youngs_scale, "the controller model's E over the arm's (below 1 keeps a "
           'stiffness error on the safe side)', '', 0.1, 10.0, positive=True),
     Param('configuration_node', _D.configuration_node, "the point of configuration mode, a node of the state "
