@@ -88,8 +88,13 @@ def eom_time(n_modules: int, points: int, shear: bool = False) -> tuple[float, f
 
 
 def realtime_factor(n_modules: int, points: int, method: str, shear: bool = False) -> tuple[float, float, float]:
-    """(median and best real-time factor, median step time [s]) of RitzDynamics.step at 1 ms, 2 s pressure step."""
-    dyn = RitzDynamics(_robot(n_modules), points, method=method, shear=shear)  # type: ignore[arg-type]
+    """(median and best real-time factor, median step time [s]) of RitzDynamics.step at 1 ms, 2 s pressure step.
+
+    One step of each method per 1 ms (max_substep=None): the cost of the methods themselves. The driver's
+    default, ROS2 in substeps, is measured by bench/core_speed.py against its own target.
+    """
+    dyn = RitzDynamics(_robot(n_modules), points, method=method, shear=shear,  # type: ignore[arg-type]
+                       max_substep=None)
     pressures = np.zeros(3 * n_modules)
     pressures[0], pressures[-2] = 100e3, 60e3
     n_steps = round(DURATION / DT)
@@ -228,8 +233,8 @@ def run() -> None:
                 if points == 3 and not shear:
                     checks.append((f'{n} mod EOM evaluation (3 pts)', us, f'<= {EOM_US[n]:g} us', us <= EOM_US[n]))
 
-    print(f'\nReal-time factor of RitzDynamics.step (dt = {DT * 1e3:g} ms, {DURATION:g} s pressure '
-          f'step 100/60 kPa; median of {REPEATS} runs)')
+    print(f'\nReal-time factor of RitzDynamics.step, one step per period (max_substep=None; the substepped default '
+          f'is in core_speed)\n  (dt = {DT * 1e3:g} ms, {DURATION:g} s pressure step 100/60 kPa; median of {REPEATS} runs)')
     print(f'{"model":>15s} {"method":>14s} {"modules":>7s} {"points":>6s} {"us/step":>8s} {"RTF":>7s} {"(best)":>8s}')
     for shear in (False, True):
         for method in ('rosenbrock2', 'implicit_euler'):
