@@ -234,7 +234,8 @@ def run() -> None:
                     checks.append((f'{n} mod EOM evaluation (3 pts)', us, f'<= {EOM_US[n]:g} us', us <= EOM_US[n]))
 
     print(f'\nReal-time factor of RitzDynamics.step, one step per period (max_substep=None; the substepped default '
-          f'is in core_speed)\n  (dt = {DT * 1e3:g} ms, {DURATION:g} s pressure step 100/60 kPa; median of {REPEATS} runs)')
+          f'is in core_speed)\n  (dt = {DT * 1e3:g} ms, {DURATION:g} s pressure step 100/60 kPa; '
+          f'median of {REPEATS} runs)')
     print(f'{"model":>15s} {"method":>14s} {"modules":>7s} {"points":>6s} {"us/step":>8s} {"RTF":>7s} {"(best)":>8s}')
     for shear in (False, True):
         for method in ('rosenbrock2', 'implicit_euler'):
