@@ -326,8 +326,10 @@ def timing_metrics(run: Run) -> dict[str, Any]:
 
 
 def _driver_timing(run: Run, out: dict[str, Any]) -> dict[str, Any]:
-    """`out` with the driver's last diagnostics added."""
-    last = run.driver[-1][1] if run.driver else {}
+    """`out` with the driver's last diagnostics added: each key's latest value (a status may carry only some keys)."""
+    last: dict[str, str] = {}
+    for _, values in run.driver:
+        last.update(values)
     out['driver_status'] = last.get('status')
     out['driver'] = {key: _number(last.get(key)) for key in DRIVER_KEYS if key in last}
     for key in ('missed_periods', 'rejected_commands', 'step_time_us_p50', 'step_time_us_p99'):

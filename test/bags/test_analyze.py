@@ -202,3 +202,13 @@ def test_a_bag_logged_in_sim_time_has_no_real_time_factor(tmp_path: Path) -> Non
     bag = write_suite_bag(tmp_path / 'sim_logged', known_recording(1.0), start_ns=0)
     timing = analyze.analyze(analyze.load_run(bag))['timing']
     assert timing['realtime_factor'] is None and 'use_sim_time' in timing['realtime_factor_source']
+
+
+def test_driver_timing_takes_each_key_from_the_latest_status_that_has_it():
+    from types import SimpleNamespace
+
+    from flop_ros.bags.analyze import _driver_timing
+    run = SimpleNamespace(driver=[(1, {'rejected_commands': '3', 'step_time_us_p50': '40', 'missed_periods': '0'}),
+                                  (2, {'missed_periods': '2'})])  # a last status with fewer keys (at shutdown)
+    out = _driver_timing(run, {})
+    assert out['missed_periods'] == 2.0 and out['rejected_commands'] == 3.0 and out['step_time_us_p50'] == 40.0
