@@ -16,12 +16,18 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from flop_ros.bags.synthetic import RunSettings, identification_profile, simulate_run, write_suite_bag
+from flop_ros.bags.synthetic import (
+    PLANT_FACTORS,
+    RunSettings,
+    identification_plant_bag,
+    identification_profile,
+    simulate_run,
+    write_suite_bag,
+)
 from flop_ros.model import ModuleParams
 
 DURATION = 100.0
@@ -29,7 +35,7 @@ RATE_HZ = 500.0
 REPEATS = 3
 ANALYZE_TARGET_S = 2.0
 IDENTIFY_TOLERANCE = 0.05
-TRUE_FACTORS = {'E': 1.10, 'pressure_area': 0.95, 'damping': 1.30}
+TRUE_FACTORS = PLANT_FACTORS
 
 
 def _suite_bag(path: Path) -> tuple[Path, float]:
@@ -99,16 +105,8 @@ def _analyze_section(work: Path) -> bool:
 
 
 def _identify_section(work: Path) -> bool:
-    nominal = ModuleParams.stiff_flop()
-    true = replace(nominal, youngs_modulus=nominal.youngs_modulus * TRUE_FACTORS['E'],
-                   pressure_area=nominal.pressure_area * TRUE_FACTORS['pressure_area'],
-                   damping_linear=nominal.damping_linear * TRUE_FACTORS['damping'],
-                   damping_angular=nominal.damping_angular * TRUE_FACTORS['damping'])
-    pressure, force, duration = identification_profile()
-    rec = simulate_run([true], duration, pressure, force,
-                       settings=RunSettings(rate_hz=250.0, actuator_time_constant=0.01, noise_std=2e-5,
-                                            visual_rate_hz=0.0))
-    bag = write_suite_bag(work / 'plant', rec)
+    bag = identification_plant_bag(work / 'plant')
+    duration = identification_profile()[2]
     print(f'plant: E x{TRUE_FACTORS["E"]}, A_p x{TRUE_FACTORS["pressure_area"]}, damping x{TRUE_FACTORS["damping"]} '
           f'of Table I; {duration:.0f} s staircase, 250 Hz, 20 um tip noise')
     import json

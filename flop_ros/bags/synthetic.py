@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import argparse
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -343,6 +343,29 @@ def staircase(levels: ArrayLike, hold: float) -> Profile:
         out: Array = table[min(int(t // hold), len(table) - 1)]
         return out
     return at
+
+
+#: the identification plant of the tests and the benchmark: E +10 %, A_p -5 %, damping +30 % of Table I
+PLANT_FACTORS = {'E': 1.10, 'pressure_area': 0.95, 'damping': 1.30}
+
+
+def identification_plant_bag(path: Path, factors: Mapping[str, float] = PLANT_FACTORS) -> Path:
+    """A suite bag of one Table I module scaled by `factors` (E, pressure_area, damping) on the staircase.
+
+    The run of `identification_profile` at 250 Hz behind a 10 ms pressure lag, with 20 um tip noise; the bag
+    `flop_identify` should recover `factors` from. Returns the bag directory.
+    """
+    from flop_ros.model import ModuleParams
+    nominal = ModuleParams.stiff_flop()
+    true = replace(nominal, youngs_modulus=nominal.youngs_modulus * factors['E'],
+                   pressure_area=nominal.pressure_area * factors['pressure_area'],
+                   damping_linear=nominal.damping_linear * factors['damping'],
+                   damping_angular=nominal.damping_angular * factors['damping'])
+    pressure, force, duration = identification_profile()
+    rec = simulate_run([true], duration, pressure, force,
+                       settings=RunSettings(rate_hz=250.0, actuator_time_constant=0.01, noise_std=2e-5,
+                                            visual_rate_hz=0.0))
+    return write_suite_bag(path, rec)
 
 
 def identification_profile(n_modules: int = 1, pressure_max: float = 60e3, force_max: float = 0.3,

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -11,27 +10,19 @@ import pytest
 
 from flop_ros.bags import identify
 from flop_ros.bags.analyze import load_run
-from flop_ros.bags.synthetic import RunSettings, identification_profile, simulate_run, write_suite_bag
+from flop_ros.bags.synthetic import PLANT_FACTORS, identification_plant_bag, write_suite_bag
 from flop_ros.model import ModuleParams
 from test.bags.known_run import known_recording
 
 NOMINAL = ModuleParams.stiff_flop()
-TRUE_FACTORS = {'E': 1.10, 'pressure_area': 0.95, 'damping': 1.30}
+TRUE_FACTORS = PLANT_FACTORS
 TOLERANCE = 0.05  # the issue's target: each parameter within 5 %
 
 
 @pytest.fixture(scope='module')
 def plant_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The model with E +10 %, A_p -5 %, damping +30 % on the identification staircase, 20 um tip noise."""
-    true = replace(NOMINAL, youngs_modulus=NOMINAL.youngs_modulus * TRUE_FACTORS['E'],
-                   pressure_area=NOMINAL.pressure_area * TRUE_FACTORS['pressure_area'],
-                   damping_linear=NOMINAL.damping_linear * TRUE_FACTORS['damping'],
-                   damping_angular=NOMINAL.damping_angular * TRUE_FACTORS['damping'])
-    pressure, force, duration = identification_profile()
-    rec = simulate_run([true], duration, pressure, force,
-                       settings=RunSettings(rate_hz=250.0, actuator_time_constant=0.01, noise_std=2e-5,
-                                            visual_rate_hz=0.0))
-    return write_suite_bag(tmp_path_factory.mktemp('bags') / 'plant', rec)
+    return identification_plant_bag(tmp_path_factory.mktemp('bags') / 'plant')
 
 
 def fit(bag: Path, names: list[str]) -> identify.Fit:
