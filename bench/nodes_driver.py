@@ -12,12 +12,14 @@
   default rates in cores (target: well under DRIVER_CORES_TARGET; the executor's own overhead and
   the DDS threads come on top, see the process CPU below).
 - The node: the real console script in a fresh process, real time, at its default rate (250 Hz) and
-  at 1 kHz, WINDOW seconds each, observed by this process over tip_pose: achieved rate (received
-  messages / wall time; target within 1 %), period jitter |interval - 1/rate| of the receive times
-  (p50, p99; target p99 < 1 ms; transport jitter included, as a subscriber sees it), the drift of the
-  stamps against the wall clock over the window, the driver's CPU (utime + stime of its process from
-  /proc over the window, in cores) and its own step-time percentiles and dropped steps from diagnostics.
-  At 250 Hz on both executors run_node offers (FLOP_EXECUTOR=single, the default, and events).
+  at 1 kHz, WINDOW seconds each, on both executors run_node offers (FLOP_EXECUTOR=events, the default,
+  and single), observed by this process over tip_pose: achieved rate (published periods / time between
+  the first and last publish; target within 1 %), period jitter |interval - 1/rate| (p50, p99; target
+  p99 < 1 ms) of the driver's publish times (the DDS source timestamp of each message), and beside it
+  of their reception by this process's DDS layer (transport included) and of this process's Python
+  callback (what a subscriber on a SingleThreadedExecutor sees); the drift of the stamps against the
+  publish times over the window, the driver's CPU (utime + stime of its process from /proc over the
+  window, in cores) and its own step-time percentiles and dropped steps from diagnostics.
 - Lockstep across processes, on each executor: the driver's console script (lockstep, publish_clock) and
   a minimal controller process (`python -m bench.nodes_driver --answer`: answers every `state` with one
   tagged constant command, no model), LOCKSTEP_WINDOW seconds: control periods per second from the
@@ -195,6 +197,13 @@ def _ros_env(executor: str) -> dict[str, str]:
     return {**os.environ, 'FLOP_EXECUTOR': executor}
 
 
+def _jitter(times_ns: np.ndarray, rate: float) -> tuple[float, float]:
+    """p50, p99 of |interval - 1/rate| [ms] of a series of times [ns]."""
+    jitter = np.abs(np.diff(times_ns) * 1e-6 - 1e3 / rate)
+    p50, p99 = np.percentile(jitter, [50, 99])
+    return float(p50), float(p99)
+
+
 def node_rates() -> None:
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped
@@ -202,19 +211,21 @@ def node_rates() -> None:
     from msg_bridges import find_status, stamp_ns, status_values
 
     exe = Path(sys.executable).parent / 'stiff_flop_driver'
-    print(f'driver in real time, {WINDOW:g} s per rate, observed over tip_pose from another process '
-          f'(targets: rate within {RATE_TOLERANCE:.0%}, p99 jitter < {JITTER_P99_TARGET_MS:g} ms)')
-    for rate, executor_kind in ((250.0, 'single'), (1000.0, 'single'), (250.0, 'events')):
+    print(f'driver in real time, {WINDOW:g} s per rate, observed over tip_pose from another process (targets: rate '
+          f'within {RATE_TOLERANCE:.0%}, p99 jitter < {JITTER_P99_TARGET_MS:g} ms of the driver\'s publish times)')
+    print('  jitter |interval - 1/rate| p50/p99 [ms] of: the driver\'s publish times (DDS source timestamps), '
+          'their arrival in this process (DDS reception), the subscriber\'s Python callback')
+    for rate, executor_kind in ((250.0, 'events'), (1000.0, 'events'), (250.0, 'single'), (1000.0, 'single')):
         proc = subprocess.Popen([str(exe), '--ros-args', '-p', f'rate_hz:={rate!r}'], stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL, start_new_session=True, env=_ros_env(executor_kind))
         context, node, executor = _probe('bench_driver_probe')
-        arrivals: list[int] = []
-        stamps: list[int] = []
+        arrivals: list[tuple[int, int, int, int]] = []  # callback (monotonic), source, received (system), stamp
         diagnostics: list[DiagnosticArray] = []
 
-        def on_pose(msg: PoseStamped, arrivals: list[int] = arrivals, stamps: list[int] = stamps) -> None:
-            arrivals.append(time.monotonic_ns())
-            stamps.append(stamp_ns(msg.header.stamp))
+        def on_pose(msg: PoseStamped, info: dict[str, int], arrivals: list[tuple[int, int, int, int]] = arrivals
+                    ) -> None:
+            arrivals.append((time.monotonic_ns(), info['source_timestamp'], info['received_timestamp'],
+                             stamp_ns(msg.header.stamp)))
 
         node.create_subscription(PoseStamped, 'tip_pose', on_pose, 100)
         node.create_subscription(DiagnosticArray, 'diagnostics', diagnostics.append, 10)
@@ -234,20 +245,19 @@ def node_rates() -> None:
             wall = (time.monotonic_ns() - wall0) * 1e-9
             cpu = (_cpu_seconds(proc.pid) - cpu0) / wall
             got = np.array(arrivals[first:], dtype=np.int64)
-            sim = np.array(stamps[first:], dtype=np.int64)
-            achieved = (len(got) - 1) / ((got[-1] - got[0]) * 1e-9)
-            jitter = np.abs(np.diff(got) * 1e-6 - 1e3 / rate)
-            drift = ((sim[-1] - sim[0]) - (got[-1] - got[0])) * 1e-6
-            p50, p99 = np.percentile(jitter, [50, 99])
+            callback, source, received, sim = got.T
+            achieved = (len(source) - 1) / ((source[-1] - source[0]) * 1e-9)
+            drift = ((sim[-1] - sim[0]) - (source[-1] - source[0])) * 1e-6
+            jitters = [_jitter(series, rate) for series in (source, received, callback)]
             status = find_status(diagnostics[-1], 'stiff_flop_driver') if diagnostics else None
             values = status_values(status) if status is not None else {}
-            ok = abs(achieved / rate - 1.0) <= RATE_TOLERANCE and p99 < JITTER_P99_TARGET_MS
-            print(f'  {label}: achieved {achieved:8.2f} Hz ({achieved / rate - 1.0:+.2%}), jitter p50 '
-                  f'{p50:.3f} ms p99 {p99:.3f} ms, stamp drift {drift:+.2f} ms over {wall:.1f} s, driver CPU '
-                  f'{cpu:.2f} cores, step p50/p99 {values.get("step_time_us_p50", "?")}/'
-                  f'{values.get("step_time_us_p99", "?")} us, tick p50/p99 {values.get("tick_time_us_p50", "?")}/'
-                  f'{values.get("tick_time_us_p99", "?")} us, dropped steps {values.get("dropped_steps", "?")}'
-                  f'  {_verdict(ok)}')
+            ok = abs(achieved / rate - 1.0) <= RATE_TOLERANCE and jitters[0][1] < JITTER_P99_TARGET_MS
+            print(f'  {label}: achieved {achieved:8.2f} Hz ({achieved / rate - 1.0:+.2%}), jitter '
+                  + ', '.join(f'{p50:.3f}/{p99:.3f}' for p50, p99 in jitters)
+                  + f' ms, stamp drift {drift:+.2f} ms over {wall:.1f} s, driver CPU {cpu:.2f} cores, step p50/p99 '
+                  f'{values.get("step_time_us_p50", "?")}/{values.get("step_time_us_p99", "?")} us, tick p50/p99 '
+                  f'{values.get("tick_time_us_p50", "?")}/{values.get("tick_time_us_p99", "?")} us, dropped steps '
+                  f'{values.get("dropped_steps", "?")}  {_verdict(ok)}')
         finally:
             _close(context, node, executor)
             _stop(proc, 'driver')
@@ -286,7 +296,7 @@ def lockstep_processes() -> None:
     root = Path(__file__).resolve().parent.parent
     print(f'lockstep across processes: driver + minimal controller (answers each state, no model), '
           f'{LOCKSTEP_WINDOW:g} s per executor (target >= {LOCKSTEP_TARGET:g} periods/s)')
-    for executor_kind in ('single', 'events'):
+    for executor_kind in ('events', 'single'):
         env = _ros_env(executor_kind)
         driver = subprocess.Popen([str(exe), '--ros-args', '-p', 'publish_clock:=true', '-p', 'lockstep:=true'],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True, env=env)

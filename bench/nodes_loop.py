@@ -6,8 +6,9 @@
   latency from a tagged `pressure_command` (as this process receives it) to the `tip_pose` of the next
   period, the one that reflects it (p50 / p99). In real time a command also waits up to one driver
   period (1/rate_hz) for the driver's next tick.
-- Lockstep in one process: the same two nodes on one SingleThreadedExecutor (`flop_ros.nodes.compose`),
-  and for comparison on rclpy.experimental.EventsExecutor (the wait set is not rebuilt per callback).
+- Lockstep in one process: the same two nodes on one executor (`flop_ros.nodes.compose`), the suite's
+  default (rclpy.experimental.EventsExecutor, `common.make_executor()`), and for comparison on rclpy's
+  SingleThreadedExecutor (its wait set is rebuilt in Python for every turn).
 - Real time at default rates over 60 s: driver, controller and observer processes; CPU per node and of
   the whole loop (utime + stime from /proc over the window, in cores), control periods the controller
   missed (`missed_periods`), states too old to act on, and the driver's dropped steps.
@@ -28,12 +29,10 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
-from flop_ros.nodes.common import find_config
+from flop_ros.nodes.common import find_config, make_executor
 from flop_ros.nodes.control_loop import REALTIME_GAINS
 from msg_bridges import find_status, lockstep_stamp, stamp_ns, status_values
 
@@ -102,16 +101,16 @@ def lockstep_across_processes() -> None:
           f'{1e3 / RATE_HZ:.0f} ms waiting for the driver\'s next tick)')
 
 
-def lockstep_one_process(events: bool = False) -> None:
+def lockstep_one_process(kind: str = 'events') -> None:
     """Periods per second with driver and controller on one executor in this process.
 
-    events: rclpy.experimental.EventsExecutor (for comparison) instead of the SingleThreadedExecutor.
+    kind: the executor, as common.make_executor takes it ('events', the suite's default, or 'single').
     """
     from flop_ros.nodes.compose import build
 
     context = Context()
     rclpy.init(context=context)
-    executor = EventsExecutor(context=context) if events else SingleThreadedExecutor(context=context)
+    executor = make_executor(kind, context=context)
     params = {'stiff_flop_driver': LOCKSTEP_DRIVER, 'flop_controller': LOCKSTEP_CONTROLLER}
     nodes = [build([name], context=context, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()])[0]
              for name, values in params.items()]
@@ -132,11 +131,12 @@ def lockstep_one_process(events: bool = False) -> None:
         for node in nodes:
             node.destroy_node()
         context.try_shutdown()
-    if events:
-        print(f'  the same on rclpy.experimental.EventsExecutor: {rate:7.0f} periods/s (for comparison)')
+    if kind == 'single':
+        print(f'  the same on rclpy\'s SingleThreadedExecutor: {rate:7.0f} periods/s (for comparison)')
     else:
-        print(f'lockstep, driver + controller in one process: {rate:7.0f} periods/s (target >= {TARGET_ONE:.0f})'
-              f'   {_verdict(rate >= TARGET_ONE)}   (controller update p50 {update:.0f} us)')
+        print(f'lockstep, driver + controller in one process (EventsExecutor, the default): {rate:7.0f} periods/s '
+              f'(target >= {TARGET_ONE:.0f})   {_verdict(rate >= TARGET_ONE)}   (controller update p50 '
+              f'{update:.0f} us)')
 
 
 def real_time_cpu() -> None:
@@ -188,7 +188,7 @@ def run() -> None:
           f'control period {1e3 / RATE_HZ:.0f} ms')
     lockstep_across_processes()
     lockstep_one_process()
-    lockstep_one_process(events=True)
+    lockstep_one_process('single')
     real_time_cpu()
 
 

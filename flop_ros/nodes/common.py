@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import signal
@@ -423,6 +424,94 @@ class RollingStats:
 
 # --- publishing without rclpy's message conversion -------------------------------------------------
 
+#: the GIL hand-over interval while a RealTimeLoop runs [s] (Python's default is 5 ms: a tick due while the
+#: executor's thread runs Python would wait up to that long)
+SWITCH_INTERVAL = 2e-4
+_PR_SET_TIMERSLACK = 29  # prctl(2): the calling thread's timer slack [ns] (Linux default 50 us)
+
+
+class RealTimeLoop:
+    """A thread that calls `tick(due_ns)` on a steady-clock grid: at due_ns = anchor + j period, j = 1, 2, ...
+
+    The pattern of ros2_control's update loop: the periodic work runs in its own thread with absolute
+    deadlines, not as an executor timer, so its timing depends neither on the executor's other
+    callbacks nor on the rebuild of its wait set, and a late tick never shifts the later ones: a tick
+    that ran late is followed at once by the one that is due (every period gets its tick, unlike an
+    rclpy timer, which skips missed periods), unless the loop fell more than `max_lag_ns` behind,
+    which moves it to the next deadline on the grid. `tick` runs holding `lock`; the node's executor
+    callbacks that touch the same state take it too. While a loop runs, the process's GIL switch
+    interval is SWITCH_INTERVAL. With `priority` > 0 the thread asks for SCHED_FIFO at that priority
+    (as ros2_control's `thread_priority`; needs root or an rtprio limit, see `ulimit -r`); without the
+    permission it runs at normal priority, and `scheduling` says which it got.
+    """
+
+    def __init__(self, name: str, period_ns: int, tick: Callable[[int], None], lock: threading.Lock,
+                 max_lag_ns: int, priority: int = 0) -> None:
+        self.name, self.period_ns, self.tick, self.lock, self.max_lag_ns = name, period_ns, tick, lock, max_lag_ns
+        self.priority = priority
+        self.scheduling = 'not started'
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._started = threading.Event()
+
+    def start(self, anchor_ns: int) -> None:
+        """Run from the steady-clock time anchor_ns [ns, time.monotonic_ns] on."""
+        self.stop()
+        sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
+        self._stop = threading.Event()
+        self._started.clear()
+        self._thread = threading.Thread(target=self._run, args=(anchor_ns, self._stop), name=self.name, daemon=True)
+        self._thread.start()
+        self._started.wait(1.0)  # `scheduling` is known when start returns
+
+    def stop(self) -> None:
+        """Stop and join the thread (a tick in progress finishes first). Call without holding the lock."""
+        thread, self._thread = self._thread, None
+        self._stop.set()
+        if thread is not None and thread is not threading.current_thread():
+            thread.join()
+
+    def _run(self, anchor_ns: int, stop: threading.Event) -> None:
+        _tighten_timer_slack()
+        self.scheduling = _ask_for_fifo(self.priority)
+        self._started.set()
+        period = self.period_ns
+        due = anchor_ns + period
+        while True:
+            now = time.monotonic_ns()
+            if now < due and stop.wait((due - now) * 1e-9):
+                return
+            if stop.is_set():
+                return
+            with self.lock:
+                self.tick(due)
+            due += period
+            lag = time.monotonic_ns() - due
+            if lag > self.max_lag_ns:
+                due += (lag // period + 1) * period
+
+
+def _ask_for_fifo(priority: int) -> str:
+    """SCHED_FIFO at `priority` for the calling thread if permitted; what it runs at."""
+    if priority <= 0:
+        return 'normal'
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as err:
+        return f'normal (SCHED_FIFO {priority} refused: {err})'
+    return f'SCHED_FIFO {priority}'
+
+
+def _tighten_timer_slack() -> None:
+    """Wake the calling thread within ~1 us of its deadlines instead of Linux's default 50 us (best effort)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_TIMERSLACK, 1000, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
 def quiet_publisher_events() -> PublisherEventCallbacks:
     """Event callbacks for `create_publisher(..., event_callbacks=...)` that register no event handler.
 
@@ -590,13 +679,17 @@ def use_fast_discovery() -> None:
 
 
 EXECUTOR_ENV = 'FLOP_EXECUTOR'  # environment variable that picks run_node's executor
-EXECUTORS = ('single', 'events')
+EXECUTORS = ('events', 'single')
+DEFAULT_EXECUTOR = 'events'
 
 
 def make_executor(kind: str | None = None, context: Any = None) -> Executor:
-    """The executor a node runs on: 'single' (SingleThreadedExecutor, the default) or 'events'.
+    """The executor a node runs on: 'events' (the default) or 'single'.
 
-    'events' is rclpy.experimental.EventsExecutor: no wait set rebuilt per turn, less CPU per callback.
+    'events' is rclpy.experimental.EventsExecutor (rclpy >= 7.1.4): callbacks are queued by the
+    middleware's events, so no wait set is rebuilt per turn; per callback it costs a fraction of the
+    SingleThreadedExecutor's CPU, which on this 2-core budget decides whether a closed loop keeps up
+    (bench/nodes_driver.py, bench/nodes_loop.py measure both). 'single' is rclpy's SingleThreadedExecutor.
 
     Args:
         kind: 'single' or 'events'; None reads the FLOP_EXECUTOR environment variable (unset or empty: 'single').
@@ -605,7 +698,7 @@ def make_executor(kind: str | None = None, context: Any = None) -> Executor:
     Raises:
         ConfigError: any other kind.
     """
-    chosen = kind if kind is not None else (os.environ.get(EXECUTOR_ENV, '') or 'single')
+    chosen = kind if kind is not None else (os.environ.get(EXECUTOR_ENV, '') or DEFAULT_EXECUTOR)
     if chosen == 'single':
         return SingleThreadedExecutor(context=context)
     if chosen == 'events':
@@ -620,8 +713,10 @@ def run_node(factory: Callable[[], Node | Sequence[Node]], args: Sequence[str] |
              executor: str | None = None) -> int:
     """The main() of a node: init, build, spin on one executor until stopped, finalise.
 
-    The executor is `make_executor(executor)`: SingleThreadedExecutor unless `executor` or the
-    FLOP_EXECUTOR environment variable says 'events'. SIGINT and SIGTERM set a flag that ends spinning
+    The executor is `make_executor(executor)`: the EventsExecutor unless `executor` or the
+    FLOP_EXECUTOR environment variable says 'single'. Once the nodes are built, the objects that exist
+    (imports, models, compiled kernels) are moved out of the garbage collector's reach (gc.freeze), so
+    a full collection never walks them during a run. SIGINT and SIGTERM set a flag that ends spinning
     (rclpy's own handler is off, so nothing shuts the context down under the executor); then every node
     is destroyed (override `destroy_node` to finalise) and the context shut down. A node with
     `exit_code()` (see `Finishing`) ends the run when that returns a code.
@@ -651,6 +746,8 @@ def run_node(factory: Callable[[], Node | Sequence[Node]], args: Sequence[str] |
         nodes = [built] if isinstance(built, Node) else list(built)
         for node in nodes:
             chosen.add_node(node)
+        gc.collect()
+        gc.freeze()
         finishing = [n for n in nodes if callable(getattr(n, 'exit_code', None))]
         while code is None and not stop.is_set() and rclpy.ok():
             chosen.spin_once(timeout_sec=0.1)

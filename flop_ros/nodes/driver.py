@@ -9,9 +9,12 @@ are kept serialized and refilled in place (common.SerializedMessage: the bytes r
 conversion); tip_pose and the visuals are computed only while someone subscribes to them.
 
 Time (one integer step counter k, sim time k dt; stamps are exact nanoseconds):
-- real time (default): a steady-clock timer at rate_hz; each tick steps the model to the wall-clock
-  target k = k_anchor + floor((now - anchor) / dt) in whole steps, then publishes once. Timer jitter
-  never accumulates (the target comes from the clock, not from counting ticks); a backlog above
+- real time (default): a thread of its own ticks at rate_hz on a steady-clock grid (common.RealTimeLoop,
+  absolute deadlines, as ros2_control's update loop), independent of the executor, whose callbacks
+  (commands, wrenches, services, parameters) take the same lock as a tick. The tick due at steady time
+  T steps the model to k = k_anchor + floor((T - anchor) / dt) in whole steps, then publishes once; a
+  tick that ran late is followed at once by the next due one, so every period is published and jitter
+  never accumulates (the targets come from the clock grid, not from counting ticks); a backlog above
   MAX_CATCH_UP [s] is dropped (re-anchored) and counted as `dropped_steps`. Stamps follow the system clock.
 - sim time (`publish_clock`): sim time starts at 0 and is published on /clock once per control period,
   before that period's outputs; `realtime_factor` r > 0 paces it at r x wall clock, r = 0 runs as fast
@@ -47,6 +50,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import threading
 import time
 from typing import Any
 
@@ -68,6 +72,7 @@ from flop_ros.nodes.common import (
     Health,
     Param,
     ParameterGuard,
+    RealTimeLoop,
     RollingStats,
     SerializedMessage,
     declare_model_parameters,
@@ -116,6 +121,9 @@ PARAMS = [
     Param('visual_rate_hz', 30.0, 'rate of backbone and markers (sim time); 0 = off', 'Hz', 0.0, 200.0,
           read_only=True),
     Param('backbone_points', 21, 'points of the published backbone', '', 2, 200, read_only=True),
+    Param('realtime_priority', 50, 'real time: SCHED_FIFO priority of the thread that steps and publishes (as '
+          "ros2_control's thread_priority; needs root or an rtprio limit, else it runs at normal priority and "
+          'diagnostics say so); 0 = normal priority', '', 0, 99, read_only=True),
     Param('autostart', True, 'configure and activate at start (false: wait for lifecycle transitions)',
           read_only=True),
     Param('publish_clock', False, 'own time: publish /clock from sim time 0 (others use use_sim_time)',
@@ -168,7 +176,11 @@ class StiffFlopDriver(LifecycleNode):
         self._own_timers: list[Any] = []
         self._own_subscriptions: list[Any] = []
         self._own_services: list[Any] = []
-        self._pump: Any = None
+        self._pump: Any = None  # the timer that drives time in sim time and lockstep
+        self._lock = threading.Lock()  # the model and its inputs: the real-time thread against the executor
+        self._realtime = RealTimeLoop(f'{node_name} real time', round(1e9 / self.p['rate_hz']), self.realtime_callback,
+                                      self._lock, max_lag_ns=round(MAX_CATCH_UP * 1e9),
+                                      priority=self.p['realtime_priority'])
         self.active = False
         if self.p['autostart']:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
@@ -195,6 +207,12 @@ class StiffFlopDriver(LifecycleNode):
         return None
 
     def _apply_parameters(self, changed: dict[str, Any]) -> None:
+        with self._lock:
+            self._apply_locked(changed)
+        if ('realtime_factor' in changed or 'lockstep_timeout' in changed) and self.active:
+            self._start_pump()
+
+    def _apply_locked(self, changed: dict[str, Any]) -> None:
         self.p.update(changed)
         if not hasattr(self, 'applied'):
             return  # not configured yet: on_configure reads self.p
@@ -207,8 +225,6 @@ class StiffFlopDriver(LifecycleNode):
             self._stuck_value = float(self.applied[changed['fault_stuck_input']])
         if 'fault_freeze_output' in changed:
             self._frozen = None
-        if ('realtime_factor' in changed or 'lockstep_timeout' in changed) and self.active:
-            self._start_pump()
 
     def _update_lag(self) -> None:
         tau = self.p['actuator_time_constant']
@@ -339,10 +355,23 @@ class StiffFlopDriver(LifecycleNode):
         self.dyn = None
 
     def _stop_timers(self) -> None:
+        self._realtime.stop()
         for timer in self._own_timers:
             self.destroy_timer(timer)
         self._own_timers = []
         self._pump = None
+
+    def _stop_pump(self) -> None:
+        self._realtime.stop()
+        if self._pump is not None:
+            self.destroy_timer(self._pump)
+            self._own_timers.remove(self._pump)
+            self._pump = None
+
+    def destroy_node(self) -> None:
+        """Stop the real-time thread before the node's entities go."""
+        self._realtime.stop()
+        super().destroy_node()
 
     # --- time ------------------------------------------------------------------------------------
     def _mode(self) -> str:
@@ -365,25 +394,27 @@ class StiffFlopDriver(LifecycleNode):
             self.t0_ns = time.time_ns() - self.k * self.dt_ns  # real-time stamps follow the system clock
 
     def _start_pump(self) -> None:
-        """(Re)create the timer that drives time for the current mode."""
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        pump = getattr(self, '_pump', None)
-        if pump is not None:
-            self.destroy_timer(pump)
-            self._own_timers.remove(pump)
-        self._anchor()
-        period = 1.0 / self.p['rate_hz']
-        if self.p['lockstep']:
-            self._pump = self.create_timer(self.p['lockstep_timeout'], self.lockstep_timeout_callback, clock=steady)
-            self._publish_period()
-        elif self.p['publish_clock'] and self.p['realtime_factor'] == 0.0:
-            self._pump = self.create_timer(0.0, self.fast_callback, clock=steady)
-        elif self.p['publish_clock']:
-            self._pump = self.create_timer(max(period / self.p['realtime_factor'], 1e-3), self.paced_callback,
-                                           clock=steady)
-        else:
-            self._pump = self.create_timer(period, self.realtime_callback, clock=steady)
-        self._own_timers.append(self._pump)
+        """(Re)start what drives time for the current mode: the real-time thread or a timer. Not under the lock."""
+        self._stop_pump()
+        with self._lock:
+            self._anchor()
+            if not self.p['publish_clock']:
+                self._realtime.start(self.anchor_wall_ns)
+                if self._realtime.scheduling.startswith('normal ('):
+                    self.get_logger().warning(f'real-time thread: {self._realtime.scheduling}', once=True)
+                return
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            period = 1.0 / self.p['rate_hz']
+            if self.p['lockstep']:
+                self._pump = self.create_timer(self.p['lockstep_timeout'], self.lockstep_timeout_callback,
+                                               clock=steady)
+                self._publish_period()
+            elif self.p['realtime_factor'] == 0.0:
+                self._pump = self.create_timer(0.0, self.fast_callback, clock=steady)
+            else:
+                self._pump = self.create_timer(max(period / self.p['realtime_factor'], 1e-3), self.paced_callback,
+                                               clock=steady)
+            self._own_timers.append(self._pump)
 
     def _target_k(self) -> int:
         factor = 1.0 if not self.p['publish_clock'] else self.p['realtime_factor']
@@ -397,14 +428,17 @@ class StiffFlopDriver(LifecycleNode):
     def _running(self) -> bool:
         return self.active and not self.paused and not self.failed
 
-    def realtime_callback(self) -> None:
-        """Real time: step to the wall-clock target in whole steps, then publish once."""
+    def realtime_callback(self, due_ns: int) -> None:
+        """Real time (a RealTimeLoop tick due at due_ns, under the lock): step to it in whole steps, publish once.
+
+        A tick that runs late still publishes the period it was due for; the loop runs the next one at once.
+        """
         if not self._running():
             return
         start = time.perf_counter_ns()
-        behind = self._target_k() - self.k
+        behind = self.anchor_k + (due_ns - self.anchor_wall_ns) // self.dt_ns - self.k
         if behind <= 0:
-            return  # a tick early within its step: nothing new to publish
+            return  # re-anchored (reset, resume) within this period: nothing new to publish
         limit = int(MAX_CATCH_UP * 1e9) // self.dt_ns
         if behind > limit:
             self.health.count('dropped_steps', behind - limit)
@@ -419,6 +453,10 @@ class StiffFlopDriver(LifecycleNode):
 
     def paced_callback(self) -> None:
         """Sim time at realtime_factor > 0: advance the control periods that are due."""
+        with self._lock:
+            self._paced_locked()
+
+    def _paced_locked(self) -> None:
         if not self._running():
             return
         due = (self._target_k() - self.k) // self.steps_per_period
@@ -432,11 +470,16 @@ class StiffFlopDriver(LifecycleNode):
 
     def fast_callback(self) -> None:
         """Sim time at realtime_factor 0: one control period per executor turn."""
-        if self._running():
-            self._advance_period()
+        with self._lock:
+            if self._running():
+                self._advance_period()
 
     def lockstep_timeout_callback(self) -> None:
         """Lockstep: no command for this period within lockstep_timeout."""
+        with self._lock:
+            self._lockstep_timeout_locked()
+
+    def _lockstep_timeout_locked(self) -> None:
         if not self._running():
             return
         if not self.lockstep_started:
@@ -498,8 +541,9 @@ class StiffFlopDriver(LifecycleNode):
     def _publish_period(self) -> None:
         """/clock, then state, tip_pose, applied_pressure, applied_wrench of the current state; visuals when due.
 
-        tip_pose (its orientation is the costly part, a kinematics evaluation) and the visuals are only
-        computed when someone subscribes: a message nobody has matched is never delivered (volatile QoS).
+        tip_pose (its orientation is the costly part, a kinematics evaluation), applied_pressure,
+        applied_wrench and the visuals are only made and published while someone subscribes: a message
+        nobody has matched is never delivered (volatile QoS).
         """
         t_ns = self.sim_time_ns
         if self.pub_clock is not None:
@@ -536,10 +580,12 @@ class StiffFlopDriver(LifecycleNode):
             else:
                 raw.fill(frozen[0], frozen[1])
             self.pub_pose.publish(raw.data)
-        fill_pressure_msg(self.applied_msg, self.applied, t_ns)
-        self.pub_pressure.publish(self.applied_msg)
-        self.raw_wrench.set_stamp(t_ns)
-        self.pub_wrench.publish(self.raw_wrench.data)
+        if self.pub_pressure.get_subscription_count():
+            fill_pressure_msg(self.applied_msg, self.applied, t_ns)
+            self.pub_pressure.publish(self.applied_msg)
+        if self.pub_wrench.get_subscription_count():
+            self.raw_wrench.set_stamp(t_ns)
+            self.pub_wrench.publish(self.raw_wrench.data)
         self.published_periods += 1
         visual = self.p['visual_rate_hz']
         if visual > 0.0:
@@ -564,6 +610,10 @@ class StiffFlopDriver(LifecycleNode):
 
     def diagnostics_callback(self) -> None:
         """1 Hz (wall clock): counters, timing and model status."""
+        with self._lock:
+            self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
         now = time.monotonic_ns()
         last_wall, last_k = self._diag_last
         self._diag_last = (now, self.k)
@@ -596,6 +646,8 @@ class StiffFlopDriver(LifecycleNode):
             'tick_time_us_p99': self.tick_time.percentile(99),
             'faults': self._faults_text(),
         }
+        if not self.p['publish_clock']:
+            values['realtime_scheduling'] = self._realtime.scheduling
         header = Header(frame_id=self.p['base_frame'])
         set_stamp(header.stamp, self.sim_time_ns)
         name = f'{self.get_fully_qualified_name().lstrip("/")}: simulation'
@@ -621,8 +673,13 @@ class StiffFlopDriver(LifecycleNode):
             pressures = pressures_from_msg(msg, self.model_config.n_inputs, self.p['pressure_max'])
             tag = lockstep_stamp(msg)
         except BridgeError as err:
-            self.health.reject('rejected_commands', str(err))
+            with self._lock:
+                self.health.reject('rejected_commands', str(err))
             return
+        with self._lock:
+            self._command_locked(pressures, tag)
+
+    def _command_locked(self, pressures: np.ndarray, tag: int | None) -> None:
         if not self.p['lockstep']:
             self.command = pressures
             return
@@ -639,12 +696,15 @@ class StiffFlopDriver(LifecycleNode):
 
     def wrench_callback(self, msg: WrenchStamped) -> None:
         """external_wrench: validate; apply at once (stamp 0) or queue it for its period (module docstring)."""
-        try:
-            force, torque = wrench_from_msg(msg, self.p['base_frame'], self.p['force_max'], self.p['torque_max'])
-        except BridgeError as err:
-            self.health.reject('rejected_wrenches', str(err))
-            return
-        t_ns = stamp_ns(msg.header.stamp)
+        with self._lock:
+            try:
+                force, torque = wrench_from_msg(msg, self.p['base_frame'], self.p['force_max'], self.p['torque_max'])
+            except BridgeError as err:
+                self.health.reject('rejected_wrenches', str(err))
+                return
+            self._wrench_locked(force, torque, stamp_ns(msg.header.stamp))
+
+    def _wrench_locked(self, force: np.ndarray, torque: np.ndarray, t_ns: int) -> None:
         if t_ns == 0:
             self._apply_wrench(force, torque)
             return
@@ -684,6 +744,18 @@ class StiffFlopDriver(LifecycleNode):
         if self.dyn is None:
             response.success, response.message = False, 'not configured'
             return response
+        self._stop_pump()
+        with self._lock:
+            self._reset_locked()
+        if self.active:
+            self._start_pump()
+        response.success = True
+        response.message = f'reset to rest at t = {self.k * self.dt_ns * 1e-9:.6f} s'
+        self.get_logger().info(response.message)
+        return response
+
+    def _reset_locked(self) -> None:
+        assert self.dyn is not None
         self.dyn.reset(self.rest_q, t=self.k * self.dt_ns * 1e-9)
         self.command = np.zeros(self.model_config.n_inputs)
         self.applied[:] = 0.0
@@ -695,17 +767,12 @@ class StiffFlopDriver(LifecycleNode):
         self._reset_counters()
         self.step_time.clear()
         self.tick_time.clear()
-        if self.active:
-            self._start_pump()
-        response.success = True
-        response.message = f'reset to rest at t = {self.k * self.dt_ns * 1e-9:.6f} s'
-        self.get_logger().info(response.message)
-        return response
 
     def pause_callback(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         """~/pause: true stops time (and publishing), false resumes without catching up."""
-        was = self.paused
-        self.paused = bool(request.data)
+        with self._lock:
+            was = self.paused
+            self.paused = bool(request.data)
         if was and not self.paused and self.active:
             self._start_pump()
         response.success = True

@@ -157,10 +157,10 @@ def test_the_executor_is_chosen_by_keyword_or_environment(ros, monkeypatch):
         return 'single' if isinstance(executor, SingleThreadedExecutor) else type(executor).__name__
 
     monkeypatch.delenv('FLOP_EXECUTOR', raising=False)
-    assert kind_of() == 'single', 'the default'
-    monkeypatch.setenv('FLOP_EXECUTOR', 'events')
-    assert kind_of() == 'EventsExecutor'
-    assert kind_of(kind='single') == 'single', 'the keyword wins'
+    assert kind_of() == 'EventsExecutor', 'the default'
+    monkeypatch.setenv('FLOP_EXECUTOR', 'single')
+    assert kind_of() == 'single'
+    assert kind_of(kind='events') == 'EventsExecutor', 'the keyword wins'
     monkeypatch.setenv('FLOP_EXECUTOR', 'multi')
-    with pytest.raises(ConfigError, match="FLOP_EXECUTOR.*single, events, got 'multi'"):
+    with pytest.raises(ConfigError, match="FLOP_EXECUTOR.*events, single, got 'multi'"):
         make_executor(context=ros.context)
