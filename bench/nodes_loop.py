@@ -2,10 +2,10 @@
 
 - Lockstep across processes: `stiff_flop_driver` (lockstep, /clock, realtime_factor 0) and
   `flop_controller` (lockstep, sim time) as console-script processes, the controller holding the tip
-  at rest; closed-loop periods per second (tip_pose stamps over wall time, 10 s). In the same run the
-  latency from a tagged `pressure_command` (as this process receives it) to the `tip_pose` of the next
-  period, the one that reflects it (p50 / p99). In real time a command also waits up to one driver
-  period (1/rate_hz) for the driver's next tick.
+  at rest; closed-loop periods per second (the driver's step counter from its diagnostics over 10 s,
+  nothing else subscribed). Then, in the same run, the latency from a tagged `pressure_command` (as this
+  process receives it) to the `tip_pose` of the next period, the one that reflects it (p50 / p99). In
+  real time a command also waits up to one driver period (1/rate_hz) for the driver's next tick.
 - Lockstep in one process: the same two nodes on one executor (`flop_ros.nodes.compose`), the suite's
   default (rclpy.experimental.EventsExecutor, `common.make_executor()`), and for comparison on rclpy's
   SingleThreadedExecutor (its wait set is rebuilt in Python for every turn).
@@ -41,7 +41,9 @@ PERIOD_NS = int(round(1e9 / RATE_HZ))
 LOCKSTEP_DRIVER = {'lockstep': True, 'publish_clock': True, 'realtime_factor': 0.0, 'rate_hz': RATE_HZ}
 LOCKSTEP_CONTROLLER = {'lockstep': True, 'use_sim_time': True}
 WINDOW = 10.0
+LATENCY_WINDOW = 5.0
 CPU_WINDOW = 60.0
+STEPS_PER_PERIOD = 4  # the driver's defaults: dt 1 ms, rate_hz 250
 TARGET_ACROSS, TARGET_ONE, TARGET_CORES = 800.0, 1500.0, 1.2
 
 
@@ -70,35 +72,63 @@ def _diagnostics(collector: Any, prefix: str) -> dict[str, str]:
 
 
 def lockstep_across_processes() -> None:
-    """Periods per second and command -> tip_pose latency, driver and controller in two processes."""
+    """Periods per second and command -> tip_pose latency, driver and controller in two processes.
+
+    The rate is taken first with nothing but a 1 Hz diagnostics subscriber beside the loop (the
+    driver's step counter over WINDOW); then this process subscribes tip_pose and pressure_command for
+    LATENCY_WINDOW (a Python subscriber of both ~800 Hz streams costs CPU on the same 2 cores, so that
+    rate is printed too).
+    """
     from test.integration.ros_helpers import Launcher, RosSession, wait_for
 
     with TemporaryDirectory() as logs:
         launcher = Launcher(Path(logs))
         session = RosSession()
         try:
-            poses = session.collect(PoseStamped, 'tip_pose', depth=1000)
-            commands = session.collect(Float64MultiArray, 'pressure_command', depth=1000)
+            diagnostics = session.collect(DiagnosticArray, 'diagnostics')
             launcher.start('stiff_flop_driver', LOCKSTEP_DRIVER)
             launcher.start('flop_controller', LOCKSTEP_CONTROLLER)
-            wait_for(lambda: len(poses) > 0 and stamp_ns(poses.latest.header.stamp) > 100 * PERIOD_NS,
-                     timeout=60.0, what='the lockstep loop running')
+
+            def steps() -> tuple[float, int, int]:
+                """(arrival time, steps, missed periods) of the driver's latest diagnostics."""
+                times, messages = diagnostics.times, diagnostics.messages
+                count = min(len(times), len(messages))  # (one may have arrived between the two copies)
+                for arrived, msg in zip(times[count - 1::-1], messages[count - 1::-1], strict=True):
+                    status = find_status(msg, 'stiff_flop_driver')
+                    if status is not None:
+                        values = status_values(status)
+                        return arrived, int(values['steps']), int(values['missed_periods'])
+                return time.monotonic(), 0, 0
+
+            def newer(than: int) -> tuple[float, int, int]:
+                wait_for(lambda: steps()[1] > than, timeout=60.0, what='driver diagnostics')
+                return steps()
+
+            wait_for(lambda: steps()[1] > 100 * STEPS_PER_PERIOD, timeout=60.0, what='the lockstep loop running')
+            t0, k0, missed0 = newer(steps()[1])
+            threading.Event().wait(WINDOW)  # the measurement window itself
+            t1, k1, missed1 = newer(steps()[1])
+            rate = (k1 - k0) / STEPS_PER_PERIOD / (t1 - t0)
+            poses = session.collect(PoseStamped, 'tip_pose', depth=1000)
+            commands = session.collect(Float64MultiArray, 'pressure_command', depth=1000)
+            wait_for(lambda: len(poses) > 100 and len(commands) > 100, timeout=30.0, what='the observed streams')
             poses.clear()
             commands.clear()
-            threading.Event().wait(WINDOW)  # the measurement window itself
+            threading.Event().wait(LATENCY_WINDOW)
             received, stamps = poses.times, [stamp_ns(m.header.stamp) for m in poses.messages]
             cmd_times = {lockstep_stamp(m): t for t, m in zip(commands.times, commands.messages, strict=True)}
         finally:
             codes = launcher.stop_all()
             session.close()
-    rate = (stamps[-1] - stamps[0]) / PERIOD_NS / (received[-1] - received[0])
+    observed = (stamps[-1] - stamps[0]) / PERIOD_NS / (received[-1] - received[0])
     latency = np.array([t_pose - cmd_times[s - PERIOD_NS] for s, t_pose in zip(stamps, received, strict=True)
                         if (s - PERIOD_NS) in cmd_times]) * 1e3
-    print(f'lockstep, driver + controller processes: {rate:7.0f} periods/s (target >= {TARGET_ACROSS:.0f})'
-          f'   {_verdict(rate >= TARGET_ACROSS)}   exit codes {codes}')
+    print(f'lockstep, driver + controller processes: {rate:7.0f} periods/s (target >= {TARGET_ACROSS:.0f}), missed '
+          f'{missed1 - missed0}   {_verdict(rate >= TARGET_ACROSS and missed1 == missed0)}   exit codes {codes}')
     print(f'  pressure_command -> tip_pose reflecting it: p50 {np.percentile(latency, 50):.2f} ms, '
-          f'p99 {np.percentile(latency, 99):.2f} ms ({latency.size} periods; real time adds up to '
-          f'{1e3 / RATE_HZ:.0f} ms waiting for the driver\'s next tick)')
+          f'p99 {np.percentile(latency, 99):.2f} ms ({latency.size} periods, {observed:.0f} periods/s while this '
+          f'process subscribes both streams; real time adds up to {1e3 / RATE_HZ:.0f} ms waiting for the driver\'s '
+          'next tick)')
 
 
 def lockstep_one_process(kind: str = 'events') -> None:

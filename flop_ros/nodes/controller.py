@@ -118,6 +118,8 @@ NODE_PARAMS = [
 ]
 #: queue depth of tip_setpoint: a trajectory can be sent ahead in one burst (4 s at 250 Hz)
 SETPOINT_DEPTH = 1000
+#: queue depth of state in real time (states, i.e. control periods, that may wait while one is answered)
+REALTIME_STATE_DEPTH = 4
 REJECT_COUNTERS = ('rejected_states', 'rejected_setpoints', 'rejected_wrench_setpoints', 'rejected_estimates')
 
 
@@ -165,8 +167,10 @@ class ControllerNode(Node):
 
         self.pub = self.create_publisher(Float64MultiArray, 'pressure_command', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        # real time acts on the newest state only (a backlog would be delay); lockstep has one state in flight
-        self.create_subscription(JointState, 'state', self._on_state, 10 if self.lockstep else 1)
+        # lockstep has one state in flight; real time keeps REALTIME_STATE_DEPTH, so the two states a late driver
+        # tick and its catch-up publish back to back are both answered (each is a period), and a longer backlog
+        # is dropped rather than acted on late
+        self.create_subscription(JointState, 'state', self._on_state, 10 if self.lockstep else REALTIME_STATE_DEPTH)
         self.create_subscription(PointStamped, 'tip_setpoint', self._on_setpoint, SETPOINT_DEPTH)
         self.create_subscription(WrenchStamped, 'wrench_setpoint', self._on_wrench_setpoint, 10)
         self.create_subscription(WrenchStamped, 'estimated_wrench', self._on_estimate, 10)

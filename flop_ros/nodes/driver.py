@@ -17,9 +17,9 @@ Time (one integer step counter k, sim time k dt; stamps are exact nanoseconds):
   never accumulates (the targets come from the clock grid, not from counting ticks); a backlog above
   MAX_CATCH_UP [s] is dropped (re-anchored) and counted as `dropped_steps`. Stamps follow the system clock.
 - sim time (`publish_clock`): sim time starts at 0 and is published on /clock once per control period,
-  before that period's outputs; `realtime_factor` r > 0 paces it at r x wall clock, r = 0 runs as fast
-  as it computes (one control period per executor turn). Consumers' sim-time timers should not be
-  faster than rate_hz (timers skip missed periods).
+  before that period's outputs (in lockstep just after its state); `realtime_factor` r > 0 paces it at
+  r x wall clock, r = 0 runs as fast as it computes (one control period per executor turn). Consumers'
+  sim-time timers should not be faster than rate_hz (timers skip missed periods).
 - lockstep (`lockstep`, with `publish_clock`): after publishing the outputs of period k (stamp t_k)
   the driver waits for the command of that period: a `pressure_command` tagged `lockstep:<t_k ns>`
   (msg_bridges.lockstep_label), or the next untagged command. That command is applied and the model
@@ -541,15 +541,26 @@ class StiffFlopDriver(LifecycleNode):
     def _publish_period(self) -> None:
         """/clock, then state, tip_pose, applied_pressure, applied_wrench of the current state; visuals when due.
 
+        In lockstep /clock follows the state instead: the controller answers the state at once (the
+        state carries the period's time) and the clock reaches the other sim-time nodes meanwhile.
         tip_pose (its orientation is the costly part, a kinematics evaluation), applied_pressure,
         applied_wrench and the visuals are only made and published while someone subscribes: a message
         nobody has matched is never delivered (volatile QoS).
         """
         t_ns = self.sim_time_ns
-        if self.pub_clock is not None:
-            self.raw_clock.set_stamp(t_ns)
-            self.pub_clock.publish(self.raw_clock.data)
         self.awaiting_ns = t_ns
+        if self.pub_clock is None:
+            self._publish_outputs(t_ns)
+            return
+        self.raw_clock.set_stamp(t_ns)
+        if not self.p['lockstep']:
+            self.pub_clock.publish(self.raw_clock.data)
+            self._publish_outputs(t_ns)
+        else:
+            self._publish_outputs(t_ns)
+            self.pub_clock.publish(self.raw_clock.data)
+
+    def _publish_outputs(self, t_ns: int) -> None:
         if self.failed:
             return
         drop = self.p['fault_drop_rate']
@@ -609,11 +620,11 @@ class StiffFlopDriver(LifecycleNode):
             publisher.publish(raw.data)
 
     def diagnostics_callback(self) -> None:
-        """1 Hz (wall clock): counters, timing and model status."""
-        with self._lock:
-            self._publish_diagnostics()
+        """1 Hz (wall clock): counters, timing and model status.
 
-    def _publish_diagnostics(self) -> None:
+        Not under the lock (it takes about a millisecond): it only reads counters, which the real-time
+        thread may advance meanwhile.
+        """
         now = time.monotonic_ns()
         last_wall, last_k = self._diag_last
         self._diag_last = (now, self.k)

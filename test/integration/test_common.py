@@ -1,3 +1,6 @@
+import threading
+import time
+
 import numpy as np
 import pytest
 from rclpy.node import Node
@@ -12,6 +15,7 @@ from flop_ros.nodes.common import (
     ModelConfig,
     Param,
     ParameterGuard,
+    RealTimeLoop,
     SerializedMessage,
     declare_model_parameters,
     declare_parameters,
@@ -164,3 +168,58 @@ def test_the_executor_is_chosen_by_keyword_or_environment(ros, monkeypatch):
     monkeypatch.setenv('FLOP_EXECUTOR', 'multi')
     with pytest.raises(ConfigError, match="FLOP_EXECUTOR.*events, single, got 'multi'"):
         make_executor(context=ros.context)
+
+
+def test_the_real_time_loop_ticks_every_period_of_its_grid_and_catches_up_after_a_late_tick():
+    period = 2_000_000
+    ticks: list[tuple[int, int]] = []  # (due, ran at)
+    lock = threading.Lock()
+    done = threading.Event()
+
+    def tick(due_ns: int) -> None:
+        ticks.append((due_ns, time.monotonic_ns()))
+        if len(ticks) == 5:
+            time.sleep(0.009)  # a tick that overruns four and a half periods
+        if len(ticks) == 40:
+            done.set()
+
+    loop = RealTimeLoop('test loop', period, tick, lock, max_lag_ns=100_000_000, priority=0)
+    anchor = time.monotonic_ns()
+    loop.start(anchor)
+    assert loop.scheduling == 'normal'
+    assert done.wait(5.0), 'forty ticks within 5 s'
+    loop.stop()
+    count = len(ticks)
+    due = np.array([d for d, _ in ticks])
+    ran = np.array([r for _, r in ticks])
+    assert np.array_equal(due, anchor + period * np.arange(1, count + 1)), 'every period of the grid, in order'
+    assert np.all(ran >= due), 'never before its deadline'
+    assert np.all(ran[5:9] - ran[4] >= 9_000_000) and np.all(np.diff(ran[5:9]) < period), \
+        'the periods the late tick overran follow it at once'
+    time.sleep(0.01)
+    assert len(ticks) == count, 'stop() joined the thread: no tick after it'
+    with lock:  # the tick runs under the lock: a held lock holds the loop
+        loop.start(time.monotonic_ns())
+        time.sleep(0.01)
+        assert len(ticks) == count
+    loop.stop()
+
+
+def test_the_real_time_loop_moves_to_the_next_deadline_beyond_its_lag_limit():
+    period = 1_000_000
+    due_times: list[int] = []
+
+    def tick(due_ns: int) -> None:
+        due_times.append(due_ns)
+        if len(due_times) == 2:
+            time.sleep(0.02)  # 20 periods late, above the 5-period limit
+
+    loop = RealTimeLoop('test loop', period, tick, threading.Lock(), max_lag_ns=5 * period)
+    anchor = time.monotonic_ns()
+    loop.start(anchor)
+    deadline = time.monotonic() + 5.0
+    while len(due_times) < 6 and time.monotonic() < deadline:
+        time.sleep(0.005)
+    loop.stop()
+    steps = np.diff(due_times[:6]) // period
+    assert steps[0] == 1 and steps[1] >= 20 and np.all(steps[2:] == 1), f'periods between ticks {steps}'

@@ -108,6 +108,11 @@ def test_real_time_follows_the_wall_clock(ros):
     assert -0.001 <= early < 0.05, f'stamps follow the system clock ({early * 1e3:.1f} ms behind it)'
     forgiven = driver.health.counts.get('dropped_steps', 0) * 1e-3  # a stall beyond MAX_CATCH_UP is not caught up
     assert abs(late - early - forgiven) < 0.02, f'sim time drifted {(late - early) * 1e3:.1f} ms against the wall'
+    if not forgiven:
+        gaps = np.diff([stamp_ns(m.header.stamp) for m in poses.messages])
+        assert np.all(gaps == 4_000_000), 'every period is published (a late tick is followed at once by the next)'
+    values = diagnostics_of(ros, driver)
+    assert values['realtime_scheduling'].startswith(('SCHED_FIFO 50', 'normal (SCHED_FIFO 50 refused'))
 
 
 def test_lifecycle_transitions_gate_the_outputs(ros):

@@ -2,7 +2,6 @@
 remap and /clock; a damaged bag is one clear error and a non-zero exit."""
 
 import threading
-import time
 
 import pytest
 from geometry_msgs.msg import PoseStamped
@@ -21,16 +20,17 @@ TIMING_TOLERANCE = 0.05
 
 
 class TimedRawCollector:
-    """Serialized messages of one topic with their receive times [s, monotonic]."""
+    """Serialized messages of one topic with their publish times [s] (DDS source timestamps: the player's
+    timing, not this process's executor delays)."""
 
     def __init__(self, node, msg_type, topic):
         self._lock = threading.Lock()
         self.items: list[tuple[float, bytes]] = []
         self.subscription = node.create_subscription(msg_type, topic, self._callback, RELIABLE, raw=True)
 
-    def _callback(self, data):
+    def _callback(self, data, info):
         with self._lock:
-            self.items.append((time.monotonic(), data))
+            self.items.append((info['source_timestamp'] * 1e-9, data))
 
     def __len__(self):
         with self._lock:
