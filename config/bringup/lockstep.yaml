@@ -6,7 +6,9 @@ params_files: [stiff_flop.yaml]
 parameters: {use_sim_time: true}
 nodes:
   - executable: stiff_flop_driver
-    parameters: {use_sim_time: false, publish_clock: true, realtime_factor: 0.0, lockstep: true}
+    # starts at rest under the controller's common mode (75 kPa): the loop starts without a pressure step
+    parameters: {use_sim_time: false, publish_clock: true, realtime_factor: 0.0, lockstep: true,
+                 initial_pressure: 75000.0}
   - executable: flop_controller
     parameters: {mode: position, lockstep: true}
     params_files: [controller.yaml]

@@ -6,7 +6,7 @@ params_files: [stiff_flop.yaml]
 parameters: {use_sim_time: true}
 nodes:
   - executable: stiff_flop_driver
-    parameters: {use_sim_time: false, publish_clock: true, realtime_factor: 2.0}
+    parameters: {use_sim_time: false, publish_clock: true, realtime_factor: 2.0, initial_pressure: 75000.0}
   - executable: flop_controller
     # not lockstep: flop_ros.nodes.control_loop.REALTIME_GAINS (poles at 20 rad/s, no axial damping)
     parameters: {mode: position, kp: 1200.0, kd: 60.0, ki: 8000.0, axial_damping: 0.0}

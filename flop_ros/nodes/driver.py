@@ -135,6 +135,9 @@ PARAMS = [
     Param('lockstep_timeout', 1.0, 'lockstep: wall time to wait for a period\'s command before advancing on the '
           'last one (counted in missed_periods)', 's', 0.001, 60.0),
     Param('actuator_time_constant', 0.01, 'first-order lag of every chamber pressure; 0 = none', 's', 0.0, 10.0),
+    Param('initial_pressure', 0.0, 'every chamber\'s pressure at start and after ~/reset: the arm starts at rest '
+          'under it (e.g. the controller\'s common_mode, so a closed loop starts without a step)', 'Pa', 0.0, 1e6,
+          read_only=True),
     Param('pressure_max', 150000.0, 'upper pressure bound: commands above are rejected, applied ones clipped',
           'Pa', 1.0, 1e6),
     Param('force_max', 5.0, 'largest accepted external_wrench force', 'N', 0.0, 100.0),
@@ -190,6 +193,9 @@ class StiffFlopDriver(LifecycleNode):
 
     # --- parameters ------------------------------------------------------------------------------
     def _check_parameters(self, v: dict[str, Any]) -> str | None:
+        if v['initial_pressure'] > v['pressure_max']:
+            return (f'`initial_pressure` ({v["initial_pressure"]:g} Pa) must not exceed `pressure_max` '
+                    f'({v["pressure_max"]:g} Pa)')
         ratio = 1.0 / (v['rate_hz'] * v['dt'])
         if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
             return (f'`rate_hz` ({v["rate_hz"]:g} Hz) must divide 1/dt ({1.0 / v["dt"]:g} Hz) into a whole number '
@@ -232,10 +238,12 @@ class StiffFlopDriver(LifecycleNode):
 
     # --- lifecycle -------------------------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Build the model at rest (gravity, no pressure), the messages, publishers, subscriptions and services."""
+        """Build the model at rest (gravity, initial_pressure), the messages, publishers, subscriptions and services."""
+        n = self.model_config.n_inputs
+        self.initial = np.full(n, self.p['initial_pressure'])
         try:
             self.dyn = self.model_config.dynamics()
-            rest = self.dyn.equilibrium(np.zeros(self.model_config.n_inputs))
+            rest = self.dyn.equilibrium(self.initial)
         except (ConfigError, DynamicsError) as err:
             self.get_logger().error(f'cannot build the model: {err}')
             return TransitionCallbackReturn.FAILURE
@@ -245,16 +253,15 @@ class StiffFlopDriver(LifecycleNode):
         self.rest_q = rest.q
         self.state_names = self.model_config.state_names()
         self.rng = np.random.default_rng(self.p['seed'])
-        n = self.model_config.n_inputs
-        self.command = np.zeros(n)
-        self.applied = np.zeros(n)
+        self.command = self.initial.copy()
+        self.applied = self.initial.copy()
         self._target = np.zeros(n)
         self._delta = np.zeros(n)
         self.force = np.zeros(3)
         self.torque = np.zeros(3)
         self._wrench_queue: list[tuple[int, int, np.ndarray, np.ndarray]] = []  # (stamp, arrival, force, torque)
         self._wrench_arrivals = 0
-        self._stuck_value = 0.0
+        self._stuck_value = self.p['initial_pressure']
         self._update_lag()
         self.k = 0
         self.t0_ns = 0
@@ -751,7 +758,7 @@ class StiffFlopDriver(LifecycleNode):
         self.raw_wrench.fill(force, torque)
 
     def reset_callback(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        """~/reset: rest state, no pressure, no load (queued ones dropped), counters and failure cleared."""
+        """~/reset: rest under initial_pressure, no load (queued ones dropped), counters and failure cleared."""
         if self.dyn is None:
             response.success, response.message = False, 'not configured'
             return response
@@ -768,9 +775,9 @@ class StiffFlopDriver(LifecycleNode):
     def _reset_locked(self) -> None:
         assert self.dyn is not None
         self.dyn.reset(self.rest_q, t=self.k * self.dt_ns * 1e-9)
-        self.command = np.zeros(self.model_config.n_inputs)
-        self.applied[:] = 0.0
-        self._stuck_value = 0.0
+        self.command = self.initial.copy()
+        self.applied[:] = self.initial
+        self._stuck_value = self.p['initial_pressure']
         self._wrench_queue.clear()
         self._apply_wrench(np.zeros(3), np.zeros(3))
         self.failed = ''

@@ -18,6 +18,7 @@ from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
 from flop_ros.model import ConfigError
+from flop_ros.nodes.common import ModelConfig
 from flop_ros.nodes.driver import StiffFlopDriver
 from msg_bridges import (
     applied_pressure_stamp,
@@ -164,6 +165,27 @@ def test_pause_stops_time_and_reset_returns_to_rest(ros):
     k_reset = driver.k
     later = poses.wait_until(lambda m: stamp_ns(m.header.stamp) > k_reset * 1_000_000 + 4_000_000)
     assert abs(tip_x(later) - rest_x) < 1e-5
+
+
+def test_initial_pressure_starts_the_arm_at_rest_under_it_and_reset_returns_there(ros):
+    poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
+    driver = start_driver(ros, initial_pressure=75000.0, **FAST)
+    static = ModelConfig.from_mapping({}).manipulator().solve_static(np.full(3, 75000.0))
+    first = poses.wait_count(1)[0]
+    position = np.array([first.pose.position.x, first.pose.position.y, first.pose.position.z])
+    assert np.linalg.norm(position - static.tip_position) < 1e-4, 'at rest under 75 kPa (the static answer) at once'
+    assert np.all(driver.applied == 75000.0) and np.all(driver.command == 75000.0)
+    later = poses.wait_until(lambda m: stamp_ns(m.header.stamp) >= 200_000_000, what='0.2 s of sim time')
+    assert abs(later.pose.position.z - first.pose.position.z) < 1e-6, 'no step, so nothing rings'
+    commands = ros.node('commander').create_publisher(Float64MultiArray, 'pressure_command', 10)
+    wait_for(lambda: commands.get_subscription_count() > 0, what='driver subscribed')
+    commands.publish(pressure_msg([1e5, 0.0, 0.0]))
+    wait_for(lambda: driver.applied[1] < 1000.0, what='the command applied')
+    assert ros.call(Trigger, 'stiff_flop_driver/reset', Trigger.Request()).success
+    assert np.all(driver.applied == 75000.0) and np.all(driver.command == 75000.0)
+    with pytest.raises(ConfigError, match='initial_pressure'):
+        StiffFlopDriver('refused', context=ros.context, parameter_overrides=[
+            Parameter('initial_pressure', value=2e5), Parameter('autostart', value=False)])
 
 
 def test_bad_commands_and_wrenches_are_rejected_counted_and_harmless(ros):
