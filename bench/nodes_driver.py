@@ -51,6 +51,7 @@ PRESSURES = [np.zeros(3), np.array([1e5, 0.0, 0.0])]
 FORM_TARGET_MM = 0.1
 RATE_TOLERANCE = 0.01
 JITTER_P99_TARGET_MS = 1.0
+LATENCY_COMMANDS = 200  # commands of the real-time latency
 DRIVER_CORES_TARGET = 0.4  # the driver's share of the closed loop's 1.2 cores
 
 
@@ -263,6 +264,71 @@ def node_rates() -> None:
             _stop(proc, 'driver')
 
 
+def realtime_latency() -> None:
+    """Latency from a `pressure_command` to the first `tip_pose` that reflects it, the driver in real time.
+
+    This process publishes commands alternating between two pressures at random intervals of 40-60 ms
+    (so they fall at every phase of the driver's period); the first
+    `applied_pressure` that moved toward a command's value names the period that reflects it (the
+    actuator lag moves the applied pressure in the first step after the command arrived), and the
+    `tip_pose` of that period's stamp is the one. Latency: from just before publish to that pose's
+    reception by this process's DDS layer (MessageInfo received_timestamp, both on the system clock). It
+    includes the wait for the driver's next tick (0 to 1/rate_hz), the period's steps and publishing.
+    """
+    from geometry_msgs.msg import PoseStamped
+    from std_msgs.msg import Float64MultiArray
+
+    from msg_bridges import applied_pressure_stamp, pressure_msg, stamp_ns
+
+    exe = Path(sys.executable).parent / 'stiff_flop_driver'
+    proc = subprocess.Popen([str(exe)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+                            env=_ros_env('events'))
+    context, node, executor = _probe('bench_latency_probe')
+    poses: dict[int, int] = {}  # stamp -> received [ns, system clock]
+    applied: list[tuple[int, float]] = []  # (period stamp, applied pressure of input 0)
+
+    def on_pose(msg: PoseStamped, info: dict[str, int]) -> None:
+        poses[stamp_ns(msg.header.stamp)] = info['received_timestamp']
+
+    def on_applied(msg: Float64MultiArray) -> None:
+        applied.append((applied_pressure_stamp(msg), msg.data[0]))
+
+    node.create_subscription(PoseStamped, 'tip_pose', on_pose, 1000)
+    node.create_subscription(Float64MultiArray, 'applied_pressure', on_applied, 1000)
+    commands = node.create_publisher(Float64MultiArray, 'pressure_command', 10)
+    sent: list[tuple[int, float]] = []  # (publish time [ns, system clock], pressure of input 0)
+    rng = np.random.default_rng(7)
+    try:
+        deadline = time.monotonic() + 120.0
+        while (len(applied) < 250 or commands.get_subscription_count() == 0) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        for i in range(LATENCY_COMMANDS):
+            value = (4e4, 6e4)[i % 2]
+            sent.append((time.time_ns(), value))
+            commands.publish(pressure_msg([value, 0.0, 0.0]))
+            end = time.monotonic() + rng.uniform(0.04, 0.06)
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.005)
+    finally:
+        _close(context, node, executor)
+        _stop(proc, 'driver')
+    latencies = []
+    for (t_sent, value), (t_next, _) in zip(sent, [*sent[1:], (2**62, 0.0)], strict=True):
+        previous = None
+        for stamp, pressure in applied:
+            if stamp < t_sent - 10**9:  # periods long before this command
+                continue
+            if previous is not None and stamp > t_sent and abs(value - pressure) < abs(value - previous) - 1.0:
+                if stamp in poses and stamp < t_next:
+                    latencies.append((poses[stamp] - t_sent) * 1e-6)
+                break
+            previous = pressure
+    lat = np.array(latencies)
+    print(f'real time at 250 Hz: pressure_command -> first tip_pose reflecting it (received by this process\'s DDS '
+          f'layer), {lat.size} of {len(sent)} commands: min {lat.min():.2f} ms, p50 {np.percentile(lat, 50):.2f} ms, '
+          f'p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms (the wait for the next tick alone is 0-4 ms)')
+
+
 def answer() -> int:
     """`python -m bench.nodes_driver --answer`: a minimal lockstep controller (one tagged command per state)."""
     import rclpy
@@ -342,6 +408,7 @@ def run() -> None:
     model_forms()
     period_cost()
     node_rates()
+    realtime_latency()
     lockstep_processes()
 
 
