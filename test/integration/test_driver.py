@@ -1,6 +1,7 @@
 """The driver in-process: one StiffFlopDriver on the test's executor (fixture `ros`), probes beside it."""
 
 import math
+import threading
 import time
 
 import numpy as np
@@ -143,6 +144,44 @@ def test_lifecycle_transitions_gate_the_outputs(ros):
     assert new[0] == (k + 4) * 1_000_000, 'time resumes where it stopped'
     assert change(Transition.TRANSITION_DEACTIVATE) and change(Transition.TRANSITION_CLEANUP)
     assert state() == 'unconfigured'
+
+
+def test_the_real_time_thread_follows_lifecycle_pause_and_reset(ros):
+    poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
+    before = threading.active_count()
+    driver = start_driver(ros)  # real time: its own stepping thread
+    name = driver.get_name()
+
+    def change(transition):
+        return ros.call(ChangeState, f'{name}/change_state',
+                        ChangeState.Request(transition=Transition(id=transition))).success
+
+    def advancing():
+        k = driver.k
+        wait_for(lambda: driver.k >= k + 40, what='the driver stepping in real time')
+
+    def frozen():
+        k = driver.k
+        time.sleep(0.05)  # 12 periods: nothing may happen meanwhile
+        return driver.k == k
+
+    poses.wait_count(5)
+    assert threading.active_count() == before + 1, 'one real-time thread'
+    assert change(Transition.TRANSITION_DEACTIVATE)
+    assert frozen() and threading.active_count() == before, 'inactive: the thread is stopped and joined'
+    assert change(Transition.TRANSITION_ACTIVATE)
+    advancing()
+    assert ros.call(SetBool, f'{name}/pause', SetBool.Request(data=True)).success
+    assert frozen()
+    assert ros.call(SetBool, f'{name}/pause', SetBool.Request(data=False)).success
+    advancing()
+    assert ros.call(Trigger, f'{name}/reset', Trigger.Request()).success
+    advancing()
+    assert threading.active_count() == before + 1
+    gaps = np.diff([stamp_ns(m.header.stamp) for m in poses.messages])
+    assert np.all(gaps > 0), 'stamps only move forward'
+    driver.destroy_node()
+    assert threading.active_count() == before, 'destroy_node joins the thread'
 
 
 def test_pause_stops_time_and_reset_returns_to_rest(ros):
