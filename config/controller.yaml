@@ -19,6 +19,7 @@ flop_controller:
     force_axes: 'x'            # force mode
     force_ki: 30.0             # [1/s]
     contact_kd: 1000.0         # [1/s]
+    tip_source: 'state'        # 'tip_pose': act on the measured tip (the driver's noise_std included)
     lockstep: false            # true with the driver's lockstep (and use_sim_time: true)
     rate_hz: 250.0             # [Hz] without lockstep
     state_timeout: 0.1         # [s]

@@ -3,7 +3,10 @@
 Subscribes `state` (sensor_msgs/JointState, entries picked by name), `tip_setpoint`
 (geometry_msgs/PointStamped, base frame), `wrench_setpoint` (WrenchStamped: the tip force of force
 mode) and `estimated_wrench` (the observer's tip force, force mode's feedback); publishes
-`pressure_command` (Float64MultiArray [Pa]) and `diagnostics`.
+`pressure_command` (Float64MultiArray [Pa]) and `diagnostics`. With `tip_source: tip_pose` it also
+subscribes `tip_pose` (the measured tip, the driver's `noise_std` included, as a tip tracker gives it):
+the tip entries of each state are replaced by the tip_pose of the same stamp before the law acts, and a
+state is answered once both have arrived (in either order).
 
 A state that is rejected (wrong names, NaN) is not answered: in lockstep the driver's lockstep_timeout
 then advances the period on the last command and counts it missed. In mode 'off' nothing is answered.
@@ -32,7 +35,7 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped, WrenchStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -68,6 +71,7 @@ from msg_bridges import (
     point_from_msg,
     set_lockstep_tag,
     stamp_ns,
+    tip_from_pose,
     wrench_from_msg,
 )
 from msg_bridges.diagnostics import ERROR, OK, WARN
@@ -106,6 +110,9 @@ LAW_PARAMS = [
 ]
 NODE_PARAMS = [
     BASE_FRAME,
+    Param('tip_source', 'state', "the measured tip the law acts on: 'state' (the state's tip entries) or "
+          "'tip_pose' (the tip_pose of the state's stamp, its noise included, as a tip tracker gives it)",
+          read_only=True, choices=('state', 'tip_pose')),
     Param('lockstep', False, 'answer every state at once with one command tagged with its stamp (the driver\'s '
           'lockstep); false: tick at rate_hz on the latest state', read_only=True),
     Param('rate_hz', 250.0, 'control rate without lockstep, phase-locked to the state stream (one state per '
@@ -120,7 +127,10 @@ NODE_PARAMS = [
 SETPOINT_DEPTH = 1000
 #: queue depth of state in real time (states, i.e. control periods, that may wait while one is answered)
 REALTIME_STATE_DEPTH = 4
-REJECT_COUNTERS = ('rejected_states', 'rejected_setpoints', 'rejected_wrench_setpoints', 'rejected_estimates')
+REJECT_COUNTERS = ('rejected_states', 'rejected_setpoints', 'rejected_wrench_setpoints', 'rejected_estimates',
+                   'rejected_tips')
+#: tip poses kept for pairing with their states (tip_source 'tip_pose'); older ones are dropped
+TIP_PAIRING = 16
 
 
 def settings_from(values: dict[str, Any]) -> ControlSettings:
@@ -146,6 +156,7 @@ class ControllerNode(Node):
         values = declare_parameters(self, LAW_PARAMS + NODE_PARAMS)
         self.base_frame: str = values['base_frame']
         self.lockstep: bool = values['lockstep']
+        self._tip_source: str = values['tip_source']
         self.period = 1.0 / values['rate_hz']
         self.state_timeout: float = values['state_timeout']
         self.setpoint_horizon: float = values['setpoint_horizon']
@@ -174,6 +185,12 @@ class ControllerNode(Node):
         self.create_subscription(PointStamped, 'tip_setpoint', self._on_setpoint, SETPOINT_DEPTH)
         self.create_subscription(WrenchStamped, 'wrench_setpoint', self._on_wrench_setpoint, 10)
         self.create_subscription(WrenchStamped, 'estimated_wrench', self._on_estimate, 10)
+        self._tips: dict[int, np.ndarray] = {}  # tip_source 'tip_pose': measured tip by stamp
+        self._waiting: tuple[int, np.ndarray, np.ndarray] | None = None  # a state waiting for its tip
+        names = self.model.state_names()
+        self._tip_index = np.array([names.index(f'm{self.model.n_modules - 1}_tip_{c}') for c in 'xyz'])
+        if values['tip_source'] == 'tip_pose':
+            self.create_subscription(PoseStamped, 'tip_pose', self._on_tip_pose, 10)
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'mode {self.loop.settings.mode}, {"lockstep" if self.lockstep else "real time at "}'
@@ -218,13 +235,45 @@ class ControllerNode(Node):
         if self._last_t_ns is not None and t_ns < self._last_t_ns:  # the driver was reset: start the law afresh
             self.stats['resets'] += 1
             self._origin_ns = self._due_ns = None
+            self._tips = {stamp: tip for stamp, tip in self._tips.items() if stamp <= t_ns}
             if self.loop.law is not None:
                 self.loop.law.reset(self.loop.last_pressures)
         self._last_t_ns = t_ns
+        if self._tip_source == 'tip_pose':
+            self._waiting = (t_ns, q, v)
+            self._pair()
+        else:
+            self._act(t_ns, q, v)
+
+    def _act(self, t_ns: int, q: np.ndarray, v: np.ndarray) -> None:
         if self.lockstep:
             self._tick(t_ns, q, v)
         else:
             self._real_time_period(t_ns, q, v)
+
+    def _on_tip_pose(self, msg: PoseStamped) -> None:
+        """tip_source 'tip_pose': keep the measured tip by stamp; answer the state that waits for it."""
+        try:
+            position, _ = tip_from_pose(msg, self.base_frame)
+        except BridgeError as err:
+            self.health.reject('rejected_tips', str(err))
+            return
+        self._tips[stamp_ns(msg.header.stamp)] = position
+        while len(self._tips) > TIP_PAIRING:
+            del self._tips[min(self._tips)]
+        self._pair()
+
+    def _pair(self) -> None:
+        """Act on the waiting state once the tip of its stamp is there (its tip entries replaced by it)."""
+        if self._waiting is None or self._waiting[0] not in self._tips:
+            return
+        t_ns, q, v = self._waiting
+        self._waiting = None
+        q = q.copy()
+        q[self._tip_index] = self._tips.pop(t_ns)
+        for stamp in [s for s in self._tips if s < t_ns]:
+            del self._tips[stamp]
+        self._act(t_ns, q, v)
 
     def _on_setpoint(self, msg: PointStamped) -> None:
         """A setpoint stamped 0 applies at once (and drops queued ones); otherwise it applies from its stamp on."""

@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped, WrenchStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 
-from flop_ros.nodes.controller import ControllerNode
-from msg_bridges import joint_state, lockstep_stamp, point_msg, time_msg, wrench_msg
+from flop_ros.nodes.control_loop import ControlLoop
+from flop_ros.nodes.controller import LAW_PARAMS, ControllerNode, settings_from
+from msg_bridges import joint_state, lockstep_stamp, point_msg, pose_from_tip, time_msg, wrench_msg
 from test.integration.ros_helpers import wait_for
 
 PERIOD_NS = 4_000_000
@@ -171,3 +172,47 @@ def test_the_shipped_params_file_lists_the_defaults_of_declared_parameters():
     defaults = {p.name: p.default for p in LAW_PARAMS + NODE_PARAMS}
     assert shipped == {name: defaults[name] for name in shipped}
     assert all(type(value) is type(defaults[name]) for name, value in shipped.items())  # 250.0, not 250
+
+
+def test_tip_source_tip_pose_acts_on_the_measured_tip_of_the_state_stamp(ros):
+    controller = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
+        Parameter('lockstep', value=True), Parameter('tip_source', value='tip_pose'),
+        Parameter('diagnostics_period', value=0.1)]))
+    commands = ros.collect(Float64MultiArray, 'pressure_command')
+    arm = FakeArm(ros, controller)
+    tips = arm.node.create_publisher(PoseStamped, 'tip_pose', 10)
+    wait_for(lambda: arm.pub.get_subscription_count() and tips.get_subscription_count()
+             and controller.pub.get_subscription_count(), what='discovery')
+    names = controller.model.state_names()
+    tip = [names.index(f'm0_tip_{c}') for c in 'xyz']
+    measured = arm.q[tip] + np.array([5e-4, -2e-4, 0.0])  # the tracker sees the tip 0.5 mm off in x
+
+    def tip_pose(t_ns: int, position: np.ndarray) -> PoseStamped:
+        header = Header(stamp=time_msg(t_ns), frame_id='flop_base')
+        return pose_from_tip(position, np.array([0.0, 0.0, 0.0, 1.0]), header)
+
+    t1 = arm.publish()
+    with pytest.raises(AssertionError):  # the state waits for the tip of its stamp
+        commands.wait_until(lambda m: lockstep_stamp(m) == t1, timeout=0.3)
+    tips.publish(tip_pose(t1, measured))
+    first = commands.wait_until(lambda m: lockstep_stamp(m) == t1, what='the answer once the tip arrived')
+    t2 = arm.k * PERIOD_NS + PERIOD_NS
+    tips.publish(tip_pose(t2, measured))  # this time the tip comes first
+    wait_for(lambda: t2 in controller._tips, what='the tip kept for its state')
+    assert arm.publish() == t2
+    second = commands.wait_until(lambda m: lockstep_stamp(m) == t2, what='the answer to a state whose tip came first')
+
+    def replica(q: np.ndarray) -> list[np.ndarray]:
+        values = {p.name: controller.get_parameter(p.name).value for p in LAW_PARAMS}
+        loop = ControlLoop(settings_from(values), controller.model.system())
+        return [loop.tick(0.0, q, arm.v).pressures, loop.tick((t2 - t1) * 1e-9, q, arm.v).pressures]
+
+    q_measured = arm.q.copy()
+    q_measured[tip] = measured
+    expected = replica(q_measured)
+    assert np.array_equal(np.array(first.data), expected[0]) and np.array_equal(np.array(second.data), expected[1])
+    assert not np.allclose(replica(arm.q)[0], expected[0]), 'the measured tip changed the command'
+    bad = tip_pose(t2 + PERIOD_NS, measured)
+    bad.pose.position.x = math.nan
+    tips.publish(bad)
+    wait_for(lambda: controller.health.counts.get('rejected_tips', 0) == 1, what='the NaN tip rejected and counted')
