@@ -1,7 +1,7 @@
 # flop_controller parameters (defaults shown). Use with the suite's model file:
 #   flop_controller --ros-args --params-file config/stiff_flop.yaml --params-file config/controller.yaml
 # Doubles keep their decimal point. Quote strings YAML would read otherwise ('off' unquoted is false).
-flop_controller:
+/**/flop_controller:  # any namespace (a bare `flop_controller:` matches only the root one)
   ros__parameters:
     mode: 'position'           # off | position | configuration | force (run time)
     axes: 'xy'                 # 'xy': the common-mode row holds the height, a setpoint's z is not commanded

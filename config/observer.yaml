@@ -1,7 +1,7 @@
 # flop_observer parameters (defaults shown). Use with the suite's model file:
 #   flop_observer --ros-args --params-file config/stiff_flop.yaml --params-file config/observer.yaml
 # Trust the lateral components of estimated_wrench (force.x, force.y); force.z is weakly observable.
-flop_observer:
+/**/flop_observer:  # any namespace (a bare `flop_observer:` matches only the root one)
   ros__parameters:
     tip_source: 'tip_pose'     # tip_pose (noisy, as a sensor) | state
     cutoff_hz: 30.0            # [Hz] Butterworth filter of the measured tip

@@ -125,6 +125,8 @@ NODE_PARAMS = [
 ]
 #: queue depth of tip_setpoint: a trajectory can be sent ahead in one burst (4 s at 250 Hz)
 SETPOINT_DEPTH = 1000
+#: setpoints that may wait for their stamps (10 min of a 250 Hz trajectory); more are rejected and counted
+SCHEDULE_LIMIT = 150_000
 #: queue depth of state in real time (states, i.e. control periods, that may wait while one is answered)
 REALTIME_STATE_DEPTH = 4
 REJECT_COUNTERS = ('rejected_states', 'rejected_setpoints', 'rejected_wrench_setpoints', 'rejected_estimates',
@@ -291,6 +293,10 @@ class ControllerNode(Node):
         if (t_ns - now_ns) * 1e-9 > self.setpoint_horizon:
             self.health.reject('rejected_setpoints', f'setpoint stamped {(t_ns - now_ns) * 1e-9:.3g} s ahead of the '
                                f'node\'s time (setpoint_horizon {self.setpoint_horizon:g} s): another clock?')
+            return
+        if len(self.schedule) >= SCHEDULE_LIMIT:
+            self.health.reject('rejected_setpoints', f'{SCHEDULE_LIMIT} setpoints already wait for their stamps; '
+                               f'setpoint stamped t = {t_ns * 1e-9:.6f} s dropped')
             return
         self.schedule.add(t_ns, point)
 

@@ -129,7 +129,7 @@ PARAMS = [
     Param('publish_clock', False, 'own time: publish /clock from sim time 0 (others use use_sim_time)',
           read_only=True),
     Param('realtime_factor', 1.0, 'sim time pace against the wall clock with publish_clock; 0 = as fast as it '
-          'computes', '', 0.0, 1000.0),
+          'computes; ignored in lockstep (the loop sets the pace)', '', 0.0, 1000.0),
     Param('lockstep', False, 'advance one control period per command of that period (needs publish_clock)',
           read_only=True),
     Param('lockstep_timeout', 1.0, 'lockstep: wall time to wait for a period\'s command before advancing on the '
@@ -650,7 +650,7 @@ class StiffFlopDriver(LifecycleNode):
             'mode': self._mode(),
             'sim_time': self.k * self.dt_ns * 1e-9,
             'realtime_factor': achieved,
-            'realtime_factor_target': self.p['realtime_factor'] if self.p['publish_clock'] else 1.0,
+            'realtime_factor_target': self._realtime_factor_target(),
             'pressure_max': self.p['pressure_max'],
             'steps': self.k,
             'published_periods': self.published_periods,
@@ -671,6 +671,12 @@ class StiffFlopDriver(LifecycleNode):
         name = f'{self.get_fully_qualified_name().lstrip("/")}: simulation'
         self.pub_diagnostics.publish(diagnostic_array(header, [diagnostic_status(name, level, message, values,
                                                                                  hardware_id='simulated')]))
+
+    def _realtime_factor_target(self) -> float:
+        """1 in real time, realtime_factor in sim time, 0 (as fast as the loop answers) in lockstep."""
+        if self.p['lockstep']:
+            return 0.0
+        return float(self.p['realtime_factor']) if self.p['publish_clock'] else 1.0
 
     def _faults_text(self) -> str:
         faults = []

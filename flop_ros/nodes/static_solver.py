@@ -28,6 +28,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from numpy.typing import NDArray
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
@@ -162,7 +163,7 @@ class StaticSolverNode(Node):
         self.counts = {'solves': 0, 'failed_solves': 0}
         self.last: Solution | None = None
         self.create_service(Trigger, '~/solve', self.solve_callback)
-        self.create_timer(1.0, self.diagnostics_callback)
+        self.create_timer(1.0, self.diagnostics_callback, clock=Clock(clock_type=ClockType.STEADY_TIME))  # wall clock
         first = self.answer()
         self.get_logger().info(f'ready: {self.resolve_service_name("~/solve")} answers for the parameters '
                                f'(method {first.method}: first solve {first.solve_time_ms:.1f} ms)')
@@ -199,7 +200,7 @@ class StaticSolverNode(Node):
             values.update(last_converged=last.converged, last_solve_time_ms=last.solve_time_ms,
                           last_iterations=last.iterations)
         header = Header(stamp=self.get_clock().now().to_msg(), frame_id=self.values['base_frame'])
-        status = diagnostic_status(f'{self.get_fully_qualified_name()}: solve', level, text, values)
+        status = diagnostic_status(f'{self.get_fully_qualified_name().lstrip("/")}: solve', level, text, values)
         self.diagnostics_pub.publish(diagnostic_array(header, [status]))
 
 

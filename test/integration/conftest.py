@@ -1,7 +1,8 @@
 """Fixtures for tests against real nodes (see ros_helpers.py).
 
-The session runs on the environment's ROS_DOMAIN_ID (`make` sets one; without it a per-run domain is
-picked from the process id) with discovery on loopback and the shipped Fast DDS profile. The suite's
+The session runs on a ROS domain of its own (`claim_domain`: the first of 60-99 whose lock file no other
+test run on this machine holds, so concurrent runs never share one; FLOP_TEST_ROS_DOMAIN_ID forces one)
+with discovery on loopback and the shipped Fast DDS profile. The suite's
 model is compiled once before the first test (`warm_model`): on a cold numba cache (a clean clone,
 ~2 min) that work would otherwise land inside a test's bounded wait.
 """
@@ -18,7 +19,7 @@ import numpy as np
 import pytest
 
 from flop_ros.nodes.common import ModelConfig
-from test.integration.ros_helpers import BIN, Launcher, RosSession
+from test.integration.ros_helpers import BIN, Launcher, RosSession, claim_domain
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 
@@ -27,7 +28,8 @@ CONFIG = Path(__file__).resolve().parents[2] / 'config'
 def ros_environment() -> Iterator[None]:
     """Loopback discovery, an isolated domain, the fast-discovery profile; stale shared memory cleaned once."""
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 90))
+    forced = os.environ.get('FLOP_TEST_ROS_DOMAIN_ID')
+    os.environ['ROS_DOMAIN_ID'] = forced if forced else str(claim_domain())
     os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(CONFIG / 'fastdds_localhost.xml'))
     fastdds = shutil.which('fastdds', path=str(BIN))
     if fastdds is not None:  # killed processes leave /dev/shm segments; `clean` removes only unused ones

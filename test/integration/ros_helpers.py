@@ -7,10 +7,12 @@ synchronise. The conftest fixtures `ros` (a RosSession) and `launcher` (a Launch
 
 from __future__ import annotations
 
+import fcntl
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -25,6 +27,30 @@ from rclpy.parameter import Parameter
 
 DEFAULT_TIMEOUT = 10.0
 BIN = Path(sys.executable).parent
+
+
+DOMAINS = range(60, 100)  # test sessions' domains (Makefile and .ci use 42 and 57 for demo and bench)
+_claimed: list[Any] = []  # the lock file of this process's domain, held open until it exits
+
+
+def claim_domain() -> int:
+    """A ROS domain id no other test run on this machine is using: the first of DOMAINS whose lock file
+    this process can lock (flock, released when the process ends, even when it is killed)."""
+    directory = Path(tempfile.gettempdir()) / 'flop_ros_test_domains'
+    directory.mkdir(exist_ok=True)
+    start = os.getpid() % len(DOMAINS)
+    for i in range(len(DOMAINS)):
+        domain = DOMAINS[(start + i) % len(DOMAINS)]
+        handle = (directory / f'{domain}.lock').open('w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _claimed.append(handle)
+        return domain
+    msg = f'every test domain {DOMAINS.start}-{DOMAINS.stop - 1} is in use by another test run'
+    raise RuntimeError(msg)
 
 
 def wait_for(predicate: Callable[[], object], timeout: float = DEFAULT_TIMEOUT, what: str = 'condition',

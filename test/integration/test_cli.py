@@ -67,7 +67,8 @@ def test_diagnostics_prints_each_nodes_status(ros):
     ros.add(StaticSolverNode(context=ros.context))
     done = flop('diagnostics', '--window', '0.2')
     assert done.returncode == 0, done.stderr
-    assert '/flop_static_solver: solve [OK]' in done.stdout and 'solves: 1' in done.stdout
+    assert 'flop_static_solver: solve [OK]' in done.stdout and 'solves: 1' in done.stdout
+    assert '/flop_static_solver: solve' not in done.stdout, 'status names without the leading slash'
 
 
 def test_nothing_answering_is_a_clear_error_within_the_timeout():

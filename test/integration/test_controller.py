@@ -168,7 +168,7 @@ def test_a_bare_off_from_the_command_line_or_a_params_file_is_the_mode_off(ros):
 def test_the_shipped_params_file_lists_the_defaults_of_declared_parameters():
     from flop_ros.nodes.common import find_config
     from flop_ros.nodes.controller import LAW_PARAMS, NODE_PARAMS
-    shipped = yaml.safe_load(find_config('controller.yaml').read_text())['flop_controller']['ros__parameters']
+    shipped = yaml.safe_load(find_config('controller.yaml').read_text())['/**/flop_controller']['ros__parameters']
     defaults = {p.name: p.default for p in LAW_PARAMS + NODE_PARAMS}
     assert shipped == {name: defaults[name] for name in shipped}
     assert all(type(value) is type(defaults[name]) for name, value in shipped.items())  # 250.0, not 250

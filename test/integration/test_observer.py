@@ -80,7 +80,7 @@ def test_bad_measurements_are_rejected_and_counted(ros, observed):
 def test_the_shipped_params_file_lists_the_defaults_of_declared_parameters():
     from flop_ros.nodes.common import find_config
     from flop_ros.nodes.observer import PARAMS
-    shipped = yaml.safe_load(find_config('observer.yaml').read_text())['flop_observer']['ros__parameters']
+    shipped = yaml.safe_load(find_config('observer.yaml').read_text())['/**/flop_observer']['ros__parameters']
     defaults = {p.name: p.default for p in PARAMS}
     assert shipped == {name: defaults[name] for name in shipped}
     assert all(type(value) is type(defaults[name]) for name, value in shipped.items())
