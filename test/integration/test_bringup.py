@@ -68,11 +68,12 @@ def test_a_killed_node_ends_the_run_non_zero_and_stops_the_others(bringup):
     assert not alive(other)
 
 
-def test_sigint_stops_every_node_cleanly(bringup):
+@pytest.mark.parametrize('stop', [signal.SIGINT, signal.SIGTERM])
+def test_sigint_or_sigterm_stops_every_node_cleanly(bringup, stop):
     run = bringup([{**LONG, 'name': 'player_a'}, {**LONG, 'name': 'player_b'}])
     wait_for(lambda: playing(run, 2), timeout=60.0, what='both nodes playing')
     nodes = children(run.popen.pid)
-    run.popen.send_signal(signal.SIGINT)
+    run.popen.send_signal(stop)
     wait_for(lambda: not run.running(), timeout=15.0, what='bringup to end')
     assert run.popen.returncode == 0, run.output()
     assert 'still running' not in run.output() and not any(alive(p) for p in nodes)

@@ -350,6 +350,41 @@ def test_lockstep_advances_one_period_per_tagged_command(ros):
     assert int(values['missed_periods']) >= 1 and values['mode'] == 'lockstep'
 
 
+def test_the_actuator_lag_is_first_order_with_its_time_constant(ros):
+    applied = ros.collect(Float64MultiArray, 'applied_pressure', depth=1000)
+    states = ros.collect(JointState, 'state', depth=1000)
+    start_driver(ros, publish_clock=True, lockstep=True, lockstep_timeout=2.0, actuator_time_constant=0.02)
+    commands = ros.node('controller').create_publisher(Float64MultiArray, 'pressure_command', 10)
+    states.wait_count(1)
+    wait_for(lambda: commands.get_subscription_count() > 0)
+    for period in range(6):  # 1e5 Pa on input 1 from t = 0, answered period by period
+        commands.publish(pressure_msg([1e5, 0.0, 0.0], lockstep_ns=period * 4_000_000))
+        states.wait_until(lambda m, p=period: stamp_ns(m.header.stamp) == (p + 1) * 4_000_000)
+    applied.wait_until(lambda m: applied_pressure_stamp(m) == 24_000_000)
+    by_stamp = {applied_pressure_stamp(m): m.data[0] for m in applied.messages}
+    for n in range(1, 7):  # the exact discretisation of dp/dt = (p_cmd - p) / tau over n periods of 4 ms
+        expected = 1e5 * -math.expm1(-n * 0.004 / 0.02)
+        assert math.isclose(by_stamp[n * 4_000_000], expected, rel_tol=1e-9), (n, by_stamp[n * 4_000_000], expected)
+
+
+def test_sim_time_follows_the_realtime_factor_and_its_run_time_changes(ros):
+    clock = ros.collect(Clock, '/clock', depth=5000)
+    start_driver(ros, publish_clock=True, realtime_factor=2.0)
+
+    def pace(window=1.0):
+        """Sim seconds per wall second over the last `window` wall seconds of /clock."""
+        first = len(clock)
+        wait_for(lambda: len(clock) > first and clock.times[-1] - clock.times[first] >= window, 10.0, 'a window')
+        times, messages = clock.times, clock.messages
+        return (stamp_ns(messages[-1].clock) - stamp_ns(messages[first].clock)) * 1e-9 / (times[-1] - times[first])
+
+    clock.wait_count(10)
+    assert 1.7 < pace() < 2.3, 'twice the wall clock'
+    assert ros.set_parameters('stiff_flop_driver', {'realtime_factor': 0.5})[0].successful
+    pace(0.2)  # the change lands
+    assert 0.4 < pace() < 0.6, 'half the wall clock after the change'
+
+
 def test_noise_is_on_the_published_pose_only(ros):
     poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
     states = ros.collect(JointState, 'state', depth=1000)
