@@ -18,8 +18,8 @@
     # pressure_area: 0.0       # A_p [m^2]; 0 (the default) means the chamber area pi r_p1^2
     # Model form, shared so that the driver integrates what the controller, observer and static solver
     # invert. Sheared at 3 points: its equilibrium is within 0.1 mm of the static solver for tip loads up
-    # to 1 N (5 points: 0.01 mm, about twice the step cost). shear: false is the paper's positions-only
-    # form: ~3.5x faster per step, but ~2 mm/N off the statics under tip loads.
+    # to 1 N (5 points: 0.01 mm, about 1.5-2x the step cost). shear: false is the paper's positions-only
+    # form: about 4-5x cheaper per step, but ~2 mm/N off the statics under tip loads.
     shear: true
     points_per_module: 3
     stepper: rosenbrock2       # rosenbrock2 | implicit_euler | rk4

@@ -26,7 +26,7 @@ exits ends the run: exit code 1 with a message naming it, or 0 when it is an `on
 that finished cleanly (a scenario at its end). Ctrl-C or SIGTERM stops the run: every node gets
 SIGINT, then SIGTERM and SIGKILL after `stop_timeout`; the exit code is 1 if any node had to be
 killed or exited with an error. `--one-process` runs the nodes instead in this process on one
-SingleThreadedExecutor (less CPU and memory, one failure takes all down). At the end a summary line
+executor (run_node's: less CPU and memory, one failure takes all down). At the end a summary line
 per node gives its CPU time.
 """
 
@@ -461,7 +461,7 @@ class Deadline(Node):
 
 
 def run_one_process(bringup: Bringup, output: Output, duration: float | None = None) -> int:
-    """Every node in this process on one SingleThreadedExecutor (flop_ros.nodes.common.run_node)."""
+    """Every node in this process on one executor (flop_ros.nodes.common.run_node's)."""
     from flop_ros.nodes.common import run_node
     from flop_ros.nodes.compose import NODE_CLASSES, node_class
     known = sorted(NODE_CLASSES)

@@ -1,7 +1,7 @@
 """`pressure_command` / `applied_pressure` (std_msgs/Float64MultiArray [Pa]) and the lockstep tag.
 
 Layout: `data` = flattened gauge pressures `[m0_p1, m0_p2, m0_p3, m1_p1, ...]` [Pa] (DESIGN.md section 2).
-Lockstep tag (NODES_CONTRACT.md): a command that answers the `state` stamped t carries one
+Lockstep tag (README 'Time: real time, sim time, lockstep'): a command that answers the `state` stamped t carries one
 `layout.dim` entry whose label is `lockstep:<t in integer ns>`; a command without it is an ordinary
 command. The tag rides in the standard layout field, so any Float64MultiArray tool still reads `data`.
 `applied_pressure` carries the same tag with the stamp of the control period whose pressures it holds

@@ -1,7 +1,8 @@
 """`state` (sensor_msgs/JointState): the generalised coordinates q [m or rad] and their rates, by name.
 
-Layout (NODES_CONTRACT.md): `name` = RitzSystem.state_names() (node positions 'm0_mid_x' ... first,
-shear and twist entries after them), `position` = q, `velocity` = q_dot, `effort` zeros of the same length
+Layout (the suite's contract, README 'The node suite'): `name` = RitzSystem.state_names() (node
+positions 'm0_mid_x' ... first, shear and twist entries after them), `position` = q, `velocity` = q_dot,
+`effort` zeros of the same length
 (an empty effort ends the CDR bytes in alignment padding that rosbags' deserialize_cdr refuses as a
 size mismatch, so recorded states would not read back);
 header.stamp = the (sim) time of the state, frame_id = the base frame. Readers pick entries by name,

@@ -1,5 +1,5 @@
 # The whole suite in real time: driver, controller (tip position), observer and static solver, with
-# the circle-and-load-step scenario; the run ends when the scenario does (16 s).
+# the circle-and-load-step scenario; the run ends when the scenario does (18 s).
 name: suite
 description: real time, closed-loop 4 mm circle with a 0.15 N tip-load step
 params_files: [stiff_flop.yaml]

@@ -10,8 +10,9 @@
   waitable the executor adds to its wait set on every wake-up), for fast publishers.
 - `SerializedMessage`: a message kept as CDR bytes whose numbers and stamps are rewritten in place, so
   a fast publisher skips rclpy's field-by-field conversion (`publisher.publish(serialized.data)`).
-- `run_node(factory, args)`: the main() of every node (own SIGINT/SIGTERM handling, one
-  SingleThreadedExecutor, clean finalisation, exit code).
+- `run_node(factory, args)`: the main() of every node (own SIGINT/SIGTERM handling, one executor:
+  the EventsExecutor, or the SingleThreadedExecutor with FLOP_EXECUTOR=single; clean finalisation, exit code).
+- `RealTimeLoop`: periodic work in a thread of its own on a steady-clock grid (the driver's real time).
 - `find_config(name)`: a shipped config file (ament index, sys.prefix/share/flop_ros, source tree).
 """
 

@@ -1,4 +1,4 @@
-"""Several nodes of the suite in one process, on one SingleThreadedExecutor (no DDS hop between them).
+"""Several nodes of the suite in one process, on one executor (run_node's; no network hop between them).
 
 `NODE_CLASSES` maps an executable name to its node class ('module:Class', imported only when that node
 is built; `flop_bringup --one-process` uses the same map); `node_class(name)` imports one;

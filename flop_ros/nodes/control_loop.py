@@ -7,8 +7,8 @@ Modes:
 - 'off': no command (other publishers, e.g. a scenario's pressure profile, drive the arm);
 - 'position': `TipController`, the tip follows `tip_setpoint`;
 - 'configuration': `ConfigurationController`, the node `configuration_node` (e.g. 'm0_mid') follows
-  `tip_setpoint` (quasi-statically, through the tip task; mid points are non-minimum phase); the model
-  layer offers it for the positions-only form only, so it is refused with the sheared form;
+  `tip_setpoint` (quasi-statically, through the tip task; mid points are non-minimum phase), on either
+  kinematic form;
 - 'force': `TipController` in force mode, the tip force along `force_axes` follows the force of
   `wrench_setpoint` (PI on `estimated_wrench` when it arrives), the other axes follow `tip_setpoint`.
 

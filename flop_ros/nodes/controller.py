@@ -15,7 +15,7 @@ Setpoints apply from their header stamp on (stamp 0: at once), so a trajectory c
 lockstep run stays deterministic; one stamped more than `setpoint_horizon` ahead is rejected.
 
 Timing: with `lockstep: true` every `state` is answered at once by exactly one command tagged with
-that state's stamp (NODES_CONTRACT.md), so the driver advances a period per answer and a closed loop
+that state's stamp (msg_bridges.pressure, README 'Time'), so the driver advances a period per answer and a closed loop
 is deterministic. In real time the controller runs at `rate_hz` on the latest state, phase-locked to
 the state stream: periods are due on a grid of 1/rate_hz stamps, the first state within half a period
 of a due stamp is answered at once (untagged) and the others of that period are skipped, a due stamp
