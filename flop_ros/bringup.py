@@ -8,6 +8,7 @@ ros2 launch is not available with the pip wheels; this plays its part. A bringup
     params_files: [stiff_flop.yaml]   # default; shared by every node (a path, beside this file, or shipped)
     parameters: {use_sim_time: true}  # optional: given to every node, after the params files
     record: false                     # true, or {output: DIR, topics: [...], compression: zstd}: flop_recorder too
+                                      # (its log times on the wall clock, as `ros2 bag record`; stamps carry sim time)
     stop_timeout: 5.0                 # [s] from SIGINT to SIGTERM, and from SIGTERM to SIGKILL
     nodes:
       - executable: stiff_flop_driver # a console script of the suite
@@ -186,7 +187,9 @@ def parse_bringup(data: object, source: str, namespace: str | None = None, recor
     if recorder is not None:
         recorder.namespace = file_namespace
         recorder.params_files = list(shared_files)
-        recorder.parameters = {**shared_params, **recorder.parameters}
+        # log times on the wall clock, as `ros2 bag record` without --use-sim-time: the stamps carry sim time,
+        # so flop_analyze can tell how fast the run went
+        recorder.parameters = {**shared_params, 'use_sim_time': False, **recorder.parameters}
         nodes.insert(0, recorder)
     return Bringup(name=name, description=top.text('description', ''), nodes=nodes,
                    stop_timeout=top.number('stop_timeout', 5.0, positive=True), source=source)

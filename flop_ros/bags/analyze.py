@@ -63,6 +63,7 @@ DRIVER_KEYS = ('sim_time', 'realtime_factor', 'realtime_factor_target', 'steps',
 DRIVER_PRESSURE_MAX = 150e3  # [Pa] stiff_flop_driver's default `pressure_max`, the bound when the bag does not say
 SIM_LOG_TIME_LIMIT_NS = 10**18  # [ns] receive times before 2001-09-09 are not wall-clock times
 SETPOINT_JUMP = 2e-3  # [m] a setpoint change larger than this starts a settling interval
+FINAL_WINDOW = 1.0  # [s of sim time] the end of a run whose applied and estimated tip load are compared
 
 
 class AnalysisError(Exception):
@@ -271,7 +272,12 @@ def wrench_metrics(run: Run) -> dict[str, Any] | None:
     if found is None:
         return None
     valid, err = found
+    t = run.sim_time('estimated_wrench')[valid]
+    estimate = run.numeric['estimated_wrench'].values[valid, :3]
+    final = t >= t[-1] - FINAL_WINDOW  # the last second: the load the run ends with, against its estimate
     return {'samples': int(valid.sum()), 'reference': truth_role,
+            'final_applied_force_n': (estimate[final] - err[final, :3]).mean(axis=0).tolist(),
+            'final_estimated_force_n': estimate[final].mean(axis=0).tolist(),
             'force_n': _stats(np.linalg.norm(err[:, :3], axis=1)),
             'force_lateral_rms_n': float(np.sqrt(np.mean(err[:, 0] ** 2 + err[:, 1] ** 2))),
             'force_axial_rms_n': float(np.sqrt(np.mean(err[:, 2] ** 2))),
@@ -398,13 +404,16 @@ def metrics_table(m: dict[str, Any]) -> str:
     rows += [('force estimate error rms / max [N]',
               ' / '.join(_fmt((we.get('force_n') or {}).get(k)) for k in ('rms', 'max'))),
              ('force estimate error lateral / axial rms [N]',
-              f'{_fmt(we.get("force_lateral_rms_n"))} / {_fmt(we.get("force_axial_rms_n"))}')]
+              f'{_fmt(we.get("force_lateral_rms_n"))} / {_fmt(we.get("force_axial_rms_n"))}'),
+             (f'tip load applied / estimated, last {FINAL_WINDOW:g} s [N]',
+              f'{_fmt(we.get("final_applied_force_n"))} / {_fmt(we.get("final_estimated_force_n"))}')]
     tm = m['timing']
     target = tm['driver'].get('realtime_factor_target')
     source = tm['realtime_factor_source'] or 'none'
     rows += [('real-time factor', f'{_fmt(tm["realtime_factor"])} ' + (f'({source})' if source.startswith('none')
                                                                        else f'(from {source})')
-              + (f', target {_fmt(target)}' if target is not None else '')),
+              + (f', target {_fmt(target)}' if target is not None else '')
+              + (' (as fast as it computes)' if target == 0.0 else '')),
              ('missed periods', _fmt(tm.get('missed_periods'), digits=9)),
              ('rejected commands', _fmt(tm.get('rejected_commands'), digits=9)),
              ('driver step time p50 / p99 [us]',
