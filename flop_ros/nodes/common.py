@@ -739,6 +739,7 @@ def run_node(factory: Callable[[], Node | Sequence[Node]], args: Sequence[str] |
     nodes: list[Node] = []
     code: int | None = None
     try:
+        gc.collect()  # the imports' garbage, before any node (and any real-time thread) exists
         try:
             built = factory()
         except (ConfigError, ValueError) as err:
@@ -747,8 +748,7 @@ def run_node(factory: Callable[[], Node | Sequence[Node]], args: Sequence[str] |
         nodes = [built] if isinstance(built, Node) else list(built)
         for node in nodes:
             chosen.add_node(node)
-        gc.collect()
-        gc.freeze()
+        gc.freeze()  # cheap; a collection now would hold the GIL for ~0.1 s against a running real-time thread
         finishing = [n for n in nodes if callable(getattr(n, 'exit_code', None))]
         while code is None and not stop.is_set() and rclpy.ok():
             chosen.spin_once(timeout_sec=0.1)
