@@ -35,7 +35,8 @@ def test_command_line_namespace_and_record_override_the_file():
                     record='bags/run1')
     recorder, solver = bringup.nodes
     assert solver.namespace == '/b' and recorder.namespace == '/b'
-    assert recorder.executable == 'flop_recorder' and recorder.parameters == {'output': 'bags/run1'}
+    assert recorder.executable == 'flop_recorder'
+    assert recorder.parameters == {'use_sim_time': False, 'output': 'bags/run1'}  # log times on the wall clock
     topics = parse({'record': {'topics': ['tip_pose']}, 'nodes': [{'executable': 'flop_observer'}]}).nodes[0]
     assert topics.parameters['topics'] == ['tip_pose'] and topics.parameters['output'].startswith('bags/test_')
 
