@@ -18,7 +18,7 @@
     outer_gain: 0.0            # [1/s] configuration mode; 0 = automatic
     force_axes: 'x'            # force mode
     force_ki: 30.0             # [1/s]
-    contact_kd: 1000.0         # [1/s]
+    contact_kd: 100.0          # [1/s]  kd T < 2 at the 4 ms period (1000 rings at 250 Hz)
     tip_source: 'state'        # 'tip_pose': act on the measured tip (the driver's noise_std included)
     lockstep: false            # true with the driver's lockstep (and use_sim_time: true)
     rate_hz: 250.0             # [Hz] without lockstep

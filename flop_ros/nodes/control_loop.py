@@ -54,6 +54,9 @@ NODE_POLE = 40.0
 #: go to 20 rad/s and the axial damping, which that delay turns into negative damping, off (with the
 #: lockstep defaults, holding the rest in real time the driver's model failed after 6.5 s)
 REALTIME_GAINS: dict[str, float] = {'kp': 1200.0, 'kd': 60.0, 'ki': 8000.0, 'axial_damping': 0.0}
+#: force mode's damping on the force axes at the node's 4 ms period [1/s]: the model layer's 1000 (tuned at
+#: 1 kHz) gives kd T = 4 here, and the tip rings (4 mm peak to peak, the estimate swinging 0.7-1 N); 100: kd T = 0.4
+NODE_CONTACT_KD = 100.0
 
 
 @dataclass(frozen=True)
@@ -91,7 +94,7 @@ class ControlSettings:
     outer_gain: float = 0.0
     force_axes: str = 'x'
     force_ki: float = _DEFAULTS.force_ki
-    contact_kd: float = _DEFAULTS.contact_kd
+    contact_kd: float = NODE_CONTACT_KD
 
     def controller_params(self) -> ControllerParams:
         """The tip task's parameters (position and force mode, and configuration mode's inner task).
