@@ -6,7 +6,10 @@ mode) and `estimated_wrench` (the observer's tip force, force mode's feedback); 
 `pressure_command` (Float64MultiArray [Pa]) and `diagnostics`. With `tip_source: tip_pose` it also
 subscribes `tip_pose` (the measured tip, the driver's `noise_std` included, as a tip tracker gives it):
 the tip entries of each state are replaced by the tip_pose of the same stamp before the law acts, and a
-state is answered once both have arrived (in either order).
+state is answered once both have arrived (in either order). In lockstep force mode a state is answered
+once the observer's `estimated_wrench` of the same stamp has arrived too (the feedback of that period,
+so runs are deterministic; with no observer the driver's lockstep timeout advances and counts missed
+periods).
 
 A state that is rejected (wrong names, NaN) is not answered: in lockstep the driver's lockstep_timeout
 then advances the period on the last command and counts it missed. In mode 'off' nothing is answered.
@@ -131,8 +134,15 @@ SCHEDULE_LIMIT = 150_000
 REALTIME_STATE_DEPTH = 4
 REJECT_COUNTERS = ('rejected_states', 'rejected_setpoints', 'rejected_wrench_setpoints', 'rejected_estimates',
                    'rejected_tips')
-#: tip poses kept for pairing with their states (tip_source 'tip_pose'); older ones are dropped
-TIP_PAIRING = 16
+#: tip poses and estimates kept for pairing with their states (the oldest go first); their queue depths
+PAIRING = 100
+
+
+def _keep(pending: dict[int, np.ndarray], t_ns: int, value: np.ndarray) -> None:
+    """Keep value for the state stamped t_ns; at most PAIRING values wait (the oldest is dropped)."""
+    pending[t_ns] = value
+    while len(pending) > PAIRING:
+        del pending[min(pending)]
 
 
 def settings_from(values: dict[str, Any]) -> ControlSettings:
@@ -186,13 +196,14 @@ class ControllerNode(Node):
         self.create_subscription(JointState, 'state', self._on_state, 10 if self.lockstep else REALTIME_STATE_DEPTH)
         self.create_subscription(PointStamped, 'tip_setpoint', self._on_setpoint, SETPOINT_DEPTH)
         self.create_subscription(WrenchStamped, 'wrench_setpoint', self._on_wrench_setpoint, 10)
-        self.create_subscription(WrenchStamped, 'estimated_wrench', self._on_estimate, 10)
+        self.create_subscription(WrenchStamped, 'estimated_wrench', self._on_estimate, PAIRING)
         self._tips: dict[int, np.ndarray] = {}  # tip_source 'tip_pose': measured tip by stamp
-        self._waiting: tuple[int, np.ndarray, np.ndarray] | None = None  # a state waiting for its tip
+        self._estimates: dict[int, np.ndarray] = {}  # lockstep: the observer's tip force by stamp
+        self._waiting: tuple[int, np.ndarray, np.ndarray] | None = None  # a state waiting for its tip or estimate
         names = self.model.state_names()
         self._tip_index = np.array([names.index(f'm{self.model.n_modules - 1}_tip_{c}') for c in 'xyz'])
         if values['tip_source'] == 'tip_pose':
-            self.create_subscription(PoseStamped, 'tip_pose', self._on_tip_pose, 10)
+            self.create_subscription(PoseStamped, 'tip_pose', self._on_tip_pose, PAIRING)
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'mode {self.loop.settings.mode}, {"lockstep" if self.lockstep else "real time at "}'
@@ -238,14 +249,12 @@ class ControllerNode(Node):
             self.stats['resets'] += 1
             self._origin_ns = self._due_ns = None
             self._tips = {stamp: tip for stamp, tip in self._tips.items() if stamp <= t_ns}
+            self._estimates = {stamp: f for stamp, f in self._estimates.items() if stamp <= t_ns}
             if self.loop.law is not None:
                 self.loop.law.reset(self.loop.last_pressures)
         self._last_t_ns = t_ns
-        if self._tip_source == 'tip_pose':
-            self._waiting = (t_ns, q, v)
-            self._pair()
-        else:
-            self._act(t_ns, q, v)
+        self._waiting = (t_ns, q, v)
+        self._pair()
 
     def _act(self, t_ns: int, q: np.ndarray, v: np.ndarray) -> None:
         if self.lockstep:
@@ -260,21 +269,31 @@ class ControllerNode(Node):
         except BridgeError as err:
             self.health.reject('rejected_tips', str(err))
             return
-        self._tips[stamp_ns(msg.header.stamp)] = position
-        while len(self._tips) > TIP_PAIRING:
-            del self._tips[min(self._tips)]
+        _keep(self._tips, stamp_ns(msg.header.stamp), position)
         self._pair()
 
     def _pair(self) -> None:
-        """Act on the waiting state once the tip of its stamp is there (its tip entries replaced by it)."""
-        if self._waiting is None or self._waiting[0] not in self._tips:
+        """Act on the waiting state once what it waits for has arrived with its stamp.
+
+        That is the tip with tip_source 'tip_pose' (the state's tip entries are replaced by it) and, in
+        lockstep force mode, the observer's estimate (the feedback), so a force-mode run is deterministic.
+        """
+        if self._waiting is None:
             return
         t_ns, q, v = self._waiting
+        wants_tip = self._tip_source == 'tip_pose'
+        wants_estimate = self.lockstep and self.loop.settings.mode == 'force'
+        if (wants_tip and t_ns not in self._tips) or (wants_estimate and t_ns not in self._estimates):
+            return
         self._waiting = None
-        q = q.copy()
-        q[self._tip_index] = self._tips.pop(t_ns)
-        for stamp in [s for s in self._tips if s < t_ns]:
-            del self._tips[stamp]
+        if wants_tip:
+            q = q.copy()
+            q[self._tip_index] = self._tips[t_ns]
+        if wants_estimate:
+            self.loop.measured_force = self._estimates[t_ns]
+        for pending in (self._tips, self._estimates):
+            for stamp in [s for s in pending if s <= t_ns]:
+                del pending[stamp]
         self._act(t_ns, q, v)
 
     def _on_setpoint(self, msg: PointStamped) -> None:
@@ -307,12 +326,19 @@ class ControllerNode(Node):
             self.health.reject('rejected_wrench_setpoints', str(err))
 
     def _on_estimate(self, msg: WrenchStamped) -> None:
-        if self.loop.settings.mode != 'force':
+        """The observer's tip force: force mode's feedback (in lockstep kept by stamp for its state)."""
+        if not self.lockstep and self.loop.settings.mode != 'force':
             return
         try:
-            self.loop.measured_force = wrench_from_msg(msg, self.base_frame)[0]
+            force = wrench_from_msg(msg, self.base_frame)[0]
         except BridgeError as err:
             self.health.reject('rejected_estimates', str(err))
+            return
+        if self.lockstep:
+            _keep(self._estimates, stamp_ns(msg.header.stamp), force)
+            self._pair()
+        else:
+            self.loop.measured_force = force
 
     # --- control ------------------------------------------------------------------------------------
 

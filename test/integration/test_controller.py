@@ -113,12 +113,21 @@ def test_mode_switches_at_run_time_and_bad_modes_are_refused(ros, lockstep):
     t_off = arm.publish()
     wait_for(lambda: controller._last_t_ns == t_off, what='the state sent while off')
     assert controller.set_parameters([Parameter('mode', value='force')])[0].successful
-    msg = answer(commands, arm)
+    estimates = arm.node.create_publisher(WrenchStamped, 'estimated_wrench', 10)
+    wait_for(lambda: estimates.get_subscription_count() > 0, what='the controller subscribing estimated_wrench')
+    t_force = arm.publish()
+    with pytest.raises(AssertionError):  # lockstep force mode waits for the observer's estimate of the period
+        commands.wait_until(lambda m: lockstep_stamp(m) == t_force, timeout=0.3)
+    estimates.publish(wrench_msg([0.05, 0.0, 0.0], [0.0, 0.0, 0.0], Header(stamp=time_msg(t_force),
+                                                                             frame_id='flop_base')))
+    msg = commands.wait_until(lambda m: lockstep_stamp(m) == t_force, what='the answer once its estimate came')
     assert len(commands) == n + 1  # the state sent while off got no answer
     assert controller.loop.settings.mode == 'force' and np.all(np.isfinite(msg.data))
+    assert np.allclose(controller.loop.measured_force, [0.05, 0.0, 0.0])
     # a new mode holds its point (the tip) where it is until a setpoint arrives
     assert np.allclose(controller.loop.setpoint, arm.q[3:6])
-    assert np.all(np.isfinite(answer(commands, arm).data))
+    assert controller.set_parameters([Parameter('mode', value='position')])[0].successful
+    assert np.all(np.isfinite(answer(commands, arm).data)), 'position mode answers without an estimate'
 
 
 @pytest.mark.parametrize('shear', [True, False], ids=['sheared (default)', 'positions-only'])
