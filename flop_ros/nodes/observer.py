@@ -12,6 +12,16 @@ mode 'stiffness' the stretch under the known pressures identifies E instead (an 
 as stiffness). The torque is not estimated and is published as zero. The diagnostics carry
 `trusted_components`, the identified `youngs_scale` and the per-axis `stiffness_sensitivity_*`.
 
+One estimate per measurement, none dropped: every tip is estimated (the observer's model integrates
+them all), with the applied pressure of its own control period (`PressurePairing`: the driver tags
+applied_pressure with its period's stamp), so in lockstep the estimates are one per control period and
+the same in every run. The inputs queue up to INPUT_DEPTH messages, so a burst (lockstep runs 3-4x real
+time) is worked off late rather than lost. A measurement with the stamp of the previous one (the
+driver re-publishing lockstep period 0 until the loop starts) is not estimated again (`repeated_tips`).
+The inputs are read from their serialized bytes (raw subscriptions, msg_bridges.cdr) and the estimate
+is published serialized (`SerializedMessage`): rclpy's per-field message conversion would cost more
+than the numbers are worth at 250 Hz and faster.
+
 The observer's model runs in steps of at most `max_step` per measurement (its explicit model step is
 stable only for short steps), so a 250 Hz tip stream costs four model ticks per message. A measurement
 stamped before the previous one or more than MAX_GAP after it restarts the estimate (counted in `resets`).
@@ -21,13 +31,16 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from numpy.typing import NDArray
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
@@ -40,8 +53,10 @@ from flop_ros.nodes.common import (
     Health,
     Param,
     RollingStats,
+    SerializedMessage,
     declare_model_parameters,
     declare_parameters,
+    quiet_publisher_events,
     run_node,
 )
 from msg_bridges import (
@@ -50,13 +65,19 @@ from msg_bridges import (
     diagnostic_array,
     diagnostic_status,
     fill_wrench,
-    finite_values,
     stamp_ns,
-    tip_from_pose,
+    wrench_msg,
 )
+from msg_bridges.cdr import pressures_from_cdr, tip_from_pose_cdr
 from msg_bridges.diagnostics import OK, WARN
 
+Array = NDArray[np.float64]
 NAME = 'flop_observer'
+#: queue depth of the measured tip and of applied_pressure: a backlog of this many messages (4 s at 250 Hz)
+#: is worked off, not dropped
+INPUT_DEPTH = 1000
+#: a tip waits for the applied pressure of its stamp while at most this many newer tips wait behind it
+PAIR_WINDOW = 25
 #: a measurement this long after the previous one [s] (or before it) restarts the estimate
 MAX_GAP = 0.5
 TRUSTED = 'force.x force.y (lateral); force.z is weakly observable (slow-filtered, clamped), torque not estimated'
@@ -78,6 +99,86 @@ PARAMS = [
     Param('diagnostics_period', 1.0, 'period of the diagnostics (wall clock)', 's', 0.01, 60.0, read_only=True),
 ]
 REJECT_COUNTERS = ('rejected_tips', 'rejected_pressures')
+
+
+class PressurePairing:
+    """Each measured tip with the applied pressure of its control period.
+
+    The suite's driver tags `applied_pressure` with the stamp of its period and publishes it just after
+    that period's tip_pose and state; the two arrive on two topics, in either order. A tip is paired
+    with the pressure tagged with its stamp, whichever comes first waiting for the other, so every run
+    pairs the same way whatever the arrival order (lockstep stays deterministic). A tip whose pressure
+    does not come (a lost message) takes the latest pressure stamped before it once a pressure stamped
+    at or after it arrives, or once `window` newer tips wait behind it (counted in `unpaired`). An
+    untagged pressure (another publisher, a real arm's pressure sensors) is a reading that holds for
+    every tip until the next one. Pressure stamps that go back (the driver was reset) forget the old ones.
+    Tips that arrive before any pressure wait too; those pushed out of the window are not estimated
+    (counted in `without_pressure`).
+
+    Args:
+        window: how many tips may wait for their pressure, and how many tagged pressures are kept.
+    """
+
+    def __init__(self, window: int = PAIR_WINDOW) -> None:
+        self.window = window
+        self.unpaired = 0
+        self.without_pressure = 0
+        self._tagged: dict[int, Array] = {}  # recent tagged pressures by stamp, in stamp order
+        self._reading: Array | None = None  # the latest untagged pressure, while the latest was untagged
+        self._waiting: deque[tuple[int, Array]] = deque()
+
+    def add_pressure(self, t_ns: int | None, pressures: Array) -> list[tuple[int, Array, Array]]:
+        """A new applied pressure (t_ns: its period's stamp, None untagged); the (stamp, tip, pressures) now ready."""
+        if t_ns is None:
+            self._reading = pressures
+            ready = [(t, tip, pressures) for t, tip in self._waiting]
+            self.unpaired += len(ready)
+            self._waiting.clear()
+            return ready
+        self._reading = None
+        if self._tagged and t_ns < next(reversed(self._tagged)):
+            self._tagged.clear()
+        self._tagged[t_ns] = pressures
+        if len(self._tagged) > self.window:
+            del self._tagged[next(iter(self._tagged))]
+        last = max((i for i, (t, _) in enumerate(self._waiting) if t <= t_ns), default=-1)
+        return [self._pair(*self._waiting.popleft()) for _ in range(last + 1)]
+
+    def add_tip(self, t_ns: int, tip: Array) -> list[tuple[int, Array, Array]]:
+        """A new measured tip stamped t_ns [ns]; the (stamp, tip, pressures) now ready (none before any pressure)."""
+        if self._reading is not None:
+            return [(t_ns, tip, self._reading)]
+        pressures = self._tagged.get(t_ns)
+        if pressures is not None and not self._waiting:
+            return [(t_ns, tip, pressures)]
+        self._waiting.append((t_ns, tip))
+        ready = []
+        while len(self._waiting) > self.window:
+            t, old = self._waiting.popleft()
+            if self._tagged:
+                ready.append(self._pair(t, old))
+            else:
+                self.without_pressure += 1
+        return ready
+
+    def _pair(self, t_ns: int, tip: Array) -> tuple[int, Array, Array]:
+        """The tip with the pressure tagged t_ns, else the latest stamped before it (else the oldest kept)."""
+        pressures = self._tagged.get(t_ns)
+        if pressures is None:
+            self.unpaired += 1
+            earlier = [t for t in self._tagged if t < t_ns]
+            pressures = self._tagged[earlier[-1] if earlier else next(iter(self._tagged))]
+        return t_ns, tip, pressures
+
+    @property
+    def waiting(self) -> int:
+        """Tips waiting for their pressure."""
+        return len(self._waiting)
+
+    @property
+    def has_pressure(self) -> bool:
+        """Whether a pressure has arrived (tips can be estimated)."""
+        return self._reading is not None or bool(self._tagged)
 
 
 class ObserverNode(Node):
@@ -103,42 +204,50 @@ class ObserverNode(Node):
         self.observer.reset()
         self.health = Health(self)
         self.update_us = RollingStats(1000)
-        self.stats = {'estimates': 0, 'held_ticks': 0, 'waiting_for_pressure': 0, 'resets': 0, 'model_failures': 0}
-        self._pressures: np.ndarray | None = None
+        self.stats = {'estimates': 0, 'held_ticks': 0, 'repeated_tips': 0, 'resets': 0, 'model_failures': 0}
+        self.pairing = PressurePairing()
         self._t_ns: int | None = None
         self._origin_ns = 0  # the observer's time 0 (epoch seconds in a float would lose precision)
-        self._estimate = WrenchStamped()
-        self._estimate.header.frame_id = self.base_frame
-        self._sensitivity = np.zeros(3)
-        self._zero = np.zeros(3)
+        self._sensitivity = self._zero = np.zeros(3)
+        header = Header(frame_id=self.base_frame)
+        self._estimate = SerializedMessage(wrench_msg(self._zero, self._zero, header), fill_wrench,
+                                           (self._zero, self._zero), header.stamp)
 
-        self.pub = self.create_publisher(WrenchStamped, 'estimated_wrench', 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        # depth 1: the newest measurement and pressure (a backlog would only delay the estimate)
-        self.create_subscription(Float64MultiArray, 'applied_pressure', self._on_pressure, 1)
+        # no QoS-event handlers: each is a waitable the SingleThreadedExecutor re-adds on every wake-up
+        self.pub = self.create_publisher(WrenchStamped, 'estimated_wrench', 10,
+                                         event_callbacks=quiet_publisher_events())
+        self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10,
+                                              event_callbacks=quiet_publisher_events())
+        quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
+        self.create_subscription(Float64MultiArray, 'applied_pressure', self._on_pressure, INPUT_DEPTH, raw=True,
+                                 event_callbacks=quiet)
         if values['tip_source'] == 'state':
             tip_names = [f'm{self.model.n_modules - 1}_tip_{c}' for c in 'xyz']
             self.reader = StateReader(tip_names)
-            self.create_subscription(JointState, 'state', self._on_state, 1)
+            self.create_subscription(JointState, 'state', self._on_state, INPUT_DEPTH, event_callbacks=quiet)
         else:
-            self.create_subscription(PoseStamped, 'tip_pose', self._on_pose, 1)
+            self.create_subscription(PoseStamped, 'tip_pose', self._on_pose, INPUT_DEPTH, raw=True,
+                                     event_callbacks=quiet)
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'tip from {values["tip_source"]}, axial mode {params.axial}; trust {TRUSTED}')
 
-    def _on_pressure(self, msg: Float64MultiArray) -> None:
+    def _on_pressure(self, data: bytes) -> None:
         try:
-            self._pressures = finite_values(msg.data, 'applied pressure', self.model.n_inputs)
+            t_ns, pressures = pressures_from_cdr(data, 'applied pressure', self.model.n_inputs)
         except BridgeError as err:
             self.health.reject('rejected_pressures', str(err))
+            return
+        for ready in self.pairing.add_pressure(t_ns, pressures):
+            self._observe(*ready)
 
-    def _on_pose(self, msg: PoseStamped) -> None:
+    def _on_pose(self, data: bytes) -> None:
         try:
-            tip = tip_from_pose(msg, self.base_frame)[0]
+            t_ns, tip = tip_from_pose_cdr(data, self.base_frame)
         except BridgeError as err:
             self.health.reject('rejected_tips', str(err))
             return
-        self._observe(stamp_ns(msg.header.stamp), tip)
+        self._on_tip(t_ns, tip)
 
     def _on_state(self, msg: JointState) -> None:
         try:
@@ -146,13 +255,16 @@ class ObserverNode(Node):
         except BridgeError as err:
             self.health.reject('rejected_tips', str(err))
             return
-        self._observe(stamp_ns(msg.header.stamp), tip)
+        self._on_tip(stamp_ns(msg.header.stamp), tip)
 
-    def _observe(self, t_ns: int, tip: np.ndarray) -> None:
-        """Advance the observer to t_ns with the measured tip [m] and the latest applied pressures."""
-        p = self._pressures
-        if p is None:
-            self.stats['waiting_for_pressure'] += 1
+    def _on_tip(self, t_ns: int, tip: Array) -> None:
+        for ready in self.pairing.add_tip(t_ns, tip):
+            self._observe(*ready)
+
+    def _observe(self, t_ns: int, tip: Array, p: Array) -> None:
+        """Advance the observer to t_ns with the measured tip [m] and the applied pressures p [Pa]; publish."""
+        if t_ns == self._t_ns:
+            self.stats['repeated_tips'] += 1
             return
         obs = self.observer
         start = time.perf_counter()
@@ -179,16 +291,19 @@ class ObserverNode(Node):
             self.stats['held_ticks'] += 1
             self.health.warn('held_ticks', f'observer tick held: {out.message}')
         self._sensitivity = out.stiffness_sensitivity
-        msg = self._estimate
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
-        fill_wrench(msg, out.force, self._zero)
-        self.pub.publish(msg)
+        estimate = self._estimate
+        estimate.set_stamp(t_ns)
+        estimate.fill(out.force, self._zero)
+        self.pub.publish(estimate.data)
         self.stats['estimates'] += 1
 
     def diagnostics_values(self) -> dict[str, object]:
         """The KeyValues of the diagnostics status (also read by tests)."""
         f, s = self.observer.force, self._sensitivity
-        return {'trusted_components': TRUSTED, **self.stats, **self.health.values(*REJECT_COUNTERS),
+        pairing = self.pairing
+        return {'trusted_components': TRUSTED, **self.stats, 'unpaired_tips': pairing.unpaired,
+                'waiting_tips': pairing.waiting, 'tips_without_pressure': pairing.without_pressure,
+                **self.health.values(*REJECT_COUNTERS),
                 'force_x': float(f[0]), 'force_y': float(f[1]), 'force_z': float(f[2]),
                 'youngs_scale': self.observer.youngs_scale,
                 'stiffness_sensitivity_x': float(s[0]), 'stiffness_sensitivity_y': float(s[1]),

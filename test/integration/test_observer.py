@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 import yaml
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from std_msgs.msg import Float64MultiArray, Header
 
-from flop_ros.nodes.observer import ObserverNode
+from flop_ros.nodes.observer import ObserverNode, PressurePairing
 from msg_bridges import pose_from_tip, pressure_msg, stamp_ns, time_msg
 from test.integration.ros_helpers import wait_for
 
@@ -37,7 +39,7 @@ def test_lateral_tip_load_is_estimated_within_ten_percent(ros, observed):
     assert eq.converged
     tip = eq.q[3:6]
     pressures.publish(pressure_msg(PRESSURES))
-    wait_for(lambda: observer._pressures is not None, what='the applied pressure')
+    wait_for(lambda: observer.pairing.has_pressure, what='the applied pressure')
     for k in range(1, 151):  # 0.6 s of a 250 Hz tip stream, one estimate per pose
         t_ns = k * PERIOD_NS
         poses.publish(pose_from_tip(tip, np.array([0.0, 0.0, 0.0, 1.0]), Header(stamp=time_msg(t_ns),
@@ -68,9 +70,9 @@ def test_bad_measurements_are_rejected_and_counted(ros, observed):
                                                                              'rejected_pressures': 2}
     poses.publish(pose_from_tip(np.array([0.0, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
                                 Header(frame_id='flop_base')))
-    wait_for(lambda: observer.stats['waiting_for_pressure'] == 1, what='a pose before any valid pressure')
+    wait_for(lambda: observer.pairing.waiting == 1, what='a pose before any valid pressure waiting')
     pressures.publish(pressure_msg(PRESSURES))
-    wait_for(lambda: observer._pressures is not None, what='the applied pressure')
+    wait_for(lambda: observer.pairing.has_pressure, what='the applied pressure')
     poses.publish(pose_from_tip(np.array([0.0, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
                                 Header(stamp=time_msg(PERIOD_NS), frame_id='flop_base')))
     estimate = estimates.wait_until(lambda m: True, what='an estimate')
@@ -84,3 +86,43 @@ def test_the_shipped_params_file_lists_the_defaults_of_declared_parameters():
     defaults = {p.name: p.default for p in PARAMS}
     assert shipped == {name: defaults[name] for name in shipped}
     assert all(type(value) is type(defaults[name]) for name, value in shipped.items())
+
+
+
+@settings(max_examples=40, deadline=None)
+@given(tip_first=st.permutations([True] * 12 + [False] * 12))
+def test_pairing_gives_every_tip_the_pressure_of_its_stamp_whatever_the_arrival_order(tip_first):
+    # each topic delivers in its own order (one reliable stream each); how the two interleave is drawn
+    pairing = PressurePairing(window=25)
+    next_tip = next_pressure = 0
+    ready = []
+    for tip in tip_first:
+        if tip:
+            ready += pairing.add_tip(next_tip * PERIOD_NS, np.full(3, float(next_tip)))
+            next_tip += 1
+        else:
+            ready += pairing.add_pressure(next_pressure * PERIOD_NS, np.full(3, 1e3 * next_pressure))
+            next_pressure += 1
+    assert [(t, tip[0], p[0]) for t, tip, p in ready] == [(k * PERIOD_NS, k, 1e3 * k) for k in range(12)]
+    assert pairing.unpaired == 0 and pairing.waiting == 0
+
+
+def test_pairing_of_a_lost_pressure_a_reset_and_an_untagged_reading():
+    pairing = PressurePairing(window=3)
+    p = {k: np.full(3, 1e3 * k) for k in range(10)}
+    tip = np.zeros(3)
+    assert pairing.add_tip(0, tip) == [] and pairing.waiting == 1  # before any pressure: it waits
+    assert [t for t, _, _ in pairing.add_pressure(0, p[0])] == [0]
+    pairing.add_tip(PERIOD_NS, tip)  # its pressure is lost: the next pressure pairs it with the one before
+    assert pairing.add_tip(2 * PERIOD_NS, tip) == []
+    ready = pairing.add_pressure(2 * PERIOD_NS, p[2])
+    assert [(t, q[0]) for t, _, q in ready] == [(PERIOD_NS, 0.0), (2 * PERIOD_NS, 2e3)] and pairing.unpaired == 1
+    assert [q[0] for _, _, q in pairing.add_pressure(0, p[5]) + pairing.add_tip(0, tip)] == [5e3]  # a reset
+    reading = np.full(3, 7e3)
+    pairing.add_tip(PERIOD_NS, tip)
+    assert [q[0] for _, _, q in pairing.add_pressure(None, reading)] == [7e3]  # untagged: it holds for what waits
+    assert [q[0] for _, _, q in pairing.add_tip(9 * PERIOD_NS, tip)] == [7e3]  # and what comes
+    fresh = PressurePairing(window=2)
+    for k in range(4):
+        fresh.add_tip(k * PERIOD_NS, tip)
+    assert fresh.waiting == 2 and fresh.without_pressure == 2  # no pressure at all: the oldest are given up
