@@ -214,7 +214,8 @@ class ObserverNode(Node):
                                            (self._zero, self._zero), header.stamp)
 
         # no QoS-event handlers: each is a waitable the SingleThreadedExecutor re-adds on every wake-up
-        self.pub = self.create_publisher(WrenchStamped, 'estimated_wrench', 10,
+        # as deep as the inputs: a backlog worked off is published in a burst, which a slow reader must not lose
+        self.pub = self.create_publisher(WrenchStamped, 'estimated_wrench', INPUT_DEPTH,
                                          event_callbacks=quiet_publisher_events())
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10,
                                               event_callbacks=quiet_publisher_events())
