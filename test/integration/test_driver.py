@@ -1,6 +1,7 @@
 """The driver in-process: one StiffFlopDriver on the test's executor (fixture `ros`), probes beside it."""
 
 import math
+import threading
 import time
 
 import numpy as np
@@ -18,6 +19,7 @@ from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
 from flop_ros.model import ConfigError
+from flop_ros.nodes.common import ModelConfig
 from flop_ros.nodes.driver import StiffFlopDriver
 from msg_bridges import (
     applied_pressure_stamp,
@@ -108,6 +110,11 @@ def test_real_time_follows_the_wall_clock(ros):
     assert -0.001 <= early < 0.05, f'stamps follow the system clock ({early * 1e3:.1f} ms behind it)'
     forgiven = driver.health.counts.get('dropped_steps', 0) * 1e-3  # a stall beyond MAX_CATCH_UP is not caught up
     assert abs(late - early - forgiven) < 0.02, f'sim time drifted {(late - early) * 1e3:.1f} ms against the wall'
+    if not forgiven:
+        gaps = np.diff([stamp_ns(m.header.stamp) for m in poses.messages])
+        assert np.all(gaps == 4_000_000), 'every period is published (a late tick is followed at once by the next)'
+    values = diagnostics_of(ros, driver)
+    assert values['realtime_scheduling'].startswith(('SCHED_FIFO 50', 'normal (SCHED_FIFO 50 refused'))
 
 
 def test_lifecycle_transitions_gate_the_outputs(ros):
@@ -139,6 +146,44 @@ def test_lifecycle_transitions_gate_the_outputs(ros):
     assert state() == 'unconfigured'
 
 
+def test_the_real_time_thread_follows_lifecycle_pause_and_reset(ros):
+    poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
+    before = threading.active_count()
+    driver = start_driver(ros)  # real time: its own stepping thread
+    name = driver.get_name()
+
+    def change(transition):
+        return ros.call(ChangeState, f'{name}/change_state',
+                        ChangeState.Request(transition=Transition(id=transition))).success
+
+    def advancing():
+        k = driver.k
+        wait_for(lambda: driver.k >= k + 40, what='the driver stepping in real time')
+
+    def frozen():
+        k = driver.k
+        time.sleep(0.05)  # 12 periods: nothing may happen meanwhile
+        return driver.k == k
+
+    poses.wait_count(5)
+    assert threading.active_count() == before + 1, 'one real-time thread'
+    assert change(Transition.TRANSITION_DEACTIVATE)
+    assert frozen() and threading.active_count() == before, 'inactive: the thread is stopped and joined'
+    assert change(Transition.TRANSITION_ACTIVATE)
+    advancing()
+    assert ros.call(SetBool, f'{name}/pause', SetBool.Request(data=True)).success
+    assert frozen()
+    assert ros.call(SetBool, f'{name}/pause', SetBool.Request(data=False)).success
+    advancing()
+    assert ros.call(Trigger, f'{name}/reset', Trigger.Request()).success
+    advancing()
+    assert threading.active_count() == before + 1
+    gaps = np.diff([stamp_ns(m.header.stamp) for m in poses.messages])
+    assert np.all(gaps > 0), 'stamps only move forward'
+    driver.destroy_node()
+    assert threading.active_count() == before, 'destroy_node joins the thread'
+
+
 def test_pause_stops_time_and_reset_returns_to_rest(ros):
     poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
     driver = start_driver(ros, **FAST)
@@ -159,6 +204,27 @@ def test_pause_stops_time_and_reset_returns_to_rest(ros):
     k_reset = driver.k
     later = poses.wait_until(lambda m: stamp_ns(m.header.stamp) > k_reset * 1_000_000 + 4_000_000)
     assert abs(tip_x(later) - rest_x) < 1e-5
+
+
+def test_initial_pressure_starts_the_arm_at_rest_under_it_and_reset_returns_there(ros):
+    poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
+    driver = start_driver(ros, initial_pressure=75000.0, **FAST)
+    static = ModelConfig.from_mapping({}).manipulator().solve_static(np.full(3, 75000.0))
+    first = poses.wait_count(1)[0]
+    position = np.array([first.pose.position.x, first.pose.position.y, first.pose.position.z])
+    assert np.linalg.norm(position - static.tip_position) < 1e-4, 'at rest under 75 kPa (the static answer) at once'
+    assert np.all(driver.applied == 75000.0) and np.all(driver.command == 75000.0)
+    later = poses.wait_until(lambda m: stamp_ns(m.header.stamp) >= 200_000_000, what='0.2 s of sim time')
+    assert abs(later.pose.position.z - first.pose.position.z) < 1e-6, 'no step, so nothing rings'
+    commands = ros.node('commander').create_publisher(Float64MultiArray, 'pressure_command', 10)
+    wait_for(lambda: commands.get_subscription_count() > 0, what='driver subscribed')
+    commands.publish(pressure_msg([1e5, 0.0, 0.0]))
+    wait_for(lambda: driver.applied[1] < 1000.0, what='the command applied')
+    assert ros.call(Trigger, 'stiff_flop_driver/reset', Trigger.Request()).success
+    assert np.all(driver.applied == 75000.0) and np.all(driver.command == 75000.0)
+    with pytest.raises(ConfigError, match='initial_pressure'):
+        StiffFlopDriver('refused', context=ros.context, parameter_overrides=[
+            Parameter('initial_pressure', value=2e5), Parameter('autostart', value=False)])
 
 
 def test_bad_commands_and_wrenches_are_rejected_counted_and_harmless(ros):
