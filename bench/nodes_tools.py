@@ -7,6 +7,9 @@
   sim time, the run ends with the scenario) as one process per node and with `--one-process`: time to
   the first `tip_pose` after launch, wall time of the run, lockstep periods per second and the CPU of
   the whole run (every node, from launch to exit).
+- `flop_observer` in lockstep (driver, controller, observer processes; OBSERVER_PERIODS periods of
+  position mode holding the rest): estimates against control periods (target: one per period, none
+  missing), the loop's rate and how far the observer's last estimate came after the driver's last period.
 """
 
 from __future__ import annotations
@@ -17,19 +20,23 @@ import resource
 import subprocess
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from std_srvs.srv import Trigger
 
 from flop_ros.bringup import executable_path, suite_environment
 from flop_ros.cli import Tool
 from flop_ros.nodes.common import ModelConfig
+from msg_bridges import find_status, stamp_ns, status_values
 
 BRINGUP = 'lockstep'
 RATE_HZ = 250.0  # the driver's default control rate: one lockstep period per 1/RATE_HZ of sim time
 SOLVES = 50
 SOLVE_TARGET_MS = 1.0
+OBSERVER_PERIODS = 2000
 
 
 def children_cpu() -> float:
@@ -122,8 +129,53 @@ def bringup_modes(bringup: str = BRINGUP) -> None:
                   f'({figures["cores"]:.2f} cores on average)')
 
 
+def observer_lockstep(n: int = OBSERVER_PERIODS) -> None:
+    """One lockstep hold of n control periods: the observer's estimates per period, the loop rate, its lag."""
+    from tempfile import TemporaryDirectory
+
+    from test.integration.ros_helpers import Launcher, RosSession, wait_for
+
+    period_ns = int(round(1e9 / RATE_HZ))
+    with TemporaryDirectory() as logs:
+        launcher, session = Launcher(Path(logs)), RosSession()
+        try:
+            launcher.start('stiff_flop_driver', {'lockstep': True, 'publish_clock': True, 'realtime_factor': 0.0})
+            launcher.start('flop_controller', {'lockstep': True, 'use_sim_time': True, 'mode': 'off'})
+            launcher.start('flop_observer', {'use_sim_time': True, 'diagnostics_period': 0.2})
+            poses = session.collect(PoseStamped, 'tip_pose', depth=n + 100)
+            estimates = session.collect(WrenchStamped, 'estimated_wrench', depth=n + 100)
+            diagnostics = session.collect(DiagnosticArray, 'diagnostics')
+            graph = session.node('graph')
+
+            def observer_estimates() -> int:
+                for msg in diagnostics.messages[::-1]:
+                    status = find_status(msg, 'flop_observer')
+                    if status is not None:
+                        return int(status_values(status).get('estimates', '0'))
+                return 0
+            wait_for(lambda: len(poses) and observer_estimates() and graph.count_publishers('estimated_wrench'),
+                     timeout=60.0, what='the suite (period 0 estimated)')
+            assert session.set_parameters('flop_controller', {'mode': 'position'})[0].successful
+            start = time.monotonic()
+            poses.wait_until(lambda m: stamp_ns(m.header.stamp) >= n * period_ns, timeout=120.0, what='the run')
+            loop_s = time.monotonic() - start
+            estimates.wait_until(lambda m: stamp_ns(m.header.stamp) >= n * period_ns, timeout=120.0,
+                                 what='the last estimate')
+            lag_s = time.monotonic() - start - loop_s
+        finally:
+            codes = launcher.stop_all()
+            session.close()
+    got = {stamp_ns(m.header.stamp) for m in estimates.messages}
+    missing = sum(k * period_ns not in got for k in range(1, n + 1))
+    print(f'flop_observer in lockstep (driver + controller + observer processes, {n} periods): '
+          f'{n - missing} estimates for {n} control periods, {missing} missing; loop {n / loop_s:.0f} periods/s, '
+          f'the last estimate {lag_s * 1e3:.0f} ms after the last period   [{"PASS" if missing == 0 else "MISS"}: '
+          f'one estimate per period]   exit codes {codes}')
+
+
 def run() -> None:
-    """Both benchmarks of this file."""
+    """The benchmarks of this file."""
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     static_solver()
     bringup_modes()
+    observer_lockstep()

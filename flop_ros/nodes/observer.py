@@ -15,9 +15,10 @@ as stiffness). The torque is not estimated and is published as zero. The diagnos
 One estimate per measurement, none dropped: every tip is estimated (the observer's model integrates
 them all), with the applied pressure of its own control period (`PressurePairing`: the driver tags
 applied_pressure with its period's stamp), so in lockstep the estimates are one per control period and
-the same in every run. The inputs queue up to INPUT_DEPTH messages, so a burst (lockstep runs 3-4x real
-time) is worked off late rather than lost. A measurement with the stamp of the previous one (the
-driver re-publishing lockstep period 0 until the loop starts) is not estimated again (`repeated_tips`).
+the same in every run. The inputs queue up to INPUT_DEPTH messages, so when lockstep runs faster than the
+observer computes (3-4x real time), the estimates come late rather than not at all. A measurement with
+the stamp of the previous one (the driver re-publishing lockstep period 0 until the loop starts) is not
+estimated again (`repeated_tips`).
 The inputs are read from their serialized bytes (raw subscriptions, msg_bridges.cdr) and the estimate
 is published serialized (`SerializedMessage`): rclpy's per-field message conversion would cost more
 than the numbers are worth at 250 Hz and faster.
@@ -73,9 +74,11 @@ from msg_bridges.diagnostics import OK, WARN
 
 Array = NDArray[np.float64]
 NAME = 'flop_observer'
-#: queue depth of the measured tip and of applied_pressure: a backlog of this many messages (4 s at 250 Hz)
-#: is worked off, not dropped
-INPUT_DEPTH = 1000
+#: queue depth of the measured tip, of applied_pressure and of estimated_wrench: a backlog of this many
+#: messages (40 s at 250 Hz; memory is taken only as a backlog grows) is worked off, not dropped. In lockstep
+#: the loop can outrun the observer on 2 cores (measured: the observer at ~2/3 of an 840 periods/s loop), and
+#: a 1000-deep queue overflowed within 12 s of sim time
+INPUT_DEPTH = 10000
 #: a tip waits for the applied pressure of its stamp while at most this many newer tips wait behind it
 PAIR_WINDOW = 25
 #: a measurement this long after the previous one [s] (or before it) restarts the estimate
