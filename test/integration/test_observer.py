@@ -10,10 +10,12 @@ import yaml
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 
 from flop_ros.nodes.observer import ObserverNode, PressurePairing
-from msg_bridges import pose_from_tip, pressure_msg, stamp_ns, time_msg
+from msg_bridges import joint_state, pose_from_tip, pressure_msg, stamp_ns, time_msg
 from test.integration.ros_helpers import wait_for
 
 PERIOD_NS = 4_000_000
@@ -126,3 +128,23 @@ def test_pairing_of_a_lost_pressure_a_reset_and_an_untagged_reading():
     for k in range(4):
         fresh.add_tip(k * PERIOD_NS, tip)
     assert fresh.waiting == 2 and fresh.without_pressure == 2  # no pressure at all: the oldest are given up
+
+
+def test_the_tip_of_the_state_is_estimated_with_the_pressure_of_its_stamp(ros):
+    observer = ros.add(ObserverNode(context=ros.context, parameter_overrides=[Parameter('tip_source', value='state')]))
+    estimates = ros.collect(WrenchStamped, 'estimated_wrench')
+    helper = ros.node('fake_arm')
+    states = helper.create_publisher(JointState, 'state', 10)
+    pressures = helper.create_publisher(Float64MultiArray, 'applied_pressure', 10)
+    wait_for(lambda: states.get_subscription_count() and pressures.get_subscription_count()
+             and observer.pub.get_subscription_count(), what='discovery')
+    names = observer.model.state_names()
+    rest = observer.model.dynamics().equilibrium(PRESSURES).q
+    for k in (1, 2):  # the state first, its pressure after (the driver's order)
+        states.publish(joint_state(names, rest, np.zeros_like(rest), Header(stamp=time_msg(k * PERIOD_NS))))
+        wait_for(lambda: observer.pairing.waiting == 1, what=f'state {k} waiting for its pressure')
+        pressures.publish(pressure_msg(PRESSURES, lockstep_ns=k * PERIOD_NS))
+        estimates.wait_until(lambda m, t=k * PERIOD_NS: stamp_ns(m.header.stamp) == t, what=f'the estimate {k}')
+    values = observer.diagnostics_values()
+    assert values['estimates'] == 2 and values['unpaired_tips'] == 0 and values['rejected_tips'] == 0
+    assert abs(estimates.latest.wrench.force.x) < 0.05  # at rest under the pressures alone: no lateral load
