@@ -8,6 +8,7 @@ ros2 launch is not available with the pip wheels; this plays its part. A bringup
     params_files: [stiff_flop.yaml]   # default; shared by every node (a path, beside this file, or shipped)
     parameters: {use_sim_time: true}  # optional: given to every node, after the params files
     record: false                     # true, or {output: DIR, topics: [...], compression: zstd}: flop_recorder too
+                                      # (its log times on the wall clock, as `ros2 bag record`; stamps carry sim time)
     stop_timeout: 5.0                 # [s] from SIGINT to SIGTERM, and from SIGTERM to SIGKILL
     nodes:
       - executable: stiff_flop_driver # a console script of the suite
@@ -26,7 +27,7 @@ exits ends the run: exit code 1 with a message naming it, or 0 when it is an `on
 that finished cleanly (a scenario at its end). Ctrl-C or SIGTERM stops the run: every node gets
 SIGINT, then SIGTERM and SIGKILL after `stop_timeout`; the exit code is 1 if any node had to be
 killed or exited with an error. `--one-process` runs the nodes instead in this process on one
-SingleThreadedExecutor (less CPU and memory, one failure takes all down). At the end a summary line
+executor (run_node's: less CPU and memory, one failure takes all down). At the end a summary line
 per node gives its CPU time.
 """
 
@@ -186,7 +187,9 @@ def parse_bringup(data: object, source: str, namespace: str | None = None, recor
     if recorder is not None:
         recorder.namespace = file_namespace
         recorder.params_files = list(shared_files)
-        recorder.parameters = {**shared_params, **recorder.parameters}
+        # log times on the wall clock, as `ros2 bag record` without --use-sim-time: the stamps carry sim time,
+        # so flop_analyze can tell how fast the run went
+        recorder.parameters = {**shared_params, 'use_sim_time': False, **recorder.parameters}
         nodes.insert(0, recorder)
     return Bringup(name=name, description=top.text('description', ''), nodes=nodes,
                    stop_timeout=top.number('stop_timeout', 5.0, positive=True), source=source)
@@ -461,7 +464,7 @@ class Deadline(Node):
 
 
 def run_one_process(bringup: Bringup, output: Output, duration: float | None = None) -> int:
-    """Every node in this process on one SingleThreadedExecutor (flop_ros.nodes.common.run_node)."""
+    """Every node in this process on one executor (flop_ros.nodes.common.run_node's)."""
     from flop_ros.nodes.common import run_node
     from flop_ros.nodes.compose import NODE_CLASSES, node_class
     known = sorted(NODE_CLASSES)

@@ -10,8 +10,9 @@
   waitable the executor adds to its wait set on every wake-up), for fast publishers.
 - `SerializedMessage`: a message kept as CDR bytes whose numbers and stamps are rewritten in place, so
   a fast publisher skips rclpy's field-by-field conversion (`publisher.publish(serialized.data)`).
-- `run_node(factory, args)`: the main() of every node (own SIGINT/SIGTERM handling, one
-  SingleThreadedExecutor, clean finalisation, exit code).
+- `run_node(factory, args)`: the main() of every node (own SIGINT/SIGTERM handling, one executor:
+  the EventsExecutor, or the SingleThreadedExecutor with FLOP_EXECUTOR=single; clean finalisation, exit code).
+- `RealTimeLoop`: periodic work in a thread of its own on a steady-clock grid (the driver's real time).
 - `find_config(name)`: a shipped config file (ament index, sys.prefix/share/flop_ros, source tree).
 """
 
@@ -738,6 +739,7 @@ def run_node(factory: Callable[[], Node | Sequence[Node]], args: Sequence[str] |
     nodes: list[Node] = []
     code: int | None = None
     try:
+        gc.collect()  # the imports' garbage, before any node (and any real-time thread) exists
         try:
             built = factory()
         except (ConfigError, ValueError) as err:
@@ -746,8 +748,7 @@ def run_node(factory: Callable[[], Node | Sequence[Node]], args: Sequence[str] |
         nodes = [built] if isinstance(built, Node) else list(built)
         for node in nodes:
             chosen.add_node(node)
-        gc.collect()
-        gc.freeze()
+        gc.freeze()  # cheap; a collection now would hold the GIL for ~0.1 s against a running real-time thread
         finishing = [n for n in nodes if callable(getattr(n, 'exit_code', None))]
         while code is None and not stop.is_set() and rclpy.ok():
             chosen.spin_once(timeout_sec=0.1)
