@@ -117,10 +117,11 @@ def test_force_mode_holds_the_tip_against_a_load_with_the_estimate_at_the_setpoi
     steady error; the observer's lateral error on a matched model is 0.5-1.3 %), its standard deviation
     under 5 % (the loop does not ring), force.y under 0.01 N. The tip's x is not regulated in force mode
     (the PI on a force error of a few mN lets it creep by tenths of a mm per second): printed, not asserted.
-    contact_kd is 100 1/s: the default 1000 1/s (tuned for a 1 kHz loop) makes kd T = 4 at the 4 ms
-    period, and the loop rings by millimetres."""
+    contact_kd is the node's default, 100 1/s: the model layer's 1000 1/s (tuned for a 1 kHz loop) makes
+    kd T = 4 at the 4 ms period, and the loop rings by millimetres. In lockstep the controller answers
+    each state with the observer's estimate of the same stamp, so the run is deterministic."""
     load = np.array([-0.2, 0.0, 0.0])
-    controller = {**LOCKSTEP_CONTROLLER, 'force_axes': 'x', 'contact_kd': 100.0}
+    controller = {**LOCKSTEP_CONTROLLER, 'force_axes': 'x'}
     poses, _, estimates, diagnostics = start_lockstep_loop(ros, launcher, controller)
     helper = ros.node('loader')
     loads = helper.create_publisher(WrenchStamped, 'external_wrench', 10)
