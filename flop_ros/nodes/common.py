@@ -441,15 +441,19 @@ class RealTimeLoop:
     rclpy timer, which skips missed periods), unless the loop fell more than `max_lag_ns` behind,
     which moves it to the next deadline on the grid. `tick` runs holding `lock`; the node's executor
     callbacks that touch the same state take it too. While a loop runs, the process's GIL switch
-    interval is SWITCH_INTERVAL. With `priority` > 0 the thread asks for SCHED_FIFO at that priority
+    interval is SWITCH_INTERVAL. With `prepare`, each period runs in two phases: `prepare(due_ns)` at
+    due_ns - lead_ns (the computation), then `tick(due_ns)` at due_ns (the output), so the output leaves
+    on its deadline whatever the computation's duration (up to lead_ns); each phase holds the lock, the
+    wait between them does not. With `priority` > 0 the thread asks for SCHED_FIFO at that priority
     (as ros2_control's `thread_priority`; needs root or an rtprio limit, see `ulimit -r`); without the
     permission it runs at normal priority, and `scheduling` says which it got.
     """
 
     def __init__(self, name: str, period_ns: int, tick: Callable[[int], None], lock: threading.Lock,
-                 max_lag_ns: int, priority: int = 0) -> None:
+                 max_lag_ns: int, priority: int = 0, prepare: Callable[[int], None] | None = None,
+                 lead_ns: int = 0) -> None:
         self.name, self.period_ns, self.tick, self.lock, self.max_lag_ns = name, period_ns, tick, lock, max_lag_ns
-        self.priority = priority
+        self.priority, self.prepare, self.lead_ns = priority, prepare, lead_ns
         self.scheduling = 'not started'
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -479,10 +483,12 @@ class RealTimeLoop:
         period = self.period_ns
         due = anchor_ns + period
         while True:
-            now = time.monotonic_ns()
-            if now < due and stop.wait((due - now) * 1e-9):
-                return
-            if stop.is_set():
+            if self.prepare is not None:
+                if not _sleep_until(due - self.lead_ns, stop):
+                    return
+                with self.lock:
+                    self.prepare(due)
+            if not _sleep_until(due, stop):
                 return
             with self.lock:
                 self.tick(due)
@@ -490,6 +496,14 @@ class RealTimeLoop:
             lag = time.monotonic_ns() - due
             if lag > self.max_lag_ns:
                 due += (lag // period + 1) * period
+
+
+def _sleep_until(deadline_ns: int, stop: threading.Event) -> bool:
+    """Wait until the steady-clock time deadline_ns [ns]; False when stop was set meanwhile."""
+    now = time.monotonic_ns()
+    if now < deadline_ns and stop.wait((deadline_ns - now) * 1e-9):
+        return False
+    return not stop.is_set()
 
 
 def _ask_for_fifo(priority: int) -> str:

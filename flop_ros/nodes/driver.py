@@ -11,11 +11,13 @@ conversion); tip_pose and the visuals are computed only while someone subscribes
 Time (one integer step counter k, sim time k dt; stamps are exact nanoseconds):
 - real time (default): a thread of its own ticks at rate_hz on a steady-clock grid (common.RealTimeLoop,
   absolute deadlines, as ros2_control's update loop), independent of the executor, whose callbacks
-  (commands, wrenches, services, parameters) take the same lock as a tick. The tick due at steady time
-  T steps the model to k = k_anchor + floor((T - anchor) / dt) in whole steps, then publishes once; a
-  tick that ran late is followed at once by the next due one, so every period is published and jitter
-  never accumulates (the targets come from the clock grid, not from counting ticks); a backlog above
-  MAX_CATCH_UP [s] is dropped (re-anchored) and counted as `dropped_steps`. Stamps follow the system clock.
+  (commands, wrenches, services, parameters) take the same lock as a tick. The period due at steady
+  time T is stepped to k = k_anchor + floor((T - anchor) / dt) in whole steps at T - lead (lead =
+  REALTIME_LEAD_NS, at most a quarter period; the commands in force then apply) and published at T, so
+  the outputs leave on their deadlines whatever the steps cost; a period that ran late is followed at
+  once by the next due one, so every period is published and jitter never accumulates (the targets come
+  from the clock grid, not from counting ticks); a backlog above MAX_CATCH_UP [s] is dropped (counted as
+  `dropped_steps`, a gap in the stamps). Stamps follow the system clock.
 - sim time (`publish_clock`): sim time starts at 0 and is published on /clock once per control period,
   before that period's outputs (in lockstep just after its state); `realtime_factor` r > 0 paces it at
   r x wall clock, r = 0 runs as fast as it computes (one control period per executor turn). Consumers'
@@ -106,6 +108,9 @@ from msg_bridges.diagnostics import ERROR, OK, WARN
 
 NODE_NAME = 'stiff_flop_driver'
 MAX_CATCH_UP = 0.1  # [s] of backlog a real-time tick still steps through; more is dropped (re-anchored)
+DIAGNOSTICS_PERIOD_NS = 1_000_000_000  # diagnostics at 1 Hz of wall time
+#: [ns] real time: a period is stepped this long before its deadline (at most a quarter period), published on it
+REALTIME_LEAD_NS = 1_000_000
 MAX_PERIODS_PER_TICK = 10  # sim time with realtime_factor > 0: periods one tick may catch up; more are dropped
 DEPTH = 10  # subscriptions
 PUBLISHER_DEPTH = 100  # history kept for reliable delivery through a stalled reader
@@ -181,9 +186,10 @@ class StiffFlopDriver(LifecycleNode):
         self._own_services: list[Any] = []
         self._pump: Any = None  # the timer that drives time in sim time and lockstep
         self._lock = threading.Lock()  # the model and its inputs: the real-time thread against the executor
-        self._realtime = RealTimeLoop(f'{node_name} real time', round(1e9 / self.p['rate_hz']), self.realtime_callback,
-                                      self._lock, max_lag_ns=round(MAX_CATCH_UP * 1e9),
-                                      priority=self.p['realtime_priority'])
+        period_ns = round(1e9 / self.p['rate_hz'])
+        self._realtime = RealTimeLoop(f'{node_name} real time', period_ns, self.realtime_publish, self._lock,
+                                      max_lag_ns=round(MAX_CATCH_UP * 1e9), priority=self.p['realtime_priority'],
+                                      prepare=self.realtime_prepare, lead_ns=min(period_ns // 4, REALTIME_LEAD_NS))
         self.active = False
         if self.p['autostart']:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
@@ -269,6 +275,11 @@ class StiffFlopDriver(LifecycleNode):
         self.failed = ''
         self.paused = False
         self._frozen: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        # load every kernel a period uses now, not in the first tick: the first step of a process reads its
+        # compiled code from the numba cache (~0.3-0.5 s), which would start real time that far behind
+        self.dyn.step(self.p['dt'], self.applied)
+        self.dyn.tip_orientation  # noqa: B018 (evaluated for its kernel)
+        self.dyn.backbone(self.p['backbone_points'])
         self.dyn.reset(self.rest_q)
 
         # every output is kept serialized and refilled in place (SerializedMessage: no rclpy conversion)
@@ -325,8 +336,9 @@ class StiffFlopDriver(LifecycleNode):
         result = super().on_activate(state)
         self.active = True
         self._start_pump()
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._own_timers.append(self.create_timer(1.0, self.diagnostics_callback, clock=steady))
+        if self.p['publish_clock']:  # in real time the real-time thread publishes them (realtime_publish)
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self._own_timers.append(self.create_timer(1.0, self.diagnostics_callback, clock=steady))
         return result
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -435,11 +447,13 @@ class StiffFlopDriver(LifecycleNode):
     def _running(self) -> bool:
         return self.active and not self.paused and not self.failed
 
-    def realtime_callback(self, due_ns: int) -> None:
-        """Real time (a RealTimeLoop tick due at due_ns, under the lock): step to it in whole steps, publish once.
+    def realtime_prepare(self, due_ns: int) -> None:
+        """Real time, REALTIME_LEAD before the period due at due_ns (under the lock): step to it in whole steps.
 
-        A tick that runs late still publishes the period it was due for; the loop runs the next one at once.
+        The period's outputs leave at due_ns (realtime_publish), so their timing does not depend on how
+        long the steps take; a command that arrives after this applies from the next period on.
         """
+        self._stepped_for = None
         if not self._running():
             return
         start = time.perf_counter_ns()
@@ -449,14 +463,34 @@ class StiffFlopDriver(LifecycleNode):
         limit = int(MAX_CATCH_UP * 1e9) // self.dt_ns
         if behind > limit:
             self.health.count('dropped_steps', behind - limit)
-            self.anchor_k -= behind - limit  # the excess is forgiven, not stepped
+            self.anchor_k -= behind - limit  # the excess is forgiven, not stepped;
+            self.t0_ns += (behind - limit) * self.dt_ns  # the stamps stay on the system clock (a gap shows it)
             behind = limit
         self._apply_due_wrenches()
         for _ in range(behind):
             if not self._step():
                 break
-        self._publish_period()
-        self.tick_time.add((time.perf_counter_ns() - start) * 1e-3)
+        self._stepped_for = due_ns
+        self._prepare_ns = time.perf_counter_ns() - start
+
+    def realtime_publish(self, due_ns: int) -> None:
+        """Real time, at due_ns (under the lock): publish the period realtime_prepare stepped to.
+
+        A period that was prepared late is published at once; the loop runs the next one at once. Once a
+        second, after the period's outputs, the diagnostics go out from here too: built on the executor's
+        thread, their ~1 ms of Python would hold the GIL against this thread.
+        """
+        if self._stepped_for == due_ns:
+            start = time.perf_counter_ns()
+            self._publish_period()
+            self.tick_time.add((self._prepare_ns + time.perf_counter_ns() - start) * 1e-3)
+        if due_ns >= self._diagnostics_due_ns:
+            self._diagnostics_due_ns = due_ns + DIAGNOSTICS_PERIOD_NS
+            self.diagnostics_callback()
+
+    _stepped_for: int | None = None  # the period realtime_prepare stepped to (None: nothing to publish)
+    _prepare_ns = 0
+    _diagnostics_due_ns = 0  # real time: the steady-clock time of the next diagnostics
 
     def paced_callback(self) -> None:
         """Sim time at realtime_factor > 0: advance the control periods that are due."""
@@ -629,8 +663,8 @@ class StiffFlopDriver(LifecycleNode):
     def diagnostics_callback(self) -> None:
         """1 Hz (wall clock): counters, timing and model status.
 
-        Not under the lock (it takes about a millisecond): it only reads counters, which the real-time
-        thread may advance meanwhile.
+        In real time the real-time thread calls it after a period's outputs (realtime_publish); otherwise
+        an executor timer does, without the lock: it only reads counters.
         """
         now = time.monotonic_ns()
         last_wall, last_k = self._diag_last

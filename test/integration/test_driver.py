@@ -108,9 +108,9 @@ def test_real_time_follows_the_wall_clock(ros):
     # receive time - stamp: the delivery latency, medians of the first and last 100 (robust to a stall)
     early, late = np.median(received[:100] - stamps[:100]), np.median(received[-100:] - stamps[-100:])
     assert -0.001 <= early < 0.05, f'stamps follow the system clock ({early * 1e3:.1f} ms behind it)'
-    forgiven = driver.health.counts.get('dropped_steps', 0) * 1e-3  # a stall beyond MAX_CATCH_UP is not caught up
-    assert abs(late - early - forgiven) < 0.02, f'sim time drifted {(late - early) * 1e3:.1f} ms against the wall'
-    if not forgiven:
+    # a stall beyond MAX_CATCH_UP is not caught up, but the stamps stay on the system clock (with a gap)
+    assert abs(late - early) < 0.02, f'the stamps drifted {(late - early) * 1e3:.1f} ms against the wall'
+    if not driver.health.counts.get('dropped_steps', 0):
         gaps = np.diff([stamp_ns(m.header.stamp) for m in poses.messages])
         assert np.all(gaps == 4_000_000), 'every period is published (a late tick is followed at once by the next)'
     values = diagnostics_of(ros, driver)
@@ -180,7 +180,7 @@ def test_the_real_time_thread_follows_lifecycle_pause_and_reset(ros):
     assert threading.active_count() == before + 1
     gaps = np.diff([stamp_ns(m.header.stamp) for m in poses.messages])
     assert np.all(gaps > 0), 'stamps only move forward'
-    driver.destroy_node()
+    ros.remove(driver)  # off the executor, then destroy_node
     assert threading.active_count() == before, 'destroy_node joins the thread'
 
 
