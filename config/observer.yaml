@@ -10,3 +10,4 @@
     axial_limit: 2.0           # [N] clamp of the reported axial component
     force_filter: 0.002        # [s]
     max_step: 0.001            # [s] longest model step per tick
+    pressure_max: 150000.0     # [Pa] applied pressures outside [0, pressure_max] are rejected (the driver's)

@@ -87,15 +87,17 @@ def tip_from_pose_cdr(data: bytes, base_frame: str) -> tuple[int, Array]:
     return sec * NS_PER_S + nanosec, position
 
 
-def pressures_from_cdr(data: bytes, what: str, length: int) -> tuple[int | None, Array]:
+def pressures_from_cdr(data: bytes, what: str, length: int,
+                       pressure_max: float | None = None) -> tuple[int | None, Array]:
     """(lockstep stamp [ns] or None, values) of a serialized std_msgs/Float64MultiArray.
 
     The stamp is that of `lockstep_stamp` (the label `lockstep:<ns>` of layout.dim[0]; None without
-    one), the values those of `finite_values(msg.data, what, length)`.
+    one), the values those of `finite_values(msg.data, what, length)`, within [0, pressure_max] when
+    pressure_max is given.
 
     Raises:
         BridgeError: malformed bytes, a lockstep label without integer nanoseconds, the wrong number
-            of entries or a non-finite entry.
+            of entries, a non-finite entry or one outside [0, pressure_max].
     """
     reader = _Reader(data, what)
     labels = []
@@ -108,6 +110,9 @@ def pressures_from_cdr(data: bytes, what: str, length: int) -> tuple[int | None,
     reader.align(8)
     offset = reader.need(8 * count)
     values = finite_values(struct.unpack_from(f'<{count}d', data, offset), what, length)
+    if pressure_max is not None and (values.min() < 0.0 or values.max() > pressure_max):
+        text = f'{what} outside [0, {pressure_max:g}] Pa: {values.tolist()}'
+        raise BridgeError(text)
     if not labels or not labels[0].startswith(LOCKSTEP_PREFIX):
         return None, values
     try:

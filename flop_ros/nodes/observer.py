@@ -99,6 +99,8 @@ PARAMS = [
           read_only=True),
     Param('max_step', 1e-3, "longest step of the observer's model per tick (a measurement spanning more is "
           'split)', 's', 1e-5, 0.01, read_only=True, positive=True),
+    Param('pressure_max', 150000.0, "applied pressures outside [0, pressure_max] are rejected and counted (keep "
+          "it the driver's pressure_max)", 'Pa', 1.0, 1e6, read_only=True),
     Param('diagnostics_period', 1.0, 'period of the diagnostics (wall clock)', 's', 0.01, 60.0, read_only=True),
 ]
 REJECT_COUNTERS = ('rejected_tips', 'rejected_pressures')
@@ -197,6 +199,7 @@ class ObserverNode(Node):
         values = declare_parameters(self, PARAMS)
         self.base_frame: str = values['base_frame']
         self.max_step: float = values['max_step']
+        self.pressure_max: float = values['pressure_max']
         params = ObserverParams(cutoff=values['cutoff_hz'], axial=values['axial'], axial_prior=values['axial_prior'],
                                 axial_limit=values['axial_limit'], force_filter=values['force_filter'],
                                 max_step=self.max_step)
@@ -238,7 +241,7 @@ class ObserverNode(Node):
 
     def _on_pressure(self, data: bytes) -> None:
         try:
-            t_ns, pressures = pressures_from_cdr(data, 'applied pressure', self.model.n_inputs)
+            t_ns, pressures = pressures_from_cdr(data, 'applied pressure', self.model.n_inputs, self.pressure_max)
         except BridgeError as err:
             self.health.reject('rejected_pressures', str(err))
             return

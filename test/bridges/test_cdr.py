@@ -67,6 +67,16 @@ def test_a_bad_serialized_pressure_is_rejected_with_the_reason(data, label, matc
         pressures_from_cdr(serialize_message(msg), 'applied pressure', 3)
 
 
+def test_pressures_outside_the_range_are_rejected_when_it_is_given():
+    for bad in ([-1.0, 0.0, 0.0], [0.0, 150001.0, 0.0]):
+        data = serialize_message(pressure_msg(bad, lockstep_ns=4_000_000))
+        assert pressures_from_cdr(data, 'applied pressure', 3)[1].tolist() == bad, 'no range: accepted'
+        with pytest.raises(BridgeError, match=r'applied pressure outside \[0, 150000\] Pa'):
+            pressures_from_cdr(data, 'applied pressure', 3, 150000.0)
+    edge = serialize_message(pressure_msg([0.0, 150000.0, 1.0]))
+    assert pressures_from_cdr(edge, 'applied pressure', 3, 150000.0)[1].tolist() == [0.0, 150000.0, 1.0]
+
+
 def test_truncated_or_foreign_bytes_are_rejected():
     data = serialize_message(pressure_msg([1.0, 2.0, 3.0], lockstep_ns=4_000_000))
     for cut in (0, 3, 8, 20, len(data) - 1):

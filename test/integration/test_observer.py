@@ -60,6 +60,7 @@ def test_bad_measurements_are_rejected_and_counted(ros, observed):
     observer, estimates, poses, pressures = observed
     bad = [(pressures, pressure_msg([50e3, math.nan, 0.0]), 'rejected_pressures'),
            (pressures, pressure_msg([50e3, 50e3]), 'rejected_pressures'),
+           (pressures, pressure_msg([-1e3, 0.0, 0.0]), 'rejected_pressures'),  # outside [0, pressure_max]
            (poses, pose_from_tip(np.array([0.0, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
                                  Header(frame_id='world')), 'rejected_tips'),
            (poses, pose_from_tip(np.array([math.nan, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
@@ -69,7 +70,7 @@ def test_bad_measurements_are_rejected_and_counted(ros, observed):
         wait_for(lambda c=counter, k=n: sum(observer.health.values('rejected_tips', 'rejected_pressures').values())
                  == k + 1, what=f'rejection {n + 1} ({counter})')
     assert observer.health.values('rejected_tips', 'rejected_pressures') == {'rejected_tips': 2,
-                                                                             'rejected_pressures': 2}
+                                                                             'rejected_pressures': 3}
     poses.publish(pose_from_tip(np.array([0.0, 0.0, 0.044]), np.array([0.0, 0.0, 0.0, 1.0]),
                                 Header(frame_id='flop_base')))
     wait_for(lambda: observer.pairing.waiting == 1, what='a pose before any valid pressure waiting')
