@@ -425,108 +425,6 @@ class RollingStats:
 
 # --- publishing without rclpy's message conversion -------------------------------------------------
 
-#: the GIL hand-over interval while a RealTimeLoop runs [s] (Python's default is 5 ms: a tick due while the
-#: executor's thread runs Python would wait up to that long)
-SWITCH_INTERVAL = 2e-4
-_PR_SET_TIMERSLACK = 29  # prctl(2): the calling thread's timer slack [ns] (Linux default 50 us)
-
-
-class RealTimeLoop:
-    """A thread that calls `tick(due_ns)` on a steady-clock grid: at due_ns = anchor + j period, j = 1, 2, ...
-
-    The pattern of ros2_control's update loop: the periodic work runs in its own thread with absolute
-    deadlines, not as an executor timer, so its timing depends neither on the executor's other
-    callbacks nor on the rebuild of its wait set, and a late tick never shifts the later ones: a tick
-    that ran late is followed at once by the one that is due (every period gets its tick, unlike an
-    rclpy timer, which skips missed periods), unless the loop fell more than `max_lag_ns` behind,
-    which moves it to the next deadline on the grid. `tick` runs holding `lock`; the node's executor
-    callbacks that touch the same state take it too. While a loop runs, the process's GIL switch
-    interval is SWITCH_INTERVAL. With `prepare`, each period runs in two phases: `prepare(due_ns)` at
-    due_ns - lead_ns (the computation), then `tick(due_ns)` at due_ns (the output), so the output leaves
-    on its deadline whatever the computation's duration (up to lead_ns); each phase holds the lock, the
-    wait between them does not. With `priority` > 0 the thread asks for SCHED_FIFO at that priority
-    (as ros2_control's `thread_priority`; needs root or an rtprio limit, see `ulimit -r`); without the
-    permission it runs at normal priority, and `scheduling` says which it got.
-    """
-
-    def __init__(self, name: str, period_ns: int, tick: Callable[[int], None], lock: threading.Lock,
-                 max_lag_ns: int, priority: int = 0, prepare: Callable[[int], None] | None = None,
-                 lead_ns: int = 0) -> None:
-        self.name, self.period_ns, self.tick, self.lock, self.max_lag_ns = name, period_ns, tick, lock, max_lag_ns
-        self.priority, self.prepare, self.lead_ns = priority, prepare, lead_ns
-        self.scheduling = 'not started'
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._started = threading.Event()
-
-    def start(self, anchor_ns: int) -> None:
-        """Run from the steady-clock time anchor_ns [ns, time.monotonic_ns] on."""
-        self.stop()
-        sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
-        self._stop = threading.Event()
-        self._started.clear()
-        self._thread = threading.Thread(target=self._run, args=(anchor_ns, self._stop), name=self.name, daemon=True)
-        self._thread.start()
-        self._started.wait(1.0)  # `scheduling` is known when start returns
-
-    def stop(self) -> None:
-        """Stop and join the thread (a tick in progress finishes first). Call without holding the lock."""
-        thread, self._thread = self._thread, None
-        self._stop.set()
-        if thread is not None and thread is not threading.current_thread():
-            thread.join()
-
-    def _run(self, anchor_ns: int, stop: threading.Event) -> None:
-        _tighten_timer_slack()
-        self.scheduling = _ask_for_fifo(self.priority)
-        self._started.set()
-        period = self.period_ns
-        due = anchor_ns + period
-        while True:
-            if self.prepare is not None:
-                if not _sleep_until(due - self.lead_ns, stop):
-                    return
-                with self.lock:
-                    self.prepare(due)
-            if not _sleep_until(due, stop):
-                return
-            with self.lock:
-                self.tick(due)
-            due += period
-            lag = time.monotonic_ns() - due
-            if lag > self.max_lag_ns:
-                due += (lag // period + 1) * period
-
-
-def _sleep_until(deadline_ns: int, stop: threading.Event) -> bool:
-    """Wait until the steady-clock time deadline_ns [ns]; False when stop was set meanwhile."""
-    now = time.monotonic_ns()
-    if now < deadline_ns and stop.wait((deadline_ns - now) * 1e-9):
-        return False
-    return not stop.is_set()
-
-
-def _ask_for_fifo(priority: int) -> str:
-    """SCHED_FIFO at `priority` for the calling thread if permitted; what it runs at."""
-    if priority <= 0:
-        return 'normal'
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except (OSError, AttributeError) as err:
-        return f'normal (SCHED_FIFO {priority} refused: {err})'
-    return f'SCHED_FIFO {priority}'
-
-
-def _tighten_timer_slack() -> None:
-    """Wake the calling thread within ~1 us of its deadlines instead of Linux's default 50 us (best effort)."""
-    try:
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_TIMERSLACK, 1000, 0, 0, 0)
-    except (OSError, AttributeError):
-        pass
-
-
 def quiet_publisher_events() -> PublisherEventCallbacks:
     """Event callbacks for `create_publisher(..., event_callbacks=...)` that register no event handler.
 
@@ -650,6 +548,110 @@ def _occurrences(data: bytes, pattern: bytes, what: str) -> list[int]:
     return found
 
 
+# --- periodic work in a thread of its own ----------------------------------------------------------
+
+#: the GIL hand-over interval while a RealTimeLoop runs [s] (Python's default is 5 ms: a tick due while the
+#: executor's thread runs Python would wait up to that long)
+SWITCH_INTERVAL = 2e-4
+_PR_SET_TIMERSLACK = 29  # prctl(2): the calling thread's timer slack [ns] (Linux default 50 us)
+
+
+class RealTimeLoop:
+    """A thread that calls `tick(due_ns)` on a steady-clock grid: at due_ns = anchor + j period, j = 1, 2, ...
+
+    The pattern of ros2_control's update loop: the periodic work runs in its own thread with absolute
+    deadlines, not as an executor timer, so its timing depends neither on the executor's other
+    callbacks nor on the rebuild of its wait set, and a late tick never shifts the later ones: a tick
+    that ran late is followed at once by the one that is due (every period gets its tick, unlike an
+    rclpy timer, which skips missed periods), unless the loop fell more than `max_lag_ns` behind,
+    which moves it to the next deadline on the grid. `tick` runs holding `lock`; the node's executor
+    callbacks that touch the same state take it too. While a loop runs, the process's GIL switch
+    interval is SWITCH_INTERVAL. With `prepare`, each period runs in two phases: `prepare(due_ns)` at
+    due_ns - lead_ns (the computation), then `tick(due_ns)` at due_ns (the output), so the output leaves
+    on its deadline whatever the computation's duration (up to lead_ns); each phase holds the lock, the
+    wait between them does not. With `priority` > 0 the thread asks for SCHED_FIFO at that priority
+    (as ros2_control's `thread_priority`; needs root or an rtprio limit, see `ulimit -r`); without the
+    permission it runs at normal priority, and `scheduling` says which it got.
+    """
+
+    def __init__(self, name: str, period_ns: int, tick: Callable[[int], None], lock: threading.Lock,
+                 max_lag_ns: int, priority: int = 0, prepare: Callable[[int], None] | None = None,
+                 lead_ns: int = 0) -> None:
+        self.name, self.period_ns, self.tick, self.lock, self.max_lag_ns = name, period_ns, tick, lock, max_lag_ns
+        self.priority, self.prepare, self.lead_ns = priority, prepare, lead_ns
+        self.scheduling = 'not started'
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._started = threading.Event()
+
+    def start(self, anchor_ns: int) -> None:
+        """Run from the steady-clock time anchor_ns [ns, time.monotonic_ns] on."""
+        self.stop()
+        sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
+        self._stop = threading.Event()
+        self._started.clear()
+        self._thread = threading.Thread(target=self._run, args=(anchor_ns, self._stop), name=self.name, daemon=True)
+        self._thread.start()
+        self._started.wait(1.0)  # `scheduling` is known when start returns
+
+    def stop(self) -> None:
+        """Stop and join the thread (a tick in progress finishes first). Call without holding the lock."""
+        thread, self._thread = self._thread, None
+        self._stop.set()
+        if thread is not None and thread is not threading.current_thread():
+            thread.join()
+
+    def _run(self, anchor_ns: int, stop: threading.Event) -> None:
+        _tighten_timer_slack()
+        self.scheduling = _ask_for_fifo(self.priority)
+        self._started.set()
+        period = self.period_ns
+        due = anchor_ns + period
+        while True:
+            if self.prepare is not None:
+                if not _sleep_until(due - self.lead_ns, stop):
+                    return
+                with self.lock:
+                    self.prepare(due)
+            if not _sleep_until(due, stop):
+                return
+            with self.lock:
+                self.tick(due)
+            due += period
+            lag = time.monotonic_ns() - due
+            if lag > self.max_lag_ns:
+                due += (lag // period + 1) * period
+
+
+def _sleep_until(deadline_ns: int, stop: threading.Event) -> bool:
+    """Wait until the steady-clock time deadline_ns [ns]; False when stop was set meanwhile."""
+    now = time.monotonic_ns()
+    if now < deadline_ns and stop.wait((deadline_ns - now) * 1e-9):
+        return False
+    return not stop.is_set()
+
+
+def _ask_for_fifo(priority: int) -> str:
+    """SCHED_FIFO at `priority` for the calling thread if permitted; what it runs at."""
+    if priority <= 0:
+        return 'normal'
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as err:
+        return f'normal (SCHED_FIFO {priority} refused: {err})'
+    return f'SCHED_FIFO {priority}'
+
+
+def _tighten_timer_slack() -> None:
+    """Wake the calling thread within ~1 us of its deadlines instead of Linux's default 50 us (best effort)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_TIMERSLACK, 1000, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
 # --- running a node -------------------------------------------------------------------------------
 
 class Finishing(Protocol):
@@ -707,7 +709,7 @@ def make_executor(kind: str | None = None, context: Any = None) -> Executor:
     (bench/nodes_driver.py, bench/nodes_loop.py measure both). 'single' is rclpy's SingleThreadedExecutor.
 
     Args:
-        kind: 'single' or 'events'; None reads the FLOP_EXECUTOR environment variable (unset or empty: 'single').
+        kind: 'events' or 'single'; None reads the FLOP_EXECUTOR environment variable (unset or empty: 'events').
         context: the rclpy Context (None: the default one).
 
     Raises:

@@ -448,7 +448,7 @@ class StiffFlopDriver(LifecycleNode):
         return self.active and not self.paused and not self.failed
 
     def realtime_prepare(self, due_ns: int) -> None:
-        """Real time, REALTIME_LEAD before the period due at due_ns (under the lock): step to it in whole steps.
+        """Real time, REALTIME_LEAD_NS before the period due at due_ns (under the lock): step to it in whole steps.
 
         The period's outputs leave at due_ns (realtime_publish), so their timing does not depend on how
         long the steps take; a command that arrives after this applies from the next period on.
@@ -590,15 +590,16 @@ class StiffFlopDriver(LifecycleNode):
         """
         t_ns = self.sim_time_ns
         self.awaiting_ns = t_ns
-        if self.pub_clock is None:
-            self._publish_outputs(t_ns)
-            return
-        self.raw_clock.set_stamp(t_ns)
-        if not self.p['lockstep']:
-            self.pub_clock.publish(self.raw_clock.data)
-            self._publish_outputs(t_ns)
-        else:
-            self._publish_outputs(t_ns)
+        clock_first = not self.p['lockstep']
+        if clock_first:
+            self._publish_clock(t_ns)
+        self._publish_outputs(t_ns)
+        if not clock_first:
+            self._publish_clock(t_ns)
+
+    def _publish_clock(self, t_ns: int) -> None:
+        if self.pub_clock is not None:
+            self.raw_clock.set_stamp(t_ns)
             self.pub_clock.publish(self.raw_clock.data)
 
     def _publish_outputs(self, t_ns: int) -> None:
