@@ -12,7 +12,8 @@
     density: 1300.0            # sigma [kg/m^3]
     tip_mass: 0.011            # m_e [kg] (3D tests: 0.002)
     damping_linear: 0.001      # mu_v [N s/m]
-    damping_angular: 0.00004   # mu_u [N m s/rad]
+    damping_angular: 0.00004   # mu_u [N m s/rad] (damping: lumped or distributed)
+    retardation_time: 0.0015   # tau [s] of the Kelvin-Voigt material damping (damping: kelvin_voigt)
     gravity: [0.0, 0.0, 9.81]  # [m/s^2] in flop_base
     stretch_softening: true
     # pressure_area: 0.0       # A_p [m^2]; 0 (the default) means the chamber area pi r_p1^2
@@ -23,3 +24,6 @@
     shear: true
     points_per_module: 3
     stepper: rosenbrock2       # rosenbrock2 | implicit_euler | rk4
+    # kelvin_voigt: material damping on the strain rates, tau times each strain's stiffness (silicone's loss
+    # factor ~0.1 at the first bending mode); lumped / distributed: Table I's mu per module / per metre (Eq. 18)
+    damping: kelvin_voigt

@@ -47,3 +47,40 @@ def fill_backbone_markers(msg: MarkerArray, points: Array) -> None:
         point.x, point.y, point.z = x, y, z
     position = tip.pose.position
     position.x, position.y, position.z = pts[-1]
+
+
+CONTACT_ID = 0
+CONTACT_NAMESPACE_SUFFIX = '/contact'
+#: side and thickness of the drawn contact plane [m]
+PLANE_SIZE = 0.08
+PLANE_THICKNESS = 0.001
+
+
+def contact_plane_marker(point: Array | None, normal: Array | None, header: Header,
+                         namespace: str = 'stiff_flop') -> MarkerArray:
+    """The contact plane as a thin CUBE through `point` [m] with its z axis along `normal`; DELETE when point is None.
+
+    Its namespace is `namespace` + '/contact', so it sits beside the backbone markers in one viewer.
+    """
+    ns = namespace + CONTACT_NAMESPACE_SUFFIX
+    if point is None or normal is None:
+        return MarkerArray(markers=[Marker(header=header, ns=ns, id=CONTACT_ID, action=Marker.DELETE)])
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    # shortest arc e_z -> n as a quaternion (x, y, z, w); a normal along -z turns about x
+    w = 1.0 + n[2]
+    if w < 1e-9:
+        quat = Quaternion(x=1.0, y=0.0, z=0.0, w=0.0)
+    else:
+        q = np.array([-n[1], n[0], 0.0, w])
+        q /= np.linalg.norm(q)
+        quat = Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
+    px, py, pz = (float(c) for c in point)
+    # the slab's face lies on the plane: its centre half a thickness inside the obstacle
+    centre = Point(x=px - n[0] * PLANE_THICKNESS / 2, y=py - n[1] * PLANE_THICKNESS / 2,
+                   z=pz - n[2] * PLANE_THICKNESS / 2)
+    marker = Marker(header=header, ns=ns, id=CONTACT_ID, type=Marker.CUBE, action=Marker.ADD,
+                    pose=Pose(position=centre, orientation=quat),
+                    scale=Vector3(x=PLANE_SIZE, y=PLANE_SIZE, z=PLANE_THICKNESS),
+                    color=ColorRGBA(r=0.5, g=0.5, b=0.5, a=0.6))
+    return MarkerArray(markers=[marker])

@@ -27,6 +27,8 @@ import numpy as np
 from numba import njit, types
 from numpy.lib.stride_tricks import as_strided
 
+from flop_ros.model._kernels import softened_axial_force
+
 # status codes
 OK = 0
 NON_FINITE = 1
@@ -48,8 +50,8 @@ NEO_HOOKEAN = 1
 # columns of `coef`
 EA = 0  #: E a_c [N]
 EJ = 1  #: E J_bend [N m^2]
-CV = 2  #: distributed axial damping c_v (mu_v l, or mu_v per metre) [N s]
-CU = 3  #: distributed bending damping c_u (mu_u l, or mu_u per metre) [N m^2 s]
+CV = 2  #: distributed axial damping c_v (mu_v l, mu_v per metre, or tau E a) [N s]
+CU = 3  #: distributed bending damping c_u (mu_u l, mu_u per metre, or tau E J) [N m^2 s]
 SJ = 4  #: rotary inertia per reference length sigma J_bend [kg m]
 FZ = 5  #: 3 columns: d f_pz / d p_i [m^2]
 TX = 8  #: 3 columns: d tau_px / d p_i [m^3]
@@ -246,9 +248,9 @@ def eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_m
             # section laws (DESIGN.md section 2, Eq. 11-13): axial force N(lambda), bending moment factor
             if law == LINEAR:
                 if softening:
-                    if lam >= 2.0:
+                    if lam >= 2.0:  # the sleeve holds lambda far below (N = 5.25 E a at 2): an unstable step
                         return SOFTENING_LIMIT
-                    n_ax = ea * (lam - 1.0) * il2
+                    n_ax = softened_axial_force(ea, lam)
                 else:
                     n_ax = ea * (lam - 1.0)
             else:

@@ -31,20 +31,70 @@ GEOMETRY_UNREACHABLE = 3
 ROTATION_TOL = 1e-4
 
 
+#: The braided sleeve's stretch limit (DESIGN.md section 2 deviation, docs/physical-arm.md): STIFF-FLOP's
+#: chambers sit in a braided sleeve that stops the module from lengthening without bound. The softened
+#: axial law E a (lambda-1)/lambda^2 peaks at E a/4 at lambda = 2 and has no equilibrium beyond; the
+#: sleeve adds E a k_s (lambda - lambda_s)^2 from lambda_s on (C1: zero force and slope at lambda_s), so
+#: the axial force rises monotonically for every stretch and every axial load has one equilibrium.
+#: Below lambda_s (N_z < 0.222 E a, 14 N for Table I: 150 kPa on all chambers and a 5 N pull reach
+#: lambda = 1.47) the law is the paper's, unchanged.
+SLEEVE_STRETCH = 1.5
+#: k_s: at lambda = 1.6 the sleeve carries 0.2 E a, at 1.7 0.8 E a
+SLEEVE_STIFFNESS = 20.0
+
+
+@njit(cache=True)
+def softened_axial_force(ea, lam):  # type: ignore[no-untyped-def]
+    """N(lambda) of the softened linear law with the sleeve: E a (lambda-1)/lambda^2 + E a k_s (lambda-lambda_s)_+^2."""
+    n_ax = ea * (lam - 1.0) / (lam * lam)
+    if lam > SLEEVE_STRETCH:
+        n_ax += ea * SLEEVE_STIFFNESS * (lam - SLEEVE_STRETCH) ** 2
+    return n_ax
+
+
+@njit(cache=True)
+def softened_axial_stiffness(ea, lam):  # type: ignore[no-untyped-def]
+    """dN/dlambda of `softened_axial_force` [N]."""
+    dn = ea * (2.0 - lam) / (lam * lam * lam)
+    if lam > SLEEVE_STRETCH:
+        dn += 2.0 * ea * SLEEVE_STIFFNESS * (lam - SLEEVE_STRETCH)
+    return dn
+
+
+@njit(cache=True)
+def softened_stretch(n_z, ea):  # type: ignore[no-untyped-def]
+    """The stretch lambda with softened_axial_force(E a, lambda) = N_z.
+
+    Below the sleeve the closed-form root near 1, lambda = 2/(1 + sqrt(1 - 4 N_z/(E a))); above it Newton on
+    the monotone law.
+    """
+    n_sleeve = ea * (SLEEVE_STRETCH - 1.0) / (SLEEVE_STRETCH * SLEEVE_STRETCH)
+    if n_z <= n_sleeve:
+        return 2.0 / (1.0 + math.sqrt(1.0 - 4.0 * n_z / ea))
+    # above the sleeve the law is convex in lambda (k_s > 1/27 outweighs the softened part's curvature):
+    # Newton from the right of the root converges monotonically; start where the sleeve alone carries N_z
+    lam = SLEEVE_STRETCH + math.sqrt(n_z / (ea * SLEEVE_STIFFNESS))
+    for _ in range(60):
+        step = (softened_axial_force(ea, lam) - n_z) / softened_axial_stiffness(ea, lam)
+        lam -= step
+        if abs(step) <= 1e-15 * lam:
+            break
+    return lam
+
+
 @njit(cache=True)
 def strain_from_load(f0, f1, f2, m0, m1, m2, kv0, kv1, kv2, ku0, ku1, ku2, softening):  # type: ignore[no-untyped-def]
     """Local strains v, u from the local section load (constitutive law, DESIGN.md section 2).
 
     K_v,d (v - e_z) = f and K_u,d u = m, with K_v,d = K_v/lambda^2 and K_u,d = K_u/lambda^3 when
-    stretch softening is on (lambda = v_z: the root near 1 of E a (lambda-1)/lambda^2 = N_z).
-    kv*, ku* are the diagonals of K_v and K_u. Returns (ok, v0, v1, v2, u0, u1, u2);
-    ok is False when N_z > E a/4 leaves no root.
+    stretch softening is on (lambda = v_z: the root of the softened axial law with the sleeve,
+    `softened_stretch`). kv*, ku* are the diagonals of K_v and K_u. Returns (ok, v0, v1, v2, u0, u1, u2);
+    ok is False only for a non-finite load.
     """
     if softening:
-        disc = 1.0 - 4.0 * f2 / kv2
-        if disc < 0.0:
+        if not math.isfinite(f2):
             return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-        lam = 2.0 / (1.0 + math.sqrt(disc))
+        lam = softened_stretch(f2, kv2)
         lam2 = lam * lam
         lam3 = lam2 * lam
         return (True, lam2 * f0 / kv0, lam2 * f1 / kv1, lam,
@@ -97,7 +147,7 @@ def forward_pass(n_half, m_half, kv, ku, fp, tp, steps, softening, points, frame
         points, frames, tangents: outputs, shapes (n_mod, M+1, 3), (n_mod, M+1, 3, 3), (n_mod, M+1, 3).
 
     Returns:
-        OK, or SOFTENING_LIMIT when a section's axial load has no stretch root.
+        OK, or SOFTENING_LIMIT when a section's load is non-finite (no stretch root).
     """
     n_mod = n_half.shape[0]
     n_seg = (n_half.shape[1] - 1) // 2

@@ -23,8 +23,9 @@ pressure moment is fixed in the section, so it also works on the section's spin.
 are carried as Jacobians Theta (3, n_q) from module to module (dtheta_b = Theta_b dq).
 Inertia: the constant translational M_t, the rotary inertia of the backbone tangent t = a/|a| (as in
 the Kirchhoff model, with its velocity terms) and constant rotary inertia blocks of the shear and
-twist coordinates (precomputed into `mass`). Damping (Eq. 18 extended): c_v on the rates of v_z and
-v_perp, c_u on those of kappa and u_z. Tip force: Psi_tip^T F; tip torque Theta_tip^T M (exact).
+twist coordinates (precomputed into `mass`). Damping on the strain rates (Eq. 18 extended, or
+Kelvin-Voigt): c_v on the rate of v_z, c_s on v_perp, c_u on kappa, c_t on u_z.
+Tip force: Psi_tip^T F; tip torque Theta_tip^T M (exact).
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ from flop_ros.model._dynamics_kernels import (
     SJ,
     SOFTENING_LIMIT,
 )
+from flop_ros.model._kernels import softened_axial_force
 
 #: the one signature `eom` is compiled for (`flop_ros.model._packed.prepare_kernel`)
 EOM_SIGNATURE = types.int64(A1, A1, A1, A4, A4, A3, A4, A4, A2, A2, A2, A1, A2, types.boolean, types.int64,
@@ -58,7 +60,9 @@ EOM_SIGNATURE = types.int64(A1, A1, A1, A4, A4, A3, A4, A4, A2, A2, A2, A1, A2, 
 
 GA = N_COEF  #: G a_c [N]
 GJ = N_COEF + 1  #: G J_polar [N m^2]
-N_COEF_SHEAR = N_COEF + 2
+CS = N_COEF + 2  #: distributed shear damping c_s (c_v in the readings of Eq. 18, tau G a Kelvin-Voigt) [N s]
+CT = N_COEF + 3  #: distributed torsion damping c_t (c_u in the readings of Eq. 18, tau G J Kelvin-Voigt) [N m^2 s]
+N_COEF_SHEAR = N_COEF + 4
 
 #: 1 + w_z below which a section has turned back on its module's base axis
 _FRAME_EPS = 1e-9
@@ -127,6 +131,8 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
         ej = coef[k, EJ]
         cv = coef[k, CV]
         cu = coef[k, CU]
+        cs = coef[k, CS]
+        ct = coef[k, CT]
         sj = coef[k, SJ]
         ga = coef[k, GA]
         gj = coef[k, GJ]
@@ -332,9 +338,9 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
             # section laws (DESIGN.md section 2, Eq. 11-13), softened as the statics
             if law == LINEAR:
                 if softening:
-                    if lam >= 2.0:
+                    if lam >= 2.0:  # the sleeve holds lambda far below (N = 5.25 E a at 2): an unstable step
                         return SOFTENING_LIMIT
-                    n_ax = ea * (lam - 1.0) / (lam * lam)
+                    n_ax = softened_axial_force(ea, lam)
                 else:
                     n_ax = ea * (lam - 1.0)
             else:
@@ -373,11 +379,11 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
             c_k0 = wt * (rt[0] - ej * soft3 * kap[0] - cu * kd0)
             c_k1 = wt * (rt[1] - ej * soft3 * kap[1] - cu * kd1)
             c_k2 = wt * (rt[2] - ej * soft3 * kap[2] - cu * kd2)
-            c_uz = -wt * (gj * soft3 * uz + cu * uzdot)
+            c_uz = -wt * (gj * soft3 * uz + ct * uzdot)
             c_psi = wt * p_tw
-            c_v0 = -wt * cv * vd0
-            c_v1 = -wt * cv * vd1
-            c_v2 = -wt * cv * vd2
+            c_v0 = -wt * cs * vd0
+            c_v1 = -wt * cs * vd1
+            c_v2 = -wt * cs * vd2
             # rotary inertia velocity term (Eq. 17), c_t t_dot with the tangent rate t_dot = (a_dot - t rdot)/|a|
             c_t = wt * sj * 2.0 * rdot / ra
             c_t0 = c_t * ((ad[0] - t[0] * rdot) / ra)
@@ -406,12 +412,13 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
             if want_matrices:
                 wv = wt * cv
                 wu = wt * cu
+                ws = wt * cs
                 wj = wt * sj
                 for ii in range(n_act):
                     li = wv * rows[_LAM, ii]
-                    ui = wu * rows[_UZ, ii]
+                    ui = wt * ct * rows[_UZ, ii]
                     k0, k1, k2 = wu * rows[_K0, ii], wu * rows[_K0 + 1, ii], wu * rows[_K0 + 2, ii]
-                    v0, v1, v2 = wv * rows[_V0, ii], wv * rows[_V0 + 1, ii], wv * rows[_V0 + 2, ii]
+                    v0, v1, v2 = ws * rows[_V0, ii], ws * rows[_V0 + 1, ii], ws * rows[_V0 + 2, ii]
                     t0, t1, t2 = wj * rows[_T0, ii], wj * rows[_T0 + 1, ii], wj * rows[_T0 + 2, ii]
                     for jj in range(ii + 1):  # the lower triangle (the compiler vectorises this loop)
                         cc[ii, jj] += (li * rows[_LAM, jj] + v0 * rows[_V0, jj] + v1 * rows[_V0 + 1, jj]

@@ -116,8 +116,7 @@ class _Shooter:
                          case.softening, buf)
                 if not np.isfinite(buf[0]):
                     # solve_ivp would retry non-finite derivatives forever
-                    raise _IntegrationError('axial load exceeds E a/4 (no stretch root under softening) '
-                                            'or a non-finite state')
+                    raise _IntegrationError('a non-finite state (no stretch root)')
                 return buf.copy()
 
             t_eval = np.linspace(0.0, length, SAMPLES_PER_MODULE + 1) if samples else None

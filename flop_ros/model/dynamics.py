@@ -35,6 +35,17 @@ mu_v (l lambda_dot)^2, one bending uniformly at angle rate l |kappa_dot| dissipa
 damping='distributed' reads Eq. 18 literally, c_v = mu_v and c_u = mu_u per metre of reference length
 (1/l = 22.7 times more damping for Table I); that reading reproduces the strongly overdamped bending
 mode (about -9300 1/s, one module, 3 points) of DESIGN.md's model notes.
+damping='kelvin_voigt' is material damping on the strain rates (Kelvin-Voigt, as SoRoSim and Till, Aloi
+and Rucker, IJRR 2019): each viscous section load is the retardation time tau (ModuleParams.retardation_time)
+times the elastic stiffness of its strain, c_v = tau E a (stretch), c_u = tau E J (bending) and, in the
+sheared form, tau G a on the shear strain and tau G J on the torsion. Its C = tau K_e (K_e the elastic
+stiffness of the strains), so about a straight unloaded rest state every mode has zeta_i = omega_i tau / 2
+(a loss factor tan(delta) = omega tau, as a Kelvin-Voigt solid): the stiff axial mode is damped most.
+The viscous loads are not softened (tau E with the reference E).
+
+Stretch limit: the softened axial law E a (lambda-1)/lambda^2 has the braided sleeve's stiffening from
+lambda = 1.5 on (`flop_ros.model._kernels.softened_axial_force`), so the axial force rises with the stretch
+everywhere and hard switching cannot drive a module past its softening peak (lambda = 2).
 
 Without shear DOFs the equilibrium differs from the (sheared) statics by the shear compliance,
 about L/(G a) = 2.1 mm/N for Table I (DESIGN.md model notes); with pressure alone there is no shear.
@@ -73,18 +84,18 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 AxialLaw = Literal['linear', 'neo_hookean']
-Damping = Literal['lumped', 'distributed']
+Damping = Literal['lumped', 'distributed', 'kelvin_voigt']
 Method = Literal['rosenbrock2', 'implicit_euler', 'rk4']
 #: a constant input or a function of time t [s]
 Input = ArrayLike | Callable[[float], ArrayLike]
 
 AXIAL_LAWS: dict[str, int] = {'linear': _k.LINEAR, 'neo_hookean': _k.NEO_HOOKEAN}
-DAMPINGS: tuple[str, ...] = ('lumped', 'distributed')
+DAMPINGS: tuple[str, ...] = ('lumped', 'distributed', 'kelvin_voigt')
 METHODS: tuple[str, ...] = ('rosenbrock2', 'implicit_euler', 'rk4')
 STATUS_MESSAGES = {
     _k.NON_FINITE: 'the state became non-finite or degenerate (a zero tangent)',
-    _k.SOFTENING_LIMIT: ('a stretch reached 2, where the softened axial force E a (lambda-1)/lambda^2 peaks at '
-                         'E a/4: an axial load beyond E a/4 has no equilibrium stretch (or the step was unstable)'),
+    _k.SOFTENING_LIMIT: ('a stretch reached 2 (the sleeve holds an equilibrium below 1.7 for any axial load up to '
+                         'E a): the step was unstable'),
     _k.FRAME_SINGULAR: "a module's tangent turned back on its base axis (shortest-arc frame undefined)",
     _k.SINGULAR_MATRIX: 'singular iteration matrix',
     _k.MASS_NOT_DEFINITE: 'the mass matrix is not positive definite',
@@ -275,7 +286,8 @@ class RitzSystem:
         axial_law: 'linear' (Eq. 11, softened when the robot softens) or 'neo_hookean' (Eq. 12).
         gauss_points: Gauss-Legendre points per module for the nonlinear terms; None: points_per_module + 1
             (against 12 points the rest tip moves by <= 0.23 um at 3 points, 0.02 um at 5; bench/dynamics.py).
-        damping: 'lumped' (c = mu l, default) or 'distributed' (c = mu per metre, Eq. 18 literally).
+        damping: 'lumped' (c = mu l, default), 'distributed' (c = mu per metre, Eq. 18 literally) or
+            'kelvin_voigt' (c = tau times each strain's stiffness; the suite's default, `ModelConfig`).
 
     Attributes:
         n_modules, n_q: number of modules and of generalised coordinates (3 (points - 1) n_modules).
@@ -364,18 +376,24 @@ class RitzSystem:
             self.gravity_force[cap] += module.tip_mass * robot.gravity
             ea = module.youngs_modulus * module.area
             ej = module.youngs_modulus * module.bending_inertia
-            per_length = length if damping == 'lumped' else 1.0  # Eq. 18, see the module docstring
-            self.coef[k, [_k.EA, _k.EJ, _k.CV, _k.CU, _k.SJ]] = (
-                ea, ej, module.damping_linear * per_length, module.damping_angular * per_length,
-                module.density * module.bending_inertia)
+            ga = module.shear_modulus * module.area
+            gj = module.shear_modulus * module.polar_inertia
+            if damping == 'kelvin_voigt':  # tau times the stiffness of every strain (module docstring)
+                tau = module.retardation_time
+                c_v, c_u, c_s, c_t = tau * ea, tau * ej, tau * ga, tau * gj
+            else:  # Eq. 18, see the module docstring
+                per_length = length if damping == 'lumped' else 1.0
+                c_v, c_s = module.damping_linear * per_length, module.damping_linear * per_length
+                c_u, c_t = module.damping_angular * per_length, module.damping_angular * per_length
+            self.coef[k, [_k.EA, _k.EJ, _k.CV, _k.CU, _k.SJ]] = (ea, ej, c_v, c_u,
+                                                                  module.density * module.bending_inertia)
             for i in range(3):
                 f_p, tau_p = module.pressure_loads(np.eye(3)[i])
                 self.coef[k, _k.FZ + i] = f_p[2]
                 self.coef[k, _k.TX + i] = tau_p[0]
                 self.coef[k, _k.TY + i] = tau_p[1]
             if shear:
-                self.coef[k, _s.GA] = module.shear_modulus * module.area
-                self.coef[k, _s.GJ] = module.shear_modulus * module.polar_inertia
+                self.coef[k, [_s.GA, _s.GJ, _s.CS, _s.CT]] = (ga, gj, c_s, c_t)
                 shear_basis[k, :, 0] = _lagrange(self.n_shear, s / length).T
                 shear_basis[k, :, 1] = _lagrange(self.n_shear, s / length, 1).T / length
                 powers = np.arange(1, self.n_twist + 1)
@@ -661,7 +679,8 @@ class RitzDynamics:
             (first order, fastest, damps the lightly damped modes numerically) or 'rk4' (reference).
         axial_law: 'linear' or 'neo_hookean' (see the module docstring).
         gauss_points: Gauss points per module for the nonlinear terms (None: points_per_module + 1).
-        damping: 'lumped' (c = mu l, default) or 'distributed' (c = mu per metre), see the module docstring.
+        damping: 'lumped' (c = mu l, default), 'distributed' (c = mu per metre) or 'kelvin_voigt' (material
+            damping, c = tau K), see the module docstring.
         shear: add shear and twist coordinates (`_shear_kernels`); False is the paper's positions-only form.
         shear_nodes, twist_degree: shear nodes and twist polynomial degree per module (sheared model).
         max_substep: the longest internal step [s]: step(dt) takes ceil(dt / max_substep) equal substeps;

@@ -87,6 +87,8 @@ DRIVER_MAX_SUBSTEP = 5e-4
 DRIVER_MAX_SUBSTEP_SHEARED = 1e-3 / 3
 #: the most substeps one step may take (a longer dt is refused: every step ends in bounded time)
 MAX_SUBSTEPS = 10_000
+#: a failed (sub)step is retried in 2, 4, ... 2^RETRY_DEPTH equal pieces before it counts as failed
+RETRY_DEPTH = 4
 #: every stepper's one compiled signature, (sim, h, pressures) -> status (see `compiled_stepper`)
 STEP_SIGNATURE = 'int64(float64[::1], float64, float64[::1])'
 
@@ -97,8 +99,12 @@ def work_size(n_q: int) -> int:
 
 
 def scratch_size(n_q: int, n_in: int) -> int:
-    """Length of the steppers' scratch in `sim`: 4 matrices, 12 vectors of n_q, the loads, the state before substeps."""
-    return 4 * n_q * n_q + 12 * n_q + 6 + n_in + 2 * n_q
+    """Length of the steppers' scratch in `sim`.
+
+    4 matrices, 12 vectors of n_q, the loads, then the state before a retried substep and before the
+    substeps (`substepped`).
+    """
+    return 4 * n_q * n_q + 12 * n_q + 6 + n_in + 4 * n_q
 
 
 def simulator_buffer(model: Array, n_q: int, n_in: int, every: int, move_tol: float, fd_step: float,
@@ -133,7 +139,7 @@ def sim_views(sim):  # type: ignore[no-untyped-def]
     n_work = 4 + n_q + n_q * n_q
     work = sim[o:o + n_work]
     o += n_work
-    n_scratch = 4 * n_q * n_q + 12 * n_q + 6 + n_in + 2 * n_q
+    n_scratch = 4 * n_q * n_q + 12 * n_q + 6 + n_in + 4 * n_q
     return y, force, torque, work, sim[o:o + n_scratch], sim[o + n_scratch:]
 
 
@@ -392,11 +398,43 @@ def rk4_step(evaluate, sim, h, pressures):  # type: ignore[no-untyped-def]
 
 
 @register_jitable
+def _retried(step, evaluate, sim, h, pressures, y, saved, work):  # type: ignore[no-untyped-def]
+    """step(h); if it fails, the same interval again from the same state in 2, 4, ... 2^RETRY_DEPTH equal steps.
+
+    Each retry starts from `saved` (the state before the first try) with a fresh Jacobian (a stale dQ/dq
+    after a large motion is the usual cause of a failed implicit step). Returns the first OK, else the
+    status of the finest try (y restored to `saved`).
+    """
+    n_y = y.shape[0]
+    for i in range(n_y):
+        saved[i] = y[i]
+    status = step(evaluate, sim, h, pressures)
+    pieces = 1
+    for _ in range(RETRY_DEPTH):
+        if status == OK or status == BAD_INPUT:
+            return status
+        pieces *= 2
+        for i in range(n_y):
+            y[i] = saved[i]
+        work[3] = work[0]  # refresh dQ/dq
+        status = OK
+        for _ in range(pieces):
+            status = step(evaluate, sim, h / pieces, pressures)
+            if status != OK:
+                break
+    if status != OK:
+        for i in range(n_y):
+            y[i] = saved[i]
+    return status
+
+
+@register_jitable
 def substepped(step, evaluate, sim, h, pressures):  # type: ignore[no-untyped-def]
     """step(evaluate, sim, h / n, pressures) n = ceil(h / max_substep) times (once without a max_substep).
 
-    A substep that fails restores the state before the first one and returns its status; a step of
-    more than MAX_SUBSTEPS substeps (or a non-finite h) is BAD_INPUT.
+    A substep that fails is retried smaller (`_retried`: halved up to RETRY_DEPTH times); one that still
+    fails restores the state before the first substep and returns its status; a step of more than
+    MAX_SUBSTEPS substeps (or a non-finite h) is BAD_INPUT.
     """
     max_substep = sim[2]
     n_sub = 1
@@ -404,16 +442,17 @@ def substepped(step, evaluate, sim, h, pressures):  # type: ignore[no-untyped-de
         if not h <= MAX_SUBSTEPS * max_substep:
             return BAD_INPUT
         n_sub = int(math.ceil(h / max_substep * (1.0 - 1e-12)))
-    if n_sub == 1:
-        return step(evaluate, sim, h, pressures)
-    y, _, _, _, scratch, _ = sim_views(sim)
+    y, _, _, work, scratch, _ = sim_views(sim)
     n_y = y.shape[0]
     start = scratch[scratch.shape[0] - n_y:]
+    saved = scratch[scratch.shape[0] - 2 * n_y:scratch.shape[0] - n_y]
+    if n_sub == 1:
+        return _retried(step, evaluate, sim, h, pressures, y, saved, work)  # type: ignore[no-untyped-call]
     for i in range(n_y):
         start[i] = y[i]
     h_sub = h / n_sub
     for _ in range(n_sub):
-        status = step(evaluate, sim, h_sub, pressures)
+        status = _retried(step, evaluate, sim, h_sub, pressures, y, saved, work)  # type: ignore[no-untyped-call]
         if status != OK:
             for i in range(n_y):
                 y[i] = start[i]

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from flop_ros.model.contact import ContactPlane, static_contact
 from flop_ros.model.dynamics import Trajectory, simulate
 from flop_ros.model.errors import ConfigError
 from flop_ros.model.params import ModuleParams
@@ -105,8 +107,9 @@ class Manipulator:
 
     def solve_static(self, pressures: ArrayLike, tip_force: ArrayLike = (0.0, 0.0, 0.0),
                      tip_torque: ArrayLike = (0.0, 0.0, 0.0), method: StaticMethod = 'ritz_galerkin',
-                     q0: ArrayLike | None = None, points_per_module: int = 3) -> Equilibrium:
-        """Static equilibrium under pressures, gravity and a tip load.
+                     q0: ArrayLike | None = None, points_per_module: int = 3,
+                     contact: ContactPlane | None = None) -> Equilibrium:
+        """Static equilibrium under pressures, gravity and a tip load, optionally with the tip on a contact plane.
 
         Args:
             pressures: gauge pressures, shape (n_modules, 3) or (3 n_modules,) [Pa].
@@ -115,6 +118,8 @@ class Manipulator:
             method: 'ritz', 'ritz_galerkin', 'cosserat' or 'constant_curvature'.
             q0: warm start for the series methods, shape (3 (points-1) n_modules,) [m].
             points_per_module: series points per module including the base (3, 4 or 5).
+            contact: a plane the tip rests against (frictionless at rest, `flop_ros.model.contact`): the
+                normal force solves f_n = k max(0, penetration); it is in `extras['contact_force']` [N].
 
         Returns:
             The equilibrium; check `converged` (or call `require_converged()`).
@@ -122,6 +127,8 @@ class Manipulator:
         Raises:
             ConfigError: a malformed or non-finite input, or an unknown method.
         """
+        if contact is not None:
+            return self._solve_with_contact(pressures, tip_force, tip_torque, method, q0, points_per_module, contact)
         case = self.load_case(pressures, tip_force, tip_torque)
         if not isinstance(method, str) or method not in STATIC_METHODS:
             msg = f'`method` must be one of {STATIC_METHODS}, got {method!r}'
@@ -140,6 +147,29 @@ class Manipulator:
             return solve_cosserat(self.lengths, case, grid.node_arc)
         from flop_ros.model.constant_curvature import solve_constant_curvature
         return solve_constant_curvature(self.lengths, case, grid.node_arc)
+
+    def _solve_with_contact(self, pressures: ArrayLike, tip_force: ArrayLike, tip_torque: ArrayLike,
+                            method: StaticMethod, q0: ArrayLike | None, points_per_module: int,
+                            contact: ContactPlane) -> Equilibrium:
+        """`solve_static` with the tip on `contact` (flop_ros.model.contact.static_contact), warm-started solves."""
+        if not isinstance(contact, ContactPlane):
+            msg = f'`contact` must be a ContactPlane or None, got {type(contact).__name__}'
+            raise ConfigError(msg)
+        solutions: dict[str, Equilibrium] = {}
+
+        def solve(force: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
+            last = solutions.get('last')
+            warm = q0 if last is None or not last.converged or method not in ('ritz', 'ritz_galerkin') else last.q
+            eq = self.solve_static(pressures, force, tip_torque, method, warm, points_per_module)
+            solutions['last'] = eq
+            return eq.tip_position, eq.converged
+
+        f_n, _, converged = static_contact(solve, contact, tip_force)
+        eq = solutions['last']
+        eq.extras['contact_force'] = f_n * np.asarray(contact.normal)
+        if converged or not eq.converged:
+            return eq
+        return replace(eq, converged=False, message='an equilibrium on the way to the contact force did not converge')
 
     def simulate(self, duration: float, pressures: Any, tip_force: Any = (0.0, 0.0, 0.0),
                  tip_torque: Any = (0.0, 0.0, 0.0), dt: float = 1e-3, q0: ArrayLike | None = None,

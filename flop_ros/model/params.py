@@ -32,7 +32,13 @@ _RANGES: dict[str, tuple[float, float, bool]] = {
     'pressure_area': (0.0, 0.1, True),
     'damping_linear': (0.0, 1e6, True),
     'damping_angular': (0.0, 1e6, True),
+    'retardation_time': (0.0, 1.0, True),
 }
+
+#: Kelvin-Voigt retardation time tau [s] of the silicone (docs/physical-arm.md): the loss factor of a
+#: Kelvin-Voigt solid is tan(delta) = omega tau, and silicone elastomers of STIFF-FLOP's class show loss
+#: factors of the order of 0.1 at the arm's first bending frequency (~11 Hz): tau = 0.1/(2 pi 11 Hz).
+RETARDATION_TIME = 1.5e-3
 
 
 @dataclass(frozen=True)
@@ -51,6 +57,8 @@ class ModuleParams:
         pressure_area: area A_p on which each chamber pressure acts [m^2]; None means pi r_p1^2.
         damping_linear: viscous damping mu_v [N s/m] (Table I).
         damping_angular: viscous damping mu_u [N m s/rad] (Table I).
+        retardation_time: Kelvin-Voigt retardation time tau [s] of the material: the viscous section
+            loads are tau times the elastic stiffness on every strain rate (damping='kelvin_voigt').
     """
 
     length: float
@@ -64,6 +72,7 @@ class ModuleParams:
     pressure_area: float | None = None
     damping_linear: float = 1e-3
     damping_angular: float = 4e-5
+    retardation_time: float = RETARDATION_TIME
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -25,7 +25,7 @@ Array = NDArray[np.float64]
 STATUS_MESSAGES = {
     _kernels.OK: 'converged',
     _kernels.MAX_ITERATIONS: 'maximum number of iterations reached before the residual tolerance',
-    _kernels.SOFTENING_LIMIT: 'axial load exceeds E a/4: stretch softening has no equilibrium stretch',
+    _kernels.SOFTENING_LIMIT: 'a section load became non-finite: no stretch root of the axial law',
     _kernels.SINGULAR: 'singular Jacobian',
     _kernels.NO_DESCENT: 'line search found no step that reduces the residual',
     _kernels.NON_FINITE: 'the residual or its Jacobian overflowed to a non-finite value',

@@ -41,8 +41,8 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 
-from flop_ros.model import ConfigError, Manipulator, ModuleParams, RitzDynamics, RitzSystem
-from flop_ros.model.dynamics import METHODS
+from flop_ros.model import ConfigError, ContactPlane, Manipulator, ModuleParams, RitzDynamics, RitzSystem
+from flop_ros.model.dynamics import DAMPINGS, METHODS
 from flop_ros.model.manipulator import POINTS_PER_MODULE
 from flop_ros.model.params import _RANGES as MODULE_RANGES
 
@@ -54,6 +54,8 @@ ParamValue = bool | int | float | str | list[float] | list[str] | list[bool] | l
 DEFAULT_SHEAR = True
 DEFAULT_POINTS_PER_MODULE = 3
 DEFAULT_STEPPER = 'rosenbrock2'
+#: the suite's damping law: material (Kelvin-Voigt) damping on the strain rates (docs/physical-arm.md)
+DEFAULT_DAMPING = 'kelvin_voigt'
 
 
 # --- parameters ---------------------------------------------------------------------------------
@@ -235,6 +237,7 @@ _MODULE_TEXT = {
     'pressure_area': ('area A_p each chamber pressure acts on; 0 means pi r_p1^2', 'm^2'),
     'damping_linear': ('viscous damping mu_v', 'N s/m'),
     'damping_angular': ('viscous damping mu_u', 'N m s/rad'),
+    'retardation_time': ("Kelvin-Voigt retardation time tau of the material (damping 'kelvin_voigt')", 's'),
 }
 
 
@@ -256,6 +259,9 @@ def model_params() -> list[Param]:
         Param('points_per_module', DEFAULT_POINTS_PER_MODULE, 'series points per module, base included', '',
               min(POINTS_PER_MODULE), max(POINTS_PER_MODULE), read_only=True),
         Param('stepper', DEFAULT_STEPPER, 'time stepper of the dynamics', read_only=True, choices=METHODS),
+        Param('damping', DEFAULT_DAMPING, "damping law: 'kelvin_voigt' = material damping on the strain rates "
+              "(tau times each strain's stiffness), 'lumped' / 'distributed' = Table I's mu read per module / per "
+              'metre (Eq. 18)', read_only=True, choices=DAMPINGS),
     ]
 
 
@@ -274,6 +280,7 @@ class ModelConfig:
     shear: bool = DEFAULT_SHEAR
     points_per_module: int = DEFAULT_POINTS_PER_MODULE
     stepper: str = DEFAULT_STEPPER
+    damping: str = DEFAULT_DAMPING
     _cache: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     @classmethod
@@ -295,6 +302,9 @@ class ModelConfig:
         if stepper not in METHODS:
             msg = f'`stepper` must be one of {METHODS}, got {stepper!r}'
             raise ConfigError(msg)
+        if merged['damping'] not in DAMPINGS:
+            msg = f'`damping` must be one of {DAMPINGS}, got {merged["damping"]!r}'
+            raise ConfigError(msg)
         n_modules = merged['n_modules']
         if not (isinstance(n_modules, int) and n_modules >= 1):
             msg = f'`n_modules` must be a positive integer, got {n_modules!r}'
@@ -305,7 +315,8 @@ class ModelConfig:
             raise ConfigError(msg)
         return cls(module=ModuleParams.from_mapping(module_values), n_modules=n_modules,
                    gravity=(gravity[0], gravity[1], gravity[2]), stretch_softening=bool(merged['stretch_softening']),
-                   shear=bool(merged['shear']), points_per_module=int(points), stepper=str(stepper))
+                   shear=bool(merged['shear']), points_per_module=int(points), stepper=str(stepper),
+                   damping=str(merged['damping']))
 
     @property
     def n_inputs(self) -> int:
@@ -323,13 +334,13 @@ class ModelConfig:
     def dynamics(self) -> RitzDynamics:
         """A new stepping simulator of this form (the driver's; the controller and observer invert its system)."""
         return RitzDynamics(self.manipulator(), points_per_module=self.points_per_module, method=self.stepper,
-                            shear=self.shear)
+                            shear=self.shear, damping=self.damping)  # type: ignore[arg-type]
 
     def system(self) -> RitzSystem:
         """The EOM of this form (built once)."""
         if 'system' not in self._cache:
             self._cache['system'] = RitzSystem(self.manipulator(), points_per_module=self.points_per_module,
-                                               shear=self.shear)
+                                               shear=self.shear, damping=self.damping)  # type: ignore[arg-type]
         system: RitzSystem = self._cache['system']
         return system
 
@@ -350,6 +361,31 @@ def declare_model_parameters(node: Node) -> ModelConfig:
         ConfigError: a bad value (the node should not start; `run_node` reports it and exits 2).
     """
     return ModelConfig.from_mapping(declare_parameters(node, model_params()))
+
+
+#: the contact environment (flop_ros.model.contact), shared by the driver and the static solver
+CONTACT_PARAMS = [
+    Param('contact_enabled', False, 'press the tip against the contact plane (off: no obstacle)'),
+    Param('contact_point', [0.0, 0.0, 0.05], 'a point of the contact plane (flop_base)', 'm', -10.0, 10.0, length=3),
+    Param('contact_normal', [0.0, 0.0, -1.0], 'normal of the contact plane, pointing into free space (normalised)',
+          '', -1.0, 1.0, length=3),
+    Param('contact_stiffness', 500.0, 'normal stiffness of the contact plane', 'N/m', 1e-3, 5000.0),
+    Param('contact_damping', 2.0, 'normal damping of the contact plane', 'N s/m', 0.0, 1000.0),
+    Param('contact_friction', 0.3, 'Coulomb friction coefficient of the contact plane (dynamics only)', '', 0.0, 10.0),
+]
+
+
+def contact_plane(values: Mapping[str, Any]) -> ContactPlane | None:
+    """The contact plane the `contact_*` parameter values describe, or None when `contact_enabled` is false.
+
+    Raises:
+        ConfigError: the values describe no plane (a zero normal).
+    """
+    if not values['contact_enabled']:
+        return None
+    p, n = values['contact_point'], values['contact_normal']
+    return ContactPlane(point=(p[0], p[1], p[2]), normal=(n[0], n[1], n[2]), stiffness=values['contact_stiffness'],
+                        damping=values['contact_damping'], friction=values['contact_friction'])
 
 
 BASE_FRAME = Param('base_frame', 'flop_base', 'frame of every pose, point and wrench (DESIGN.md section 2)',

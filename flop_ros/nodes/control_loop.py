@@ -142,14 +142,14 @@ def build_law(settings: ControlSettings, system: RitzSystem) -> Law | None:
     node = node_index(system, settings.configuration_node)
     if settings.mode == 'off':
         return None
-    robot, points, shear = system.robot, system.points_per_module, system.shear
+    robot, points, shear, damping = system.robot, system.points_per_module, system.shear, system.damping
     params = settings.controller_params()
     if settings.mode == 'configuration':
         outer = settings.outer_gain if settings.outer_gain > 0.0 else None
         law: Law = ConfigurationController(robot, ConfigurationParams(node=node, outer_gain=outer, inner=params),
-                                           points, shear=shear)
+                                           points, damping=damping, shear=shear)
     else:
-        law = TipController(robot, params, points, shear=shear)
+        law = TipController(robot, params, points, damping=damping, shear=shear)
     # one tick now loads (or compiles) the law's kernels, so that its first real period is answered at once
     q = system.straight_q()
     law.update(0.0, q, np.zeros_like(q), q[law.nodes[0]])

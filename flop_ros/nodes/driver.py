@@ -44,8 +44,11 @@ Inputs are validated at the edge (msg_bridges): a command with NaN/inf, the wron
 outside [0, pressure_max] is rejected, not clamped; a wrench with NaN/inf, in a frame other than
 base_frame (an empty frame means base_frame) or above force_max/torque_max is rejected. Each is counted
 (`rejected_commands`, `rejected_wrenches`), warned about (throttled) and leaves the node's state unchanged.
-A model failure (dynamics status 'failed') is logged and reported as ERROR in diagnostics; tip_pose
-and state stop (nothing wrong is published as an answer) until `~/reset`.
+The model does not fail on inputs inside these bounds (the sleeve's stretch limit, material damping and a
+stepper that retries a failed step smaller: docs/physical-arm.md). Should a step still fail, the driver
+recovers by itself: the arm goes back to the state it had at the start of that control period, at rest
+(to the rest state of the applied inputs if it fails again at once), the recovery is counted
+(`model_recoveries`) and warned about, and publishing goes on: nothing non-finite is ever published.
 """
 
 from __future__ import annotations
@@ -71,12 +74,14 @@ from visualization_msgs.msg import MarkerArray
 from flop_ros.model import ConfigError, DynamicsError, RitzDynamics
 from flop_ros.nodes.common import (
     BASE_FRAME,
+    CONTACT_PARAMS,
     Health,
     Param,
     ParameterGuard,
     RealTimeLoop,
     RollingStats,
     SerializedMessage,
+    contact_plane,
     declare_model_parameters,
     declare_parameters,
     quiet_publisher_events,
@@ -85,6 +90,7 @@ from flop_ros.nodes.common import (
 from msg_bridges import (
     BridgeError,
     backbone_markers,
+    contact_plane_marker,
     diagnostic_array,
     diagnostic_status,
     fill_backbone_markers,
@@ -104,7 +110,7 @@ from msg_bridges import (
     wrench_from_msg,
     wrench_msg,
 )
-from msg_bridges.diagnostics import ERROR, OK, WARN
+from msg_bridges.diagnostics import OK, WARN
 
 NODE_NAME = 'stiff_flop_driver'
 MAX_CATCH_UP = 0.1  # [s] of backlog a real-time tick still steps through; more is dropped (re-anchored)
@@ -159,6 +165,7 @@ PARAMS = [
           '', 0.0, 1.0),
     Param('fault_freeze_output', False, 'fault: tip_pose, state and backbone repeat the values they had when '
           'set (stamps go on)'),
+    *CONTACT_PARAMS,
     Param('fault_drop_rate', 0.0, 'fault: probability that a control period\'s outputs are not published', '',
           0.0, 1.0),
 ]
@@ -212,6 +219,10 @@ class StiffFlopDriver(LifecycleNode):
             return '`lockstep: true` needs `publish_clock: true` (the driver owns time in lockstep)'
         if v['realtime_factor'] != 1.0 and not v['publish_clock']:
             return '`realtime_factor` other than 1.0 needs `publish_clock: true` (in real time stamps follow the wall)'
+        try:
+            contact_plane(v)
+        except ConfigError as err:
+            return str(err)
         n_inputs = self.model_config.n_inputs
         for name in ('fault_stuck_input', 'fault_leak_input'):
             if v[name] >= n_inputs:
@@ -237,6 +248,11 @@ class StiffFlopDriver(LifecycleNode):
             self._stuck_value = float(self.applied[changed['fault_stuck_input']])
         if 'fault_freeze_output' in changed:
             self._frozen = None
+        if any(name.startswith('contact_') for name in changed):
+            self.contact = contact_plane(self.p)
+            if self.contact is None:
+                self._set_contact_force(np.zeros(3))
+                self._publish_contact_marker()
 
     def _update_lag(self) -> None:
         tau = self.p['actuator_time_constant']
@@ -272,8 +288,12 @@ class StiffFlopDriver(LifecycleNode):
         self.k = 0
         self.t0_ns = 0
         self._reset_counters()
-        self.failed = ''
         self.paused = False
+        self.contact = contact_plane(self.p)
+        self.contact_force = np.zeros(3)
+        self.last_recovery = ''
+        self._recovered_at_k = -1
+        self._good_q = self.rest_q.copy()
         self._frozen: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         # load every kernel a period uses now, not in the first tick: the first step of a process reads its
         # compiled code from the numba cache (~0.3-0.5 s), which would start real time that far behind
@@ -293,6 +313,9 @@ class StiffFlopDriver(LifecycleNode):
         self.applied_msg = pressure_msg(np.zeros(n), lockstep_ns=0)  # its label changes length: not kept serialized
         self.raw_wrench = SerializedMessage(wrench_msg(self.force, self.torque, header), fill_wrench,
                                             (self.force, self.torque), header.stamp)
+        self.raw_contact = SerializedMessage(wrench_msg(self.contact_force, np.zeros(3), header), fill_wrench,
+                                             (self.contact_force, np.zeros(3)), header.stamp)
+        self._tip_slice = self.dyn.system.tip_slice
         clock = ClockMsg()
         self.raw_clock = SerializedMessage(clock, stamp=clock.clock)
         visual_header = Header(frame_id=frame)  # shared by the path, its poses and the markers
@@ -311,6 +334,7 @@ class StiffFlopDriver(LifecycleNode):
         self.pub_state = pub(JointState, 'state')
         self.pub_pressure = pub(Float64MultiArray, 'applied_pressure')
         self.pub_wrench = pub(WrenchStamped, 'applied_wrench')
+        self.pub_contact = pub(WrenchStamped, 'contact_wrench')
         self.pub_backbone = pub(Path, 'backbone')
         self.pub_markers = pub(MarkerArray, 'markers')
         self.pub_diagnostics = pub(DiagnosticArray, 'diagnostics')
@@ -445,7 +469,7 @@ class StiffFlopDriver(LifecycleNode):
         return self.t0_ns + self.k * self.dt_ns
 
     def _running(self) -> bool:
-        return self.active and not self.paused and not self.failed
+        return self.active and not self.paused
 
     def realtime_prepare(self, due_ns: int) -> None:
         """Real time, REALTIME_LEAD_NS before the period due at due_ns (under the lock): step to it in whole steps.
@@ -468,8 +492,7 @@ class StiffFlopDriver(LifecycleNode):
             behind = limit
         self._apply_due_wrenches()
         for _ in range(behind):
-            if not self._step():
-                break
+            self._step()
         self._stepped_for = due_ns
         self._prepare_ns = time.perf_counter_ns() - start
 
@@ -506,8 +529,7 @@ class StiffFlopDriver(LifecycleNode):
             self.anchor_k -= (due - MAX_PERIODS_PER_TICK) * self.steps_per_period
             due = MAX_PERIODS_PER_TICK
         for _ in range(due):
-            if not self._advance_period():
-                break
+            self._advance_period()
 
     def fast_callback(self) -> None:
         """Sim time at realtime_factor 0: one control period per executor turn."""
@@ -532,20 +554,18 @@ class StiffFlopDriver(LifecycleNode):
                          f'({self.missed_periods} missed)')
         self._advance_period()
 
-    def _advance_period(self) -> bool:
-        """Step one control period and publish its outputs; False when the model failed."""
+    def _advance_period(self) -> None:
+        """Step one control period and publish its outputs."""
         start = time.perf_counter_ns()
         self._apply_due_wrenches()
         for _ in range(self.steps_per_period):
-            if not self._step():
-                return False
+            self._step()
         self._publish_period()
         self.tick_time.add((time.perf_counter_ns() - start) * 1e-3)
-        return True
 
     # --- the model -------------------------------------------------------------------------------
-    def _step(self) -> bool:
-        """One dt: actuator lag towards the (fault-modified) command, then the dynamics. False on failure."""
+    def _step(self) -> None:
+        """One dt: actuator lag towards the (fault-modified) command, then the dynamics (recovered if it fails)."""
         p = self.p
         applied, delta = self.applied, self._delta
         leak = p['fault_leak_input']
@@ -563,18 +583,45 @@ class StiffFlopDriver(LifecycleNode):
             applied[stuck] = self._stuck_value
         dyn = self.dyn
         assert dyn is not None
+        if self.k % self.steps_per_period == 0:
+            self._good_q = dyn.q  # the state a failed step of this period goes back to
         start = time.perf_counter_ns()
-        if self._loaded:
+        if self.contact is not None:  # the plane's force from the step's starting state, held over the step
+            self._set_contact_force(self.contact.force(dyn.tip_position, dyn.v[self._tip_slice]))
+            dyn.step(p['dt'], applied, self.force + self.contact_force, self.torque)
+        elif self._loaded:
             dyn.step(p['dt'], applied, self.force, self.torque)
         else:
             dyn.step(p['dt'], applied)
         self.step_time.add((time.perf_counter_ns() - start) * 1e-3)
         self.k += 1
         if dyn.status == 'failed':
-            self.failed = dyn.message
-            self.get_logger().error(f'model failed: {dyn.message}; publishing stops until ~/reset')
-            return False
-        return True
+            self._recover(dyn)
+
+    def _recover(self, dyn: RitzDynamics) -> None:
+        """A step failed: back to the period's starting state at rest, or to the inputs' rest state if it fails again.
+
+        Counted in `model_recoveries`, the reason kept for diagnostics (`last_recovery`) and warned about.
+        """
+        reason = dyn.message
+        again = self._recovered_at_k >= 0 and self.k - self._recovered_at_k <= self.steps_per_period
+        q = self._good_q
+        where = 'the state at the start of the period, at rest'
+        if again:
+            q, where = self.rest_q, 'the rest state under initial_pressure'
+            try:
+                rest = dyn.equilibrium(self.applied, self.force, self.torque)
+            except (ConfigError, DynamicsError):
+                rest = None
+            if rest is not None and rest.converged:
+                q, where = rest.q, 'the rest state of the applied inputs'
+        dyn.reset(q, t=self.k * self.dt_ns * 1e-9)
+        self._good_q = q
+        self._recovered_at_k = self.k
+        self.last_recovery = f'{reason} -> recovered to {where}'
+        self.health.count('model_recoveries')
+        self.health.warn('model_recoveries', f'model step failed at t = {self.k * self.dt_ns * 1e-9:.6f} s '
+                         f'({self.last_recovery}); {self.health.counts["model_recoveries"]} recoveries so far')
 
     _loaded = False  # a nonzero external wrench is applied
 
@@ -603,8 +650,6 @@ class StiffFlopDriver(LifecycleNode):
             self.pub_clock.publish(self.raw_clock.data)
 
     def _publish_outputs(self, t_ns: int) -> None:
-        if self.failed:
-            return
         drop = self.p['fault_drop_rate']
         if drop > 0.0 and self.rng.random() < drop:
             self.health.count('dropped_outputs')
@@ -639,6 +684,10 @@ class StiffFlopDriver(LifecycleNode):
         if self.pub_wrench.get_subscription_count():
             self.raw_wrench.set_stamp(t_ns)
             self.pub_wrench.publish(self.raw_wrench.data)
+        if self.contact is not None and self.pub_contact.get_subscription_count():
+            self.raw_contact.set_stamp(t_ns)
+            self.raw_contact.fill(self.contact_force, np.zeros(3))
+            self.pub_contact.publish(self.raw_contact.data)
         self.published_periods += 1
         visual = self.p['visual_rate_hz']
         if visual > 0.0:
@@ -660,6 +709,18 @@ class StiffFlopDriver(LifecycleNode):
             raw.set_stamp(t_ns)
             raw.fill(points)
             publisher.publish(raw.data)
+        if self.contact is not None and self.pub_markers.get_subscription_count():
+            self._publish_contact_marker()
+
+    def _publish_contact_marker(self) -> None:
+        """The contact plane in `markers` (namespace <arm>/contact); a DELETE once the contact is off."""
+        header = Header(frame_id=self.p['base_frame'])
+        set_stamp(header.stamp, self.sim_time_ns)
+        namespace = self.get_namespace().strip('/') or 'stiff_flop'
+        plane = self.contact
+        self.pub_markers.publish(contact_plane_marker(None if plane is None else np.asarray(plane.point),
+                                                      None if plane is None else np.asarray(plane.normal),
+                                                      header, namespace))
 
     def diagnostics_callback(self) -> None:
         """1 Hz (wall clock): counters, timing and model status.
@@ -672,12 +733,10 @@ class StiffFlopDriver(LifecycleNode):
         self._diag_last = (now, self.k)
         wall = (now - last_wall) * 1e-9
         achieved = (self.k - last_k) * self.dt_ns * 1e-9 / wall if wall > 0 else math.nan
-        if self.failed:
-            level, message, status = ERROR, f'model failed: {self.failed} (call ~/reset)', 'failed'
-        elif self.paused:
+        if self.paused:
             level, message, status = OK, 'paused', 'paused'
         elif self.missed_periods or self.health.counts:
-            level, message, status = WARN, 'running; inputs rejected or periods missed', 'running'
+            level, message, status = WARN, 'running; inputs rejected, periods missed or the model recovered', 'running'
         else:
             level, message, status = OK, 'running', 'running'
         values = {
@@ -691,7 +750,8 @@ class StiffFlopDriver(LifecycleNode):
             'published_periods': self.published_periods,
             'missed_periods': self.missed_periods,
             **self.health.values('rejected_commands', 'rejected_wrenches', 'stale_commands', 'late_wrenches',
-                                 'dropped_steps', 'dropped_outputs'),
+                                 'dropped_steps', 'dropped_outputs', 'model_recoveries'),
+            'last_recovery': self.last_recovery,
             'queued_wrenches': len(self._wrench_queue),
             'step_time_us_p50': self.step_time.percentile(50),
             'step_time_us_p99': self.step_time.percentile(99),
@@ -793,13 +853,18 @@ class StiffFlopDriver(LifecycleNode):
         self._apply_wrench(force, torque)
 
     def _apply_wrench(self, force: np.ndarray, torque: np.ndarray) -> None:
-        """The tip load from the next step on (also echoed on applied_wrench)."""
+        """The external tip load from the next step on (applied_wrench echoes it plus the contact force)."""
         self.force, self.torque = force, torque
         self._loaded = bool(np.any(force) or np.any(torque))
-        self.raw_wrench.fill(force, torque)
+        self.raw_wrench.fill(force + self.contact_force, torque)
+
+    def _set_contact_force(self, force: np.ndarray) -> None:
+        """The contact plane's force on the tip [N] (contact_wrench; in applied_wrench's total)."""
+        self.contact_force = force
+        self.raw_wrench.fill(self.force + force, self.torque)
 
     def reset_callback(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        """~/reset: rest under initial_pressure, no load (queued ones dropped), counters and failure cleared."""
+        """~/reset: rest under initial_pressure, no load (queued ones dropped), counters cleared."""
         if self.dyn is None:
             response.success, response.message = False, 'not configured'
             return response
@@ -821,7 +886,9 @@ class StiffFlopDriver(LifecycleNode):
         self._stuck_value = self.p['initial_pressure']
         self._wrench_queue.clear()
         self._apply_wrench(np.zeros(3), np.zeros(3))
-        self.failed = ''
+        self.last_recovery = ''
+        self._recovered_at_k = -1
+        self._good_q = self.rest_q.copy()
         self._frozen = None
         self._reset_counters()
         self.step_time.clear()

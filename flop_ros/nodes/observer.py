@@ -204,7 +204,7 @@ class ObserverNode(Node):
                                 axial_limit=values['axial_limit'], force_filter=values['force_filter'],
                                 max_step=self.max_step)
         self.observer = ForceObserver(self.model.manipulator(), params, self.model.points_per_module,
-                                      shear=self.model.shear)
+                                      damping=self.model.damping, shear=self.model.shear)  # type: ignore[arg-type]
         # one tick at start loads (or compiles) the observer's kernels: the first measurement is answered at once
         self.observer.update(0.0, self.observer.q_hat[self.observer.tip], np.zeros(self.model.n_inputs))
         self.observer.reset()

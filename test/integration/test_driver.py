@@ -311,21 +311,85 @@ def test_bad_start_parameters_stop_the_node_with_a_reason(ros, params, match):
         StiffFlopDriver(context=ros.context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
 
 
-def test_a_model_failure_is_reported_not_published_and_reset_recovers(ros):
-    poses = ros.collect(PoseStamped, 'tip_pose')
-    driver = start_driver(ros, **FAST, pressure_max=1e6)
-    commands = ros.node('commander').create_publisher(Float64MultiArray, 'pressure_command', 10)
-    wait_for(lambda: commands.get_subscription_count() > 0)
-    commands.publish(pressure_msg([1e6, 1e6, 1e6]))  # the axial load exceeds E a / 4: no stretch exists
-    wait_for(lambda: driver.failed, what='the model failing')
-    values = diagnostics_of(ros, driver)
-    assert values['status'] == 'failed'
+def test_a_model_failure_is_recovered_counted_and_publishing_goes_on(ros, monkeypatch):
+    poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
+    driver = start_driver(ros, **FAST)
+    poses.wait_count(3)
+    dyn = driver.dyn
+    real_step = dyn.step
+    broken = {'steps': 2}  # the next two steps fail: one recovery to the period's start, one to a rest state
+
+    def failing_step(*args, **kwargs):
+        if broken['steps'] > 0:
+            broken['steps'] -= 1
+            dyn.status, dyn.message = 'failed', 'at t = ?: injected failure'
+            return
+        real_step(*args, **kwargs)
+
+    with driver._lock:
+        monkeypatch.setattr(dyn, 'step', failing_step)
+    wait_for(lambda: broken['steps'] == 0, what='the injected failures')
     n = len(poses)
-    k = driver.k
-    assert ros.call(Trigger, 'stiff_flop_driver/reset', Trigger.Request()).success
-    assert not driver.failed and driver.k >= k
-    poses.wait_count(n + 5)
-    assert diagnostics_of(ros, driver)['status'] == 'running'
+    poses.wait_count(n + 20)  # publishing never stopped
+    assert all(np.isfinite([m.pose.position.x, m.pose.position.y, m.pose.position.z]).all() for m in poses.messages)
+    values = diagnostics_of(ros, driver)
+    assert values['status'] == 'running'
+    assert int(values['model_recoveries']) == 2
+    assert 'injected failure' in values['last_recovery'] and 'rest state' in values['last_recovery']
+    assert dyn.status == 'running'
+
+
+def test_bang_bang_commands_at_any_rate_never_stop_the_arm(ros):
+    # issue 15: each chamber 0 or pressure_max, switched every 2-50 ms, no actuator lag, a tip load near
+    # force_max: the driver keeps publishing finite states and never needs to recover
+    states = ros.collect(JointState, 'state', depth=5000)
+    driver = start_driver(ros, publish_clock=True, lockstep=True, actuator_time_constant=0.0, rate_hz=500.0)
+    commands = ros.node('controller').create_publisher(Float64MultiArray, 'pressure_command', 100)
+    wrenches = ros.node('load').create_publisher(WrenchStamped, 'external_wrench', 10)
+    states.wait_count(1)
+    wait_for(lambda: commands.get_subscription_count() > 0 and wrenches.get_subscription_count() > 0)
+    wrenches.publish(wrench_msg((4.0, 0.0, 2.0), (0.0, 0.0, 0.0), Header(frame_id='flop_base')))
+    rng = np.random.default_rng(7)
+    level = rng.choice([0.0, 150e3], 3)
+    switch = 0
+    for period in range(1500):  # 3 s of sim time at 500 Hz
+        if period >= switch:
+            level = rng.choice([0.0, 150e3], 3)
+            switch = period + int(rng.integers(1, 26))  # 2-50 ms
+        commands.publish(pressure_msg(level, lockstep_ns=period * 2_000_000))
+        states.wait_until(lambda m, p=period: stamp_ns(m.header.stamp) >= (p + 1) * 2_000_000, timeout=10.0)
+    assert all(np.all(np.isfinite(m.position)) and np.all(np.isfinite(m.velocity)) for m in states.messages)
+    values = diagnostics_of(ros, driver)
+    assert int(values['model_recoveries']) == 0 and values['status'] == 'running'
+
+
+def test_contact_plane_holds_the_tip_and_reports_its_force(ros):
+    contact = ros.collect(WrenchStamped, 'contact_wrench', depth=1000)
+    applied = ros.collect(WrenchStamped, 'applied_wrench', depth=1000)
+    markers = ros.collect(MarkerArray, 'markers', depth=1000)
+    poses = ros.collect(PoseStamped, 'tip_pose', depth=1000)
+    start_driver(ros, **FAST)
+    rest_z = poses.wait_count(1)[-1].pose.position.z
+    # a plane 1 mm above the hanging tip, facing the base: the tip is pushed back onto it
+    plane_z = rest_z - 1e-3
+    results = ros.set_parameters('stiff_flop_driver', {'contact_point': [0.0, 0.0, plane_z],
+                                                       'contact_stiffness': 500.0, 'contact_enabled': True})
+    assert all(r.successful for r in results)
+    contact.wait_count(200)
+    last = contact.wait_count(len(contact) + 5)[-1]
+    f_z = last.wrench.force.z
+    tip_z = poses.wait_count(len(poses) + 1)[-1].pose.position.z
+    assert f_z < 0.0  # toward the base
+    assert f_z == pytest.approx(-500.0 * (tip_z - plane_z), rel=0.05)  # resting: f_n = k d
+    total = applied.wait_count(len(applied) + 1)[-1].wrench.force.z
+    assert total == pytest.approx(f_z, rel=0.05)  # applied_wrench: external (none) + contact
+    planes = [m for a in markers.messages for m in a.markers if m.ns.endswith('/contact')]
+    assert planes and planes[-1].type == planes[-1].CUBE
+    assert ros.set_parameters('stiff_flop_driver', {'contact_enabled': False})[0].successful
+    poses.wait_until(lambda m: m.pose.position.z > rest_z - 0.05e-3, what='the tip free again')
+    deletes = markers.wait_until(lambda a: any(m.ns.endswith('/contact') and m.action == m.DELETE
+                                                for m in a.markers), what='the plane deleted')
+    assert deletes
 
 
 def test_lockstep_advances_one_period_per_tagged_command(ros):

@@ -345,26 +345,6 @@ def test_rk4_and_implicit_euler_agree_with_solve_ivp():
 
 # --- failures and validation -------------------------------------------------------------------
 
-@pytest.mark.parametrize('method', ['rosenbrock2', 'implicit_euler', 'rk4'])
-def test_softening_limit_fails_then_step_raises(method):
-    robot = Manipulator([ModuleParams.stiff_flop()], stretch_softening=True)
-    dyn = RitzDynamics(robot, method=method)
-    too_much = np.full(3, 350 * KPA)  # f_pz = 3 A_p p = 20.6 N > E a/4 = 15.9 N
-    for _ in range(200):
-        dyn.step(2e-4 if method == 'rk4' else 1e-3, too_much)
-        if dyn.status == 'failed':
-            break
-    assert dyn.status == 'failed' and 'E a/4' in dyn.message
-    q_failed, t_failed = dyn.q, dyn.t
-    assert np.all(np.isfinite(q_failed))
-    with pytest.raises(RuntimeError, match='failed'):
-        dyn.step(1e-3, np.zeros(3))
-    np.testing.assert_array_equal(dyn.q, q_failed)
-    assert dyn.t == t_failed
-    eq = dyn.equilibrium(too_much)
-    assert not eq.converged and 'E a/4' in eq.message
-
-
 def test_degenerate_state_fails():
     dyn = RitzDynamics(Manipulator([ModuleParams.stiff_flop()]))
     dyn.reset(q=np.zeros(dyn.system.n_q))

@@ -399,39 +399,30 @@ def test_backbone_with_fewer_than_two_points_raises():
 
 
 def beyond_softening_limit():
-    """A pure axial tension of 0.3 E a_c: N_z > E a/4, no stretch root (DESIGN.md section 2)."""
+    """A pure axial tension of 0.3 E a_c: N_z > E a/4, beyond the softened law's peak (held by the sleeve)."""
     return (0.0, 0.0, 0.3 * TABLE_ONE.youngs_modulus * section(TABLE_ONE)[0])
 
 
 @pytest.mark.parametrize('method', SERIES_METHODS)
 @pytest.mark.parametrize('n_modules', [1, 2])
-def test_tension_beyond_softening_limit_is_reported_not_converged(method, n_modules):
+def test_tension_beyond_softening_peak_converges_on_the_sleeve(method, n_modules):
     eq = robot(n_modules, softening=True).solve_static(np.zeros(3 * n_modules), tip_force=beyond_softening_limit(),
                                                        method=method)
-    assert eq.converged is False
-    assert 'E a/4' in eq.message
-    with pytest.raises(StaticSolveError, match='E a/4'):
-        eq.require_converged()
+    assert eq.require_converged() is eq
+    assert np.all(np.isfinite(eq.tip_position))
+    assert eq.tip_position[2] > 1.5 * sum(robot(n_modules).lengths)  # every module past the sleeve's 1.5
 
 
 @pytest.mark.parametrize('method', SERIES_METHODS)
 def test_same_tension_with_linear_section_law_converges(method):
-    # the same load is fine for the linear section law: the failure above is the softening limit
     eq = robot(1, softening=False).solve_static([0.0, 0.0, 0.0], tip_force=beyond_softening_limit(), method=method)
     assert eq.require_converged() is eq
 
 
 @pytest.mark.timeout(COSSERAT_HANG_TIMEOUT, method='signal')
-def test_cosserat_reports_tension_beyond_softening_limit_instead_of_hanging():
+def test_cosserat_solves_tension_beyond_softening_peak_without_hanging():
     eq = robot(1, softening=True).solve_static([0.0, 0.0, 0.0], tip_force=beyond_softening_limit(), method='cosserat')
-    assert eq.converged is False
-
-
-@pytest.mark.parametrize('method', SERIES_METHODS)
-def test_series_solve_stopped_by_softening_limit_returns_no_tip_number(method):
-    # DESIGN.md section 2: beyond E a/4 "the model must say so rather than return a number"
-    eq = robot(1, softening=True).solve_static([0.0, 0.0, 0.0], tip_force=beyond_softening_limit(), method=method)
-    assert not np.all(np.isfinite(eq.tip_position))
+    assert eq.converged
 
 
 @pytest.mark.parametrize('method', SERIES_METHODS)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -13,6 +12,7 @@ from flop_ros.model.control._validation import check_positive, finite_time, vec3
 from flop_ros.model.control.filters import prefilter
 from flop_ros.model.control.linearisation import transmission_zeros
 from flop_ros.model.control.tip import ControllerParams, ControlOutput, TipController
+from flop_ros.model.dynamics import Damping
 from flop_ros.model.errors import ConfigError
 from flop_ros.model.manipulator import Manipulator
 
@@ -110,7 +110,7 @@ class ConfigurationController:
     """
 
     def __init__(self, robot: Manipulator, params: ConfigurationParams | None = None, points_per_module: int = 3,
-                 damping: Literal['lumped', 'distributed'] = 'lumped', shear: bool = False) -> None:
+                 damping: Damping = 'lumped', shear: bool = False) -> None:
         self.params = ConfigurationParams() if params is None else params
         module, node = self.params.node
         n_mod = len(robot.modules)

@@ -13,7 +13,7 @@ from flop_ros.model.control import _kernels as _kn
 from flop_ros.model.control._validation import check_positive, finite_time, tick_failure, vec3
 from flop_ros.model.control.augmented import ModelTerms
 from flop_ros.model.control.filters import second_order_transition
-from flop_ros.model.dynamics import RitzDynamics, RitzSystem
+from flop_ros.model.dynamics import Damping, RitzDynamics, RitzSystem
 from flop_ros.model.errors import ConfigError
 from flop_ros.model.manipulator import Manipulator
 
@@ -235,7 +235,7 @@ class ForceObserver:
     """
 
     def __init__(self, robot: Manipulator, params: ObserverParams | None = None, points_per_module: int = 3,
-                 damping: Literal['lumped', 'distributed'] = 'lumped', shear: bool = False) -> None:
+                 damping: Damping = 'lumped', shear: bool = False) -> None:
         self.params = ObserverParams() if params is None else params
         self.system = RitzSystem(robot, points_per_module, damping=damping, shear=shear)
         self.terms = ModelTerms(self.system)

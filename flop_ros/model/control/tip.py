@@ -39,7 +39,7 @@ from flop_ros.model.control._validation import (
 from flop_ros.model.control.augmented import ModelTerms
 from flop_ros.model.control.bounded import normal_equations_bvls
 from flop_ros.model.control.linearisation import TaskLinearisation, transmission_zeros
-from flop_ros.model.dynamics import RitzDynamics, RitzSystem
+from flop_ros.model.dynamics import Damping, RitzDynamics, RitzSystem
 from flop_ros.model.errors import ConfigError
 from flop_ros.model.manipulator import Manipulator
 
@@ -249,7 +249,7 @@ class TipController:
     """
 
     def __init__(self, robot: Manipulator, params: ControllerParams | None = None, points_per_module: int = 3,
-                 damping: Literal['lumped', 'distributed'] = 'lumped', shear: bool = False) -> None:
+                 damping: Damping = 'lumped', shear: bool = False) -> None:
         self.params = ControllerParams() if params is None else params
         scale = self.params.model_youngs_scale
         model = robot if scale == 1.0 else Manipulator(
