@@ -16,6 +16,7 @@ from bench import (
     nodes_driver,
     nodes_loop,
     nodes_tools,
+    physical_arm,
     statics,
 )
 
@@ -23,6 +24,7 @@ from bench import (
 SECTIONS: list[tuple[str, Callable[[], None]]] = [
     ('statics', statics.run),
     ('dynamics', dynamics.run),
+    ('physical_arm', physical_arm.run),
     ('core_speed', core_speed.run),
     ('control', control.run),
     ('elastica', elastica_compare.run_side_by_side),

@@ -12,6 +12,10 @@ built from the shared model parameters), so a load on the driver settles where t
 'ritz_galerkin', 'cosserat' and 'constant_curvature' are the static methods of `Manipulator.solve_static`
 (the series ones at the suite's points_per_module). Each solve starts from the last converged answer
 of the same method (warm start, ~0.1 ms) and falls back to a cold start if that fails.
+
+Contact: with `contact_enabled` the tip rests on the driver's contact plane (the same `contact_*`
+parameters; frictionless at rest, `flop_ros.model.contact.static_contact`) for every method; the JSON
+answer then carries `contact_force` [N], the plane's force on the tip.
 """
 
 from __future__ import annotations
@@ -34,13 +38,16 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
-from flop_ros.model import STATIC_METHODS, FlopError
+from flop_ros.model import STATIC_METHODS, ContactPlane, FlopError
+from flop_ros.model.contact import static_contact
 from flop_ros.model.kinematics import quaternion_from_matrix
 from flop_ros.nodes.common import (
     BASE_FRAME,
+    CONTACT_PARAMS,
     ModelConfig,
     Param,
     ParameterGuard,
+    contact_plane,
     declare_model_parameters,
     declare_parameters,
     run_node,
@@ -69,6 +76,7 @@ class Solution:
     solve_time_ms: float
     error: str
     backbone: Array
+    contact_force: Array | None = None
 
     def as_json(self) -> str:
         """The response text: one JSON object (non-finite numbers as null)."""
@@ -79,6 +87,8 @@ class Solution:
             'tip_orientation': numbers(self.tip_orientation), 'q': numbers(self.q),
             'residual': self.residual if math.isfinite(self.residual) else None, 'iterations': self.iterations,
             'solve_time_ms': round(self.solve_time_ms, 4)}
+        if self.contact_force is not None:
+            out['contact_force'] = numbers(self.contact_force)
         if not self.converged:
             out['error'] = self.error
         return json.dumps(out)
@@ -100,21 +110,45 @@ class EquilibriumSolver:
         self._warm: dict[str, Array] = {}
 
     def solve(self, pressures: Sequence[float], tip_force: Sequence[float], tip_torque: Sequence[float],
-              method: str) -> Solution:
-        """The equilibrium for these inputs; a failure is a Solution with converged False and the reason."""
+              method: str, contact: ContactPlane | None = None) -> Solution:
+        """The equilibrium for these inputs (on `contact` if given); a failure has converged False and the reason."""
         start = time.perf_counter()
         try:
-            solution = self._solve(pressures, tip_force, tip_torque, method, self._warm.get(method))
-            if not solution.converged and method in self._warm:  # the warm start led astray: start cold
-                solution = self._solve(pressures, tip_force, tip_torque, method, None)
+            if contact is None:
+                solution = self._warm_solve(pressures, tip_force, tip_torque, method)
+            else:
+                solution = self._contact_solve(pressures, tip_force, tip_torque, method, contact)
         except (FlopError, ValueError) as err:
             nan3 = np.full(3, np.nan)
             solution = Solution(method, False, np.empty(0), nan3, np.full(4, np.nan), math.inf, 0, 0.0, str(err),
                                 np.empty((0, 3)))
         elapsed_ms = 1e3 * (time.perf_counter() - start)
+        return Solution(**{**solution.__dict__, 'solve_time_ms': elapsed_ms})
+
+    def _warm_solve(self, pressures: Sequence[float], tip_force: Sequence[float], tip_torque: Sequence[float],
+                    method: str) -> Solution:
+        """A solve from the last converged answer of the method, cold if that fails; a converged one is kept."""
+        solution = self._solve(pressures, tip_force, tip_torque, method, self._warm.get(method))
+        if not solution.converged and method in self._warm:  # the warm start led astray: start cold
+            solution = self._solve(pressures, tip_force, tip_torque, method, None)
         if solution.converged:
             self._warm[method] = solution.q
-        return Solution(**{**solution.__dict__, 'solve_time_ms': elapsed_ms})
+        return solution
+
+    def _contact_solve(self, pressures: Sequence[float], tip_force: Sequence[float], tip_torque: Sequence[float],
+                       method: str, contact: ContactPlane) -> Solution:
+        """The equilibrium with the tip on `contact`: the normal force by `static_contact` over warm solves."""
+        last: list[Solution] = []
+
+        def solve(force: Array) -> tuple[Array, bool]:
+            last[:] = [self._warm_solve(pressures, force.tolist(), tip_torque, method)]
+            return last[0].tip_position, last[0].converged
+
+        f_n, _, converged = static_contact(solve, contact, tip_force)
+        found = last[0]
+        error = found.error if found.converged or not converged else 'an equilibrium on the way did not converge'
+        return Solution(**{**found.__dict__, 'converged': converged, 'error': error,
+                           'contact_force': f_n * np.asarray(contact.normal)})
 
     def _solve(self, pressures: Sequence[float], tip_force: Sequence[float], tip_torque: Sequence[float],
                method: str, q0: Array | None) -> Solution:
@@ -153,9 +187,10 @@ class StaticSolverNode(Node):
             Param('method', DYNAMICS, "solver: 'dynamics' = rest state of the suite's model form (what the driver "
                   'settles to), or a static method of the Python API', choices=METHODS),
             Param('backbone_points', 50, 'points of ~/equilibrium/backbone', '', 2, 1000, read_only=True),
+            *CONTACT_PARAMS,
         ]
         self.values = declare_parameters(self, self.specs)
-        self.guard = ParameterGuard(self, self.specs, apply=self.values.update)
+        self.guard = ParameterGuard(self, self.specs, check=_contact_problem, apply=self.values.update)
         self.solver = EquilibriumSolver(self.config, self.values['backbone_points'])
         self.tip_pub = self.create_publisher(PoseStamped, '~/equilibrium/tip_pose', LATCHED)
         self.backbone_pub = self.create_publisher(Path, '~/equilibrium/backbone', LATCHED)
@@ -171,7 +206,7 @@ class StaticSolverNode(Node):
     def answer(self) -> Solution:
         """Solve the current parameters, count it, publish a converged answer."""
         v = self.values
-        solution = self.solver.solve(v['pressures'], v['tip_force'], v['tip_torque'], v['method'])
+        solution = self.solver.solve(v['pressures'], v['tip_force'], v['tip_torque'], v['method'], contact_plane(v))
         self.counts['solves'] += 1
         self.last = solution
         if solution.converged:
@@ -202,6 +237,15 @@ class StaticSolverNode(Node):
         header = Header(stamp=self.get_clock().now().to_msg(), frame_id=self.values['base_frame'])
         status = diagnostic_status(f'{self.get_fully_qualified_name().lstrip("/")}: solve', level, text, values)
         self.diagnostics_pub.publish(diagnostic_array(header, [status]))
+
+
+def _contact_problem(values: dict[str, Any]) -> str | None:
+    """Why the `contact_*` values describe no plane, or None."""
+    try:
+        contact_plane(values)
+    except FlopError as err:
+        return str(err)
+    return None
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -1,10 +1,12 @@
 import json
 
 import numpy as np
+import pytest
 from geometry_msgs.msg import PoseStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
+from flop_ros.model import ContactPlane
 from flop_ros.nodes.common import ModelConfig
 from flop_ros.nodes.static_solver import StaticSolverNode
 
@@ -55,8 +57,8 @@ def test_the_converged_answer_is_latched_on_the_equilibrium_topics(ros):
 
 def test_an_infeasible_request_answers_failure_and_the_node_stays_up(ros):
     ros.add(StaticSolverNode(context=ros.context))
-    # an axial pull beyond E a / 4 has no softened equilibrium stretch
-    ok, answer = solve(ros, tip_force=[0.0, 0.0, 200.0], method='ritz_galerkin')
+    # a 50 N lateral load would coil the module tighter than the model resolves: no answer, and says so
+    ok, answer = solve(ros, tip_force=[50.0, 0.0, 0.0], method='ritz_galerkin')
     assert not ok and not answer['converged'] and answer['error']
     ok, answer = solve(ros, tip_force=[0.0, 0.0, 0.0])
     assert ok and answer['converged']
@@ -81,3 +83,27 @@ def test_a_nearby_request_is_warm_started_from_the_last_answer(ros):
     assert ok and ok_near
     cold = ModelConfig.from_mapping({}).dynamics().equilibrium([61e3, 0.0, 0.0], tip_force=[0.2, 0.0, 0.0])
     assert near['iterations'] < cold.iterations
+
+
+def test_a_solve_on_the_contact_plane_equals_the_python_api(ros):
+    ros.add(StaticSolverNode(context=ros.context))
+    config = ModelConfig.from_mapping({})
+    robot = config.manipulator()
+    free = robot.solve_static([60e3, 0.0, 0.0], method='ritz_galerkin').require_converged().tip_position
+    # a plane 1 mm inside the free tip, facing the base (+z hangs away from it)
+    plane = {'contact_enabled': True, 'contact_point': [0.0, 0.0, float(free[2]) - 1e-3],
+             'contact_normal': [0.0, 0.0, -1.0], 'contact_stiffness': 2000.0}
+    ok, answer = solve(ros, pressures=[60e3, 0.0, 0.0], method='ritz_galerkin', **plane)
+    contact = ContactPlane(point=tuple(plane['contact_point']), normal=(0.0, 0.0, -1.0), stiffness=2000.0)
+    expected = robot.solve_static([60e3, 0.0, 0.0], method='ritz_galerkin', contact=contact).require_converged()
+    assert ok and answer['converged']
+    np.testing.assert_allclose(answer['contact_force'], expected.extras['contact_force'], atol=1e-6)
+    np.testing.assert_allclose(answer['tip_position'], expected.tip_position, atol=1e-8)
+    assert answer['contact_force'][2] < -0.1  # the plane pushes the tip back toward the base
+    # the default method (the driver's rest state) on the same plane: f_n = k times the penetration
+    ok, rest = solve(ros, method='dynamics')
+    depth = rest['tip_position'][2] - plane['contact_point'][2]  # penetration along -normal = +z
+    assert ok and depth > 0.0 and rest['contact_force'][2] == pytest.approx(-2000.0 * depth, rel=1e-4)
+    # a zero normal is no plane: refused with a reason
+    refused = ros.set_parameters(NAME, {'contact_normal': [0.0, 0.0, 0.0]})
+    assert not refused[0].successful and 'normal' in refused[0].reason

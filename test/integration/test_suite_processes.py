@@ -53,7 +53,7 @@ def test_a_solve_over_the_console_scripts_service_equals_the_python_api(ros, lau
     assert response.success and answer['converged'] and answer['method'] == 'ritz_galerkin'
     np.testing.assert_allclose(answer['tip_position'], eq.tip_position, atol=1e-9)
     np.testing.assert_allclose(answer['q'], eq.q, atol=1e-9)
-    assert all(r.successful for r in ros.set_parameters('flop_static_solver', {'tip_force': [0.0, 0.0, 200.0]}))
+    assert all(r.successful for r in ros.set_parameters('flop_static_solver', {'tip_force': [50.0, 0.0, 0.0]}))
     refused = ros.call(Trigger, 'flop_static_solver/solve', Trigger.Request())
     assert not refused.success and 'error' in json.loads(refused.message), 'an infeasible load: success=false'
     assert all(r.successful for r in ros.set_parameters('flop_static_solver', {'tip_force': force}))
