@@ -32,7 +32,6 @@ from typing import Any
 import numpy as np
 
 from flop_ros.model import Manipulator, ModuleParams, RitzDynamics
-from flop_ros.model.modes import first_modes
 
 SEEDS = 5
 DURATION = 60.0  # [s] of sim time per seed
@@ -78,69 +77,73 @@ def _lagged(commands: np.ndarray, tau: float) -> np.ndarray:
     return out
 
 
-def _decay(signal: np.ndarray, dt: float) -> tuple[float, float] | None:
-    """(frequency [Hz], zeta) of a free decay about its final value, or None when it does not oscillate."""
-    x = signal - signal[-1]
-    crossings = np.nonzero(np.diff(np.sign(x)) != 0)[0]
-    if len(crossings) < 4:
-        return None
-    period = 2.0 * float(np.mean(np.diff(crossings))) * dt
-    peaks = [float(np.max(np.abs(x[a:b + 1]))) for a, b in zip(crossings[:-1], crossings[1:], strict=True)]
-    peaks = [p for p in peaks if p > 1e-3 * peaks[0]][:8]
-    if len(peaks) < 3:
-        return None
-    # successive extrema are half a period apart: delta = ln(x_i / x_i+1) = zeta pi / sqrt(1 - zeta^2)
-    delta = float(np.mean(np.log(np.array(peaks[:-1]) / np.array(peaks[1:]))))
-    zeta = delta / np.sqrt(np.pi**2 + delta**2)
-    return 1.0 / period, zeta
+def _fit_decay(t: np.ndarray, x: np.ndarray, f0: float, zeta0: float) -> tuple[float, float]:
+    """(frequency [Hz], zeta) of x(t) = A e^(-sigma t) cos(omega_d t + phi) + c, least squares from (f0, zeta0)."""
+    from scipy.optimize import least_squares
+
+    omega0 = 2.0 * np.pi * f0
+    start = [float(np.max(np.abs(x - x[-1]))), zeta0 * omega0, omega0 * np.sqrt(max(1.0 - zeta0**2, 1e-6)), 0.0,
+             float(x[-1])]
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        amplitude, sigma, omega_d, phase, offset = p
+        return amplitude * np.exp(-sigma * t) * np.cos(omega_d * t + phase) + offset - x
+
+    p = least_squares(residual, start, x_scale='jac').x
+    sigma, omega_d = p[1], abs(p[2])
+    return float(np.hypot(sigma, omega_d) / (2.0 * np.pi)), float(sigma / np.hypot(sigma, omega_d))
 
 
-def _free_decay(robot: Manipulator, shear: bool, damping: str, kind: str) -> tuple[float, float] | None:
-    """Release the arm from rest under a small tip load that excites `kind`; (f, zeta) of the decay."""
-    dyn = RitzDynamics(robot, 3, shear=shear, damping=damping)  # type: ignore[arg-type]
-    force, torque, axis = np.zeros(3), np.zeros(3), 0
-    if kind == 'bending':
-        force[0] = 0.02
-    elif kind == 'axial':
-        force[2], axis = 0.2, 2
-    else:
-        if not shear:
-            return None
-        torque[2] = 2e-3
-    eq = dyn.equilibrium(np.zeros(3 * robot.n_modules), force, torque)
-    dyn.reset(eq.q)
-    n = 2000
+def _free_decay(dyn: RitzDynamics, q_rest: np.ndarray, mode: Any) -> tuple[float, float]:
+    """Simulate the arm released in `mode` alone (q = q_e + Re(shape), v = Re(s shape)); (f, zeta) of the tip decay.
+
+    The tip coordinate that moves most (lateral for bending, z for axial, the tip frame's twist for
+    torsion) is fitted over 6 periods (or until it has decayed to 1 %), at 40 steps a period.
+    """
+    shape = mode.shape / np.max(np.abs(mode.shape)) * 1e-4  # 0.1 mm: the linear regime
+    s = mode.eigenvalue
+    dyn.reset(q_rest + shape.real, (s * shape).real)
+    omega = abs(s)
+    dt = 2.0 * np.pi / omega / 40.0
+    n = int(min(6.0 * 40.0, 4.6 / max(-s.real, 1e-9) / dt))
+    zero = np.zeros(3 * dyn.system.n_modules)
+    tip = dyn.system.tip_slice
+    axis = int(np.argmax(np.abs(shape[tip])))
     out = np.empty(n)
-    zero = np.zeros(3 * robot.n_modules)
     for k in range(n):
-        dyn.step(2.5e-4, zero)
-        if kind == 'torsion':
+        dyn.step(dt, zero)
+        if mode.kind == 'torsion':
             frame = dyn.system.tip_frame(dyn.q)
-            out[k] = np.arctan2(frame[1, 0], frame[0, 0])
+            out[k] = np.arctan2(frame[1, 0] - frame[0, 1], frame[0, 0] + frame[1, 1])
         else:
             out[k] = dyn.tip_position[axis]
-    return _decay(out, 2.5e-4)
+    return _fit_decay(dt * np.arange(1, n + 1), out, mode.frequency, mode.damping_ratio)
 
 
 def modal_table() -> None:
-    print('first modes per damping law (rest under gravity; linearised model | simulated free decay):')
-    print(f'  {"form":<15} {"mods":>4} {"damping":<13}' + ''.join(f'{k:>30}' for k in KINDS))
+    from flop_ros.model.modes import first_modes
+
+    print('first modes per damping law, rest under gravity: frequency and zeta of the linearised model | zeta of a '
+          'simulated free decay (rosenbrock2, 40 steps a period)')
+    print(f'  {"form":<15} {"mods":>4} {"damping":<13}' + ''.join(f'{k:>27}' for k in KINDS))
     for shear in (True, False):
         for n_modules in (1, 2):
             robot = Manipulator([ModuleParams.stiff_flop()] * n_modules, gravity=(0.0, 0.0, 9.81))
             for damping in DAMPINGS:
-                dyn = RitzDynamics(robot, 3, shear=shear, damping=damping)  # type: ignore[arg-type]
+                dyn = RitzDynamics(robot, 3, shear=shear, damping=damping, max_substep=None)  # type: ignore[arg-type]
                 pressures = np.zeros(3 * n_modules)
                 eq = dyn.equilibrium(pressures)
                 found = first_modes(dyn.system, eq.q, dyn.system.loads(pressures))
                 cells = []
                 for kind in KINDS:
                     mode = found.get(kind)
-                    lin = f'{mode.frequency:5.1f} Hz z {mode.damping_ratio:.3f}' if mode else '-'
-                    sim = _free_decay(robot, shear, damping, kind) if mode else None
-                    cells.append(f'{lin} | {f"{sim[1]:.3f}" if sim else "-":>5}')
+                    if mode is None:
+                        cells.append('-')
+                        continue
+                    _, zeta = _free_decay(dyn, eq.q, mode)
+                    cells.append(f'{mode.frequency:5.1f} Hz z {mode.damping_ratio:.3f} | {zeta:.3f}')
                 form = 'sheared' if shear else 'positions-only'
-                print(f'  {form:<15} {n_modules:>4} {damping:<13}' + ''.join(f'{c:>30}' for c in cells))
+                print(f'  {form:<15} {n_modules:>4} {damping:<13}' + ''.join(f'{c:>27}' for c in cells))
 
 
 def _stretch_range(dyn: RitzDynamics, q: np.ndarray) -> tuple[float, float]:

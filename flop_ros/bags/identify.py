@@ -48,9 +48,13 @@ PARAMETERS: dict[str, tuple[tuple[str, ...], str]] = {
     'damping': (('damping_linear', 'damping_angular'), 'both dampings mu_v, mu_u by one factor'),
     'damping_linear': (('damping_linear',), 'linear damping mu_v [N s/m]'),
     'damping_angular': (('damping_angular',), 'angular damping mu_u [N m s/rad]'),
+    'retardation_time': (('retardation_time',), "Kelvin-Voigt retardation time tau [s] (damping 'kelvin_voigt')"),
 }
-ALIASES = {'youngs_modulus': 'E', 'A_p': 'pressure_area', 'mu_v': 'damping_linear', 'mu_u': 'damping_angular'}
-DAMPING = {'damping', 'damping_linear', 'damping_angular'}
+ALIASES = {'youngs_modulus': 'E', 'A_p': 'pressure_area', 'mu_v': 'damping_linear', 'mu_u': 'damping_angular',
+           'tau': 'retardation_time'}
+#: the parameters of Table I's mu (the 'lumped' and 'distributed' laws) and of the Kelvin-Voigt law
+MU_DAMPING = {'damping', 'damping_linear', 'damping_angular'}
+DAMPING = MU_DAMPING | {'retardation_time'}
 STATIC_SOLVERS = ('dynamics', 'ritz_galerkin', 'ritz', 'cosserat', 'constant_curvature')
 
 
@@ -70,6 +74,7 @@ class Form:
     shear: bool = True
     method: str = 'rosenbrock2'
     dt: float = 1e-3
+    damping: str = 'kelvin_voigt'
 
 
 @dataclass
@@ -237,7 +242,7 @@ class Model:
         robot = Manipulator([self.params(x)] * self.form.n_modules, gravity=self.gravity,
                             stretch_softening=self.softening)
         dyn = RitzDynamics(robot, self.form.points_per_module, self.form.method,  # type: ignore[arg-type]
-                           shear=self.form.shear)
+                           shear=self.form.shear, damping=self.form.damping)  # type: ignore[arg-type]
         parts: list[Array] = []
         if use_static:
             for i, sp in enumerate(rec.statics):
@@ -350,6 +355,13 @@ def identify(rec: Recording, names: Sequence[str], nominal: Any, form: Form, *, 
     if use_static and not rec.statics:
         msg = 'no static point found (inputs never held constant with the tip at rest): see --min-rest, --rest-speed'
         raise IdentificationError(msg)
+    law_of = {name: 'kelvin_voigt' if name == 'retardation_time' else 'lumped or distributed'
+              for name in DAMPING & set(names)}
+    idle = [name for name, law in law_of.items() if (form.damping == 'kelvin_voigt') != (law == 'kelvin_voigt')]
+    if idle:
+        msg = (f'{", ".join(sorted(idle))} has no effect under the damping law {form.damping!r}: fit it with '
+               f'--damping {law_of[idle[0]].split()[0]} (or the matching damping in --config)')
+        raise IdentificationError(msg)
     if use_dynamic and not rec.segments:
         msg = 'no dynamic segment (no input change after a rest state): damping cannot be fitted'
         raise IdentificationError(msg)
@@ -459,6 +471,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--stepper', default=None, help='RitzDynamics method of the dynamic replay (default: --config, '
                    'else rosenbrock2)')
     p.add_argument('--dt', type=float, default=1e-3, help='replay step [s] (the driver dt)')
+    p.add_argument('--damping', default=None, choices=('kelvin_voigt', 'lumped', 'distributed'),
+                   help='damping law of the replay (default: --config, else kelvin_voigt, the suite\'s)')
     p.add_argument('--min-rest', type=float, default=0.5, help='shortest constant-input interval [s]')
     p.add_argument('--rest-window', type=float, default=0.3, help='averaged end of each rest interval [s]')
     p.add_argument('--rest-speed', type=float, default=2e-3, help='largest tip drift of a static point [m/s]')
@@ -481,11 +495,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         run = load_run(args.bag, args.namespace)
         n_in = run.numeric['applied_pressure'].values.shape[1] if 'applied_pressure' in run.numeric else None
         configured = Form(points_per_module=int(section.get('points_per_module', 3)),
-                          shear=bool(section.get('shear', True)), method=str(section.get('stepper', 'rosenbrock2')))
+                          shear=bool(section.get('shear', True)), method=str(section.get('stepper', 'rosenbrock2')),
+                          damping=str(section.get('damping', 'kelvin_voigt')))
         form = infer_form(run, n_in, configured)
         form = replace(form, points_per_module=args.points or form.points_per_module,
                        shear=form.shear if args.shear is None else args.shear, method=args.stepper or form.method,
-                       dt=args.dt)
+                       dt=args.dt, damping=args.damping or form.damping)
         rec = extract(run, min_rest=args.min_rest, rest_window=args.rest_window, rest_speed=args.rest_speed,
                       dynamic_window=args.dynamic_window)
         for warning in run.scan.warnings:

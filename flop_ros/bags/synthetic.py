@@ -231,7 +231,8 @@ class RunSettings:
         rate_hz: publish rate of tip_pose, state, pressures and wrenches [Hz].
         dt: internal step [s].
         actuator_time_constant: first-order lag from commanded to applied pressure [s] (0: none).
-        points_per_module, shear, method: the model form (RitzDynamics options).
+        points_per_module, shear, method, damping: the model form (RitzDynamics options; 'lumped' keeps the
+            shipped sample bags as recorded).
         noise_std: white noise added to the published tip position and q [m] (the measurement).
         wrench_noise_std: white noise of the synthetic estimated_wrench around the applied one [N, N m].
         visual_rate_hz: backbone rate [Hz] (0: no backbone).
@@ -244,6 +245,7 @@ class RunSettings:
     actuator_time_constant: float = 0.02
     points_per_module: int = 3
     shear: bool = False
+    damping: str = 'lumped'
     method: str = 'rosenbrock2'
     noise_std: float = 0.0
     wrench_noise_std: float = 0.0
@@ -276,7 +278,8 @@ def simulate_run(modules: Sequence[Any], duration: float, pressure: Profile, tip
 
     cfg = settings or RunSettings()
     robot = Manipulator(list(modules), gravity=gravity, stretch_softening=stretch_softening)
-    dyn = RitzDynamics(robot, cfg.points_per_module, cfg.method, shear=cfg.shear)  # type: ignore[arg-type]
+    dyn = RitzDynamics(robot, cfg.points_per_module, cfg.method, shear=cfg.shear,  # type: ignore[arg-type]
+                       damping=cfg.damping)  # type: ignore[arg-type]
     force_of = tip_force or (lambda t: (0.0, 0.0, 0.0))
     n_in = robot.n_inputs
     applied = np.asarray(pressure(0.0), dtype=float).reshape(n_in).copy()
@@ -347,24 +350,29 @@ def staircase(levels: ArrayLike, hold: float) -> Profile:
 
 #: the identification plant of the tests and the benchmark: E +10 %, A_p -5 %, damping +30 % of Table I
 PLANT_FACTORS = {'E': 1.10, 'pressure_area': 0.95, 'damping': 1.30}
+#: the same plant with the suite's Kelvin-Voigt damping: retardation time +30 %
+KELVIN_VOIGT_PLANT_FACTORS = {'E': 1.10, 'pressure_area': 0.95, 'retardation_time': 1.30}
 
 
 def identification_plant_bag(path: Path, factors: Mapping[str, float] = PLANT_FACTORS) -> Path:
-    """A suite bag of one Table I module scaled by `factors` (E, pressure_area, damping) on the staircase.
+    """A suite bag of one Table I module scaled by `factors` on the staircase.
 
-    The run of `identification_profile` at 250 Hz behind a 10 ms pressure lag, with 20 um tip noise; the bag
-    `flop_identify` should recover `factors` from. Returns the bag directory.
+    `factors` scale E, pressure_area and either 'damping' (both mu, the lumped law) or 'retardation_time'
+    (the Kelvin-Voigt law). The run of `identification_profile` at 250 Hz behind a 10 ms pressure lag, with
+    20 um tip noise; the bag `flop_identify` should recover `factors` from. Returns the bag directory.
     """
     from flop_ros.model import ModuleParams
     nominal = ModuleParams.stiff_flop()
     true = replace(nominal, youngs_modulus=nominal.youngs_modulus * factors['E'],
                    pressure_area=nominal.pressure_area * factors['pressure_area'],
-                   damping_linear=nominal.damping_linear * factors['damping'],
-                   damping_angular=nominal.damping_angular * factors['damping'])
+                   damping_linear=nominal.damping_linear * factors.get('damping', 1.0),
+                   damping_angular=nominal.damping_angular * factors.get('damping', 1.0),
+                   retardation_time=nominal.retardation_time * factors.get('retardation_time', 1.0))
     pressure, force, duration = identification_profile()
+    law = 'kelvin_voigt' if 'retardation_time' in factors else 'lumped'
     rec = simulate_run([true], duration, pressure, force,
                        settings=RunSettings(rate_hz=250.0, actuator_time_constant=0.01, noise_std=2e-5,
-                                            visual_rate_hz=0.0))
+                                            visual_rate_hz=0.0, damping=law))
     return write_suite_bag(path, rec)
 
 

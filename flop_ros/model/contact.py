@@ -4,10 +4,14 @@ The plane passes through `point` with unit `normal` pointing into free space. Th
 d = -(p - point) . normal. While d > 0 the plane pushes with the penalty law
 
     f_n = max(0, k d - c (v . normal))      (no adhesion: the force never pulls)
-    F = f_n normal - mu f_n v_t / sqrt(|v_t|^2 + v_slip^2)
 
-with v_t the tip velocity along the plane: Coulomb friction, regularised below `slip_speed` so that a
-tip at rest on the plane feels no chatter (a viscous law below v_slip, Coulomb's mu f_n above it).
+and friction is Coulomb's with stick and slip (`TipContact`): where the tip touched down the plane
+holds it with a tangential spring and damper of the same k and c, f_t = -k (p_t - anchor) - c v_t,
+as long as |f_t| <= mu f_n (sticking); beyond, the anchor slides along with the tip so that
+|f_t| = mu f_n, opposed to the motion (slipping). Unlike a velocity-regularised Coulomb law, which a
+1 ms explicit hold turns into chatter (its slope mu f_n / v_slip is a huge viscous gain), every force
+of this law is a spring or damper of the plane's own k and c: stable at the driver's step while
+sqrt(k / m_tip) dt < 2.
 
 Statics (`static_contact`): at rest there is no sliding velocity, so the static contact is frictionless
 (Coulomb friction only bounds the tangential force a sticking tip can take); the normal force solves
@@ -33,8 +37,6 @@ Array = NDArray[np.float64]
 #: the largest plane stiffness accepted [N/m]: the driver holds the contact force over one 1 ms step
 #: (explicit penalty), stable while the tip's contact frequency sqrt(k / m_tip) stays well below 1/dt
 MAX_STIFFNESS = 5000.0
-#: below this sliding speed friction is viscous, above it Coulomb [m/s]
-SLIP_SPEED = 1e-3
 
 
 @dataclass(frozen=True)
@@ -82,19 +84,38 @@ class ContactPlane:
         p = np.asarray(position, dtype=float)
         return -float(np.dot(p - np.asarray(self.point), np.asarray(self.normal)))
 
+
+class TipContact:
+    """The tip's contact with `plane` over time: the force law and the friction anchor (module docstring)."""
+
+    def __init__(self, plane: ContactPlane) -> None:
+        self.plane = plane
+        self._normal = np.asarray(plane.normal)
+        #: where the tip sticks on the plane [m] (None while out of contact)
+        self.anchor: Array | None = None
+
     def force(self, position: ArrayLike, velocity: ArrayLike) -> Array:
-        """The plane's force on the tip [N] at `position` [m] moving at `velocity` [m/s] (module docstring)."""
+        """The plane's force on the tip [N] at `position` [m] moving at `velocity` [m/s]; updates the anchor."""
         out = np.zeros(3)
-        depth = self.penetration(position)
+        plane, n = self.plane, self._normal
+        p = np.asarray(position, dtype=float)
+        depth = plane.penetration(p)
         if depth <= 0.0:
+            self.anchor = None
             return out
-        n = np.asarray(self.normal)
         v = np.asarray(velocity, dtype=float)
         v_n = float(np.dot(v, n))
-        f_n = max(0.0, self.stiffness * depth - self.damping * v_n)
-        v_t = v - v_n * n
-        slip = math.sqrt(float(np.dot(v_t, v_t)) + SLIP_SPEED * SLIP_SPEED)
-        out[:] = f_n * n - (self.friction * f_n / slip) * v_t
+        f_n = max(0.0, plane.stiffness * depth - plane.damping * v_n)
+        p_t = p - float(np.dot(p, n)) * n
+        if self.anchor is None:
+            self.anchor = p_t
+        f_t = -plane.stiffness * (p_t - self.anchor) - plane.damping * (v - v_n * n)
+        limit = plane.friction * f_n
+        size = float(np.linalg.norm(f_t))
+        if size > limit:  # slipping: the anchor follows the tip, the spring holds exactly mu f_n
+            f_t *= limit / size
+            self.anchor = p_t + f_t / plane.stiffness
+        out[:] = f_n * n + f_t
         return out
 
 

@@ -31,12 +31,14 @@ class Mode:
         damping_ratio: zeta = -Re(s) / |s|.
         kind: 'bending', 'axial' or 'torsion' (module docstring).
         eigenvalue: s [1/s].
+        shape: the eigenvector's q part (complex, n_q): q(t) = q_e + Re(shape e^(s t)) is this mode alone.
     """
 
     frequency: float
     damping_ratio: float
     kind: str
     eigenvalue: complex
+    shape: NDArray[np.complex128]
 
 
 def linearised_matrices(system: RitzSystem, q: ArrayLike, loads: ArrayLike) -> tuple[Array, Array, Array]:
@@ -76,7 +78,7 @@ def modes(system: RitzSystem, q: ArrayLike, loads: ArrayLike) -> list[Mode]:
             kind = 'axial' if nodes[tip_z] >= np.max(nodes) * 0.999 and nodes[tip_z] > 0.0 else 'bending'
         magnitude = abs(s)
         out.append(Mode(frequency=magnitude / (2.0 * np.pi), damping_ratio=float(-s.real / magnitude) if magnitude
-                        else 1.0, kind=kind, eigenvalue=complex(s)))
+                        else 1.0, kind=kind, eigenvalue=complex(s), shape=shape.copy()))
     out.sort(key=lambda mode: mode.frequency)
     return out
 

@@ -72,6 +72,7 @@ from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
 from flop_ros.model import ConfigError, DynamicsError, RitzDynamics
+from flop_ros.model.contact import TipContact
 from flop_ros.nodes.common import (
     BASE_FRAME,
     CONTACT_PARAMS,
@@ -249,7 +250,7 @@ class StiffFlopDriver(LifecycleNode):
         if 'fault_freeze_output' in changed:
             self._frozen = None
         if any(name.startswith('contact_') for name in changed):
-            self.contact = contact_plane(self.p)
+            self.contact = self._tip_contact()
             if self.contact is None:
                 self._set_contact_force(np.zeros(3))
                 self._publish_contact_marker()
@@ -289,7 +290,7 @@ class StiffFlopDriver(LifecycleNode):
         self.t0_ns = 0
         self._reset_counters()
         self.paused = False
-        self.contact = contact_plane(self.p)
+        self.contact = self._tip_contact()
         self.contact_force = np.zeros(3)
         self.last_recovery = ''
         self._recovered_at_k = -1
@@ -717,7 +718,7 @@ class StiffFlopDriver(LifecycleNode):
         header = Header(frame_id=self.p['base_frame'])
         set_stamp(header.stamp, self.sim_time_ns)
         namespace = self.get_namespace().strip('/') or 'stiff_flop'
-        plane = self.contact
+        plane = None if self.contact is None else self.contact.plane
         self.pub_markers.publish(contact_plane_marker(None if plane is None else np.asarray(plane.point),
                                                       None if plane is None else np.asarray(plane.normal),
                                                       header, namespace))
@@ -858,6 +859,11 @@ class StiffFlopDriver(LifecycleNode):
         self._loaded = bool(np.any(force) or np.any(torque))
         self.raw_wrench.fill(force + self.contact_force, torque)
 
+    def _tip_contact(self) -> TipContact | None:
+        """The tip's contact with the plane the contact_* parameters describe (None: off); a new one starts unstuck."""
+        plane = contact_plane(self.p)
+        return None if plane is None else TipContact(plane)
+
     def _set_contact_force(self, force: np.ndarray) -> None:
         """The contact plane's force on the tip [N] (contact_wrench; in applied_wrench's total)."""
         self.contact_force = force
@@ -889,6 +895,8 @@ class StiffFlopDriver(LifecycleNode):
         self.last_recovery = ''
         self._recovered_at_k = -1
         self._good_q = self.rest_q.copy()
+        self.contact = self._tip_contact()
+        self.contact_force = np.zeros(3)
         self._frozen = None
         self._reset_counters()
         self.step_time.clear()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -10,7 +11,12 @@ import pytest
 
 from flop_ros.bags import identify
 from flop_ros.bags.analyze import load_run
-from flop_ros.bags.synthetic import PLANT_FACTORS, identification_plant_bag, write_suite_bag
+from flop_ros.bags.synthetic import (
+    KELVIN_VOIGT_PLANT_FACTORS,
+    PLANT_FACTORS,
+    identification_plant_bag,
+    write_suite_bag,
+)
 from flop_ros.model import ModuleParams
 from test.bags.known_run import known_recording
 
@@ -25,16 +31,33 @@ def plant_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return identification_plant_bag(tmp_path_factory.mktemp('bags') / 'plant')
 
 
-def fit(bag: Path, names: list[str]) -> identify.Fit:
+@pytest.fixture(scope='module')
+def kelvin_voigt_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The same plant with the suite's Kelvin-Voigt damping, its retardation time +30 %."""
+    return identification_plant_bag(tmp_path_factory.mktemp('bags') / 'kv', KELVIN_VOIGT_PLANT_FACTORS)
+
+
+def fit(bag: Path, names: list[str], damping: str = 'lumped') -> identify.Fit:
     run = load_run(bag)
-    form = identify.infer_form(run, 3)
+    form = dataclasses.replace(identify.infer_form(run, 3), damping=damping)
     return identify.identify(identify.extract(run), names, NOMINAL, form)
 
 
-def assert_recovered(result: identify.Fit) -> None:
+def assert_recovered(result: identify.Fit, factors: dict[str, float] = TRUE_FACTORS) -> None:
     for name in result.names:
-        truth = result.nominal[name] * TRUE_FACTORS[name]
+        truth = result.nominal[name] * factors[name]
         assert result.value[name] == pytest.approx(truth, rel=TOLERANCE), name
+
+
+def test_dynamic_segments_recover_the_retardation_time(kelvin_voigt_bag: Path) -> None:
+    result = fit(kelvin_voigt_bag, ['E', 'pressure_area', 'retardation_time'], damping='kelvin_voigt')
+    assert result.n_segments > 5
+    assert_recovered(result, KELVIN_VOIGT_PLANT_FACTORS)
+
+
+def test_a_damping_parameter_of_another_law_is_refused(kelvin_voigt_bag: Path) -> None:
+    with pytest.raises(identify.IdentificationError, match='--damping lumped'):
+        fit(kelvin_voigt_bag, ['damping'], damping='kelvin_voigt')
 
 
 def test_static_points_recover_youngs_modulus_and_pressure_area(plant_bag: Path) -> None:

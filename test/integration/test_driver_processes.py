@@ -6,9 +6,12 @@ solver's Python API answer for the same inputs.
 """
 
 import numpy as np
+import pytest
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from std_msgs.msg import Float64MultiArray, Header
 
+from flop_ros.model import ContactPlane
+from flop_ros.model.contact import static_contact
 from flop_ros.nodes.common import ModelConfig
 from msg_bridges import pressure_msg, stamp_ns, wrench_msg
 from test.integration.ros_helpers import wait_for
@@ -88,3 +91,29 @@ def test_a_bad_start_parameter_ends_the_process_with_code_2_and_the_reason(launc
     wait_for(lambda: not driver.running(), 60.0, 'the driver refusing its parameters')
     assert driver.stop() == 2
     assert 'must divide 1/dt' in driver.output()
+
+
+def test_the_contact_plane_through_the_process_presses_where_the_static_solver_says(ros, launcher):
+    # the driver process with its contact environment on, at rest under 60 kPa: the tip rests on a 300 N/m
+    # plane 1.9 mm below the free rest tip, with the force the static solve on the same plane gives
+    plane = {'contact_enabled': True, 'contact_point': [0.0, 0.0, 0.046], 'contact_normal': [0.0, 0.0, -1.0],
+             'contact_stiffness': 300.0}
+    driver, poses = wait_for_driver(ros, launcher, params={**SIM_FAST, **plane, 'initial_pressure': 60000.0})
+    contact = ros.collect(WrenchStamped, 'contact_wrench', depth=2000)
+    applied = ros.collect(WrenchStamped, 'applied_wrench', depth=2000)
+    t0 = stamp_ns(contact.wait_count(1, 30.0)[0].header.stamp)
+    settled = contact.wait_until(lambda m: stamp_ns(m.header.stamp) >= t0 + 2_000_000_000, 30.0, 'two seconds')
+    dynamics = ModelConfig.from_mapping({}).dynamics()  # the driver's form: its rest state on the same plane
+
+    def rest(force):
+        eq = dynamics.equilibrium([60e3] * 3, force)
+        return eq.tip_position, eq.converged
+
+    f_n, _, converged = static_contact(rest, ContactPlane(point=(0.0, 0.0, 0.046), normal=(0.0, 0.0, -1.0),
+                                                          stiffness=300.0), (0.0, 0.0, 0.0))
+    assert converged and f_n > 0.1
+    assert settled.wrench.force.z == pytest.approx(-f_n, rel=0.02)
+    assert abs(settled.wrench.force.x) < 1e-6 and abs(settled.wrench.force.y) < 1e-6
+    assert applied.latest.wrench.force.z == pytest.approx(settled.wrench.force.z, rel=0.05)
+    assert poses.latest.pose.position.z > 0.046  # pressed into the plane
+    assert driver.stop() == 0

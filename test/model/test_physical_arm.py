@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from flop_ros.model import ConfigError, ContactPlane, Manipulator, ModuleParams, RitzDynamics, RitzSystem
 from flop_ros.model._kernels import SLEEVE_STRETCH, softened_axial_force, softened_stretch
-from flop_ros.model.contact import SLIP_SPEED
+from flop_ros.model.contact import TipContact
 from flop_ros.model.modes import linearised_matrices, modes
 
 KPA = 1e3
@@ -137,18 +137,29 @@ def plane_below_tip(gap, stiffness=5000.0, friction=0.3):
                         damping=2.0, friction=friction)
 
 
-def test_contact_force_law():
+def test_contact_force_law_sticks_and_slips():
     plane = plane_below_tip(0.0, stiffness=1000.0, friction=0.5)
+    contact = TipContact(plane)
     above = (0.0, 0.0, TABLE_ONE.length - 1 * MM)
-    np.testing.assert_array_equal(plane.force(above, (0.0, 0.0, 1.0)), np.zeros(3))
-    inside = (0.0, 0.0, TABLE_ONE.length + 1 * MM)
-    np.testing.assert_allclose(plane.force(inside, np.zeros(3)), [0.0, 0.0, -1.0], atol=1e-12)  # k d, toward -z
+    np.testing.assert_array_equal(contact.force(above, (0.0, 0.0, 1.0)), np.zeros(3))
+    inside = np.array([0.0, 0.0, TABLE_ONE.length + 1 * MM])
+    np.testing.assert_allclose(contact.force(inside, np.zeros(3)), [0.0, 0.0, -1.0], atol=1e-12)  # k d, toward -z
+    # moved 0.2 mm along +x from where it touched down: it sticks, the plane pulls it back with k x
+    np.testing.assert_allclose(contact.force(inside + [0.2 * MM, 0.0, 0.0], np.zeros(3)), [-0.2, 0.0, -1.0],
+                               atol=1e-12)
+    # 2 mm: beyond mu f_n = 0.5 N it slips, the anchor follows and the force stays at mu f_n
+    slipped = contact.force(inside + [2 * MM, 0.0, 0.0], np.zeros(3))
+    np.testing.assert_allclose(slipped, [-0.5, 0.0, -1.0], atol=1e-12)
+    np.testing.assert_allclose(contact.force(inside + [2 * MM, 0.0, 0.0], np.zeros(3)), [-0.5, 0.0, -1.0],
+                               atol=1e-12)
+    # moving back by 0.5 mm from the slipped anchor: it sticks again and the force reverses through zero
+    back = contact.force(inside + [1.5 * MM, 0.0, 0.0], np.zeros(3))
+    assert back[0] == pytest.approx(0.0, abs=1e-12)
     # moving out of the plane fast: the damping would pull, but the contact never adheres
-    np.testing.assert_array_equal(plane.force(inside, (0.0, 0.0, -10.0)), np.zeros(3))
-    # sliding along +x: friction opposes it, mu f_n above the slip speed
-    sliding = plane.force(inside, (0.1, 0.0, 0.0))
-    assert sliding[0] == pytest.approx(-0.5 * 1.0 * 0.1 / math.hypot(0.1, SLIP_SPEED))
-    assert abs(sliding[0]) <= 0.5 * abs(sliding[2])
+    np.testing.assert_array_equal(contact.force(inside, (0.0, 0.0, -10.0)), np.zeros(3))
+    # leaving the plane forgets the anchor
+    contact.force(above, np.zeros(3))
+    assert contact.anchor is None
 
 
 def test_contact_plane_validation():
