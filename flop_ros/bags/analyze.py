@@ -285,6 +285,63 @@ def wrench_metrics(run: Run) -> dict[str, Any] | None:
             'torque_rms_nm': float(np.sqrt(np.mean(np.sum(err[:, 3:] ** 2, axis=1))))}
 
 
+#: a tip-load change of at least this much is a load step [N]
+LOAD_STEP = 0.05
+#: the window after a load step the response is judged in [s]
+LOAD_STEP_WINDOW = 3.0
+
+
+def _settle_time(t: Array, outside: NDArray[np.bool_]) -> float | None:
+    """Time from t[0] to the end of the last sample outside its band (0 if none is); None if outside at the end."""
+    if not outside.any():
+        return 0.0
+    last = int(np.nonzero(outside)[0][-1])
+    return None if last == len(t) - 1 else float(t[last + 1] - t[0])
+
+
+def load_step_metrics(run: Run) -> dict[str, Any] | None:
+    """The response to the run's first tip-load step (external_wrench force changing by >= LOAD_STEP N).
+
+    Tracking: the x-y tip error against the held setpoint in the LOAD_STEP_WINDOW after the step: its peak,
+    and the settle time, after which it stays within max(0.1 mm, twice its rms over the second before).
+    Estimate: estimated_wrench's force along the step against the load after it: overshoot [% of the step]
+    and the time after which it stays within 10 % of the step. None without a step.
+    """
+    loads = run.numeric.get('external_wrench')
+    if loads is None or len(loads.values) < 2:
+        return None
+    t_load, force = run.sim_time('external_wrench'), loads.values[:, :3]
+    change = np.linalg.norm(np.diff(force, axis=0), axis=1)
+    steps = np.nonzero(change >= LOAD_STEP)[0]
+    if not len(steps):
+        return None
+    i = int(steps[0]) + 1
+    t_step, before, after = float(t_load[i]), force[i - 1], force[i]
+    step = after - before
+    out: dict[str, Any] = {'t_s': t_step, 'step_n': step.tolist()}
+    found = _held_error(run, 'tip_pose', 'tip_setpoint', 3)
+    if found is not None:
+        valid, err = found
+        t = run.sim_time('tip_pose')[valid]
+        xy = np.hypot(err[:, 0], err[:, 1])
+        prior = (t >= t_step - 1.0) & (t < t_step)
+        window = (t >= t_step) & (t < t_step + LOAD_STEP_WINDOW)
+        if prior.any() and window.any():
+            band = max(1e-4, 2.0 * float(np.sqrt(np.mean(xy[prior] ** 2))))
+            out.update(tracking_peak_m=float(xy[window].max()), tracking_band_m=band,
+                       tracking_settle_s=_settle_time(t[window], xy[window] > band))
+    estimate = run.numeric.get('estimated_wrench')
+    if estimate is not None and len(estimate.values):
+        t = run.sim_time('estimated_wrench')
+        window = (t >= t_step) & (t < t_step + LOAD_STEP_WINDOW)
+        if window.any():
+            size = float(np.linalg.norm(step))
+            along = (estimate.values[window, :3] - before) @ (step / size)
+            out.update(estimate_overshoot_pct=max(0.0, float(along.max()) / size - 1.0) * 100.0,
+                       estimate_settle_s=_settle_time(t[window], np.abs(along - size) > 0.1 * size))
+    return out
+
+
 def topic_rates(run: Run) -> dict[str, dict[str, Any]]:
     """Per topic: type, count, rate in log time and (stamped/numeric topics) sim time [Hz], largest log gap [s]."""
     out: dict[str, dict[str, Any]] = {}
@@ -365,7 +422,8 @@ def analyze(run: Run, pressure_max: float | None = None, settle: float = 0.5) ->
         'sim_duration_s': float(sim[-1] - sim[0]) if sim is not None and len(sim) else None,
         'topics_missing': sorted(set(SUITE_TOPICS) - set(run.topics)),
         'tracking': tracking_metrics(run, settle), 'pressure': pressure,
-        'wrench_estimation': wrench_metrics(run), 'timing': timing, 'topics': topic_rates(run),
+        'wrench_estimation': wrench_metrics(run), 'load_step': load_step_metrics(run), 'timing': timing,
+        'topics': topic_rates(run),
     }
 
 
@@ -407,6 +465,14 @@ def metrics_table(m: dict[str, Any]) -> str:
               f'{_fmt(we.get("force_lateral_rms_n"))} / {_fmt(we.get("force_axial_rms_n"))}'),
              (f'tip load applied / estimated, last {FINAL_WINDOW:g} s [N]',
               f'{_fmt(we.get("final_applied_force_n"))} / {_fmt(we.get("final_estimated_force_n"))}')]
+    ls = m.get('load_step') or {}
+    if ls:
+        rows += [(f'load step at {_fmt(ls["t_s"], digits=4)} s {_fmt(ls["step_n"])} N: tracking peak [mm]',
+                  _fmt(ls.get('tracking_peak_m'), 1e3)),
+                 (f'  back within {_fmt(ls.get("tracking_band_m"), 1e3)} mm after [s]',
+                  _fmt(ls.get('tracking_settle_s'))),
+                 ('  estimate overshoot [%] / within 10 % after [s]',
+                  f'{_fmt(ls.get("estimate_overshoot_pct"))} / {_fmt(ls.get("estimate_settle_s"))}')]
     tm = m['timing']
     target = tm['driver'].get('realtime_factor_target')
     source = tm['realtime_factor_source'] or 'none'

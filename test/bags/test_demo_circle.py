@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flop_ros.bags.analyze import analyze, load_run
+from flop_ros.bags.analyze import LOAD_STEP_WINDOW, analyze, load_run
 
 DEMO = Path(__file__).resolve().parents[2] / 'bags' / 'demo_circle'
 LOAD_X = 0.15  # [N] the scenario's tip load from 6 s
@@ -44,3 +44,16 @@ def test_the_observer_reads_the_lateral_tip_load_of_the_demo_within_ten_percent(
     assert np.linalg.norm(hold[:2] - [LOAD_X, 0.0]) <= 0.1 * LOAD_X, hold
     before = force[(t > 3.0) & (t < 6.0)]  # on the circle, before the load: only the estimate's dynamic error
     assert np.sqrt(np.mean(np.sum(before[:, :2] ** 2, axis=1))) <= 0.2 * LOAD_X  # ~22 mN while the arm moves
+
+
+def test_the_load_step_response_is_measured(demo):
+    run, metrics = demo
+    step = metrics['load_step']
+    t0 = run.sim_time('tip_pose')[0]
+    assert step['t_s'] - t0 == pytest.approx(6.0, abs=0.05) and step['step_n'] == pytest.approx([LOAD_X, 0.0, 0.0])
+    # the load pushes the tip off the circle by millimetres (the closed loop acts within the first swing only)
+    assert 1e-3 < step['tracking_peak_m'] < 5e-3
+    assert step['tracking_settle_s'] is not None and 0.0 < step['tracking_settle_s'] < LOAD_STEP_WINDOW
+    # the estimate overshoots the 0.15 N step while the arm rings, and settles inside the window
+    assert step['estimate_overshoot_pct'] > 10.0
+    assert step['estimate_settle_s'] is not None and step['estimate_settle_s'] < LOAD_STEP_WINDOW
