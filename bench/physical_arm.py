@@ -4,13 +4,14 @@
   metre (Eq. 18), and 'kelvin_voigt', the suite's default), one module and two, both kinematic forms: the
   frequency and damping ratio of the first bending, axial and torsional mode, from the linearised model
   (flop_ros.model.modes, about the rest state under gravity) and from a simulated free decay (RitzDynamics
-  released from the rest state under a small tip load: the frequency from the zero crossings, zeta from
-  the logarithmic decrement of the peaks). '-' where a mode is overdamped or not excited.
+  released in that mode alone, 0.1 mm, at 40 steps a period:
+  a damped sinusoid fitted to the tip). '-' where the form has no such mode or it is overdamped.
 - Random bang-bang: SEEDS seeds x DURATION s, each chamber 0 or pressure_max, switched after random
   times of 2-200 ms, with the driver's first-order actuator lag 0 and 10 ms, and a random tip load of up
-  to force_max (5 N) redrawn every second: through the public RitzDynamics.step (lists, as a user sends
-  them) and through the real driver process in lockstep (the console script; this process answers every
-  state with the seed's command and sends the loads stamped for their period). Reported: failures (model
+  to force_max (2 N) and torque_max (0.05 N m) redrawn every second: through the public
+  RitzDynamics.step (lists, as a user sends them) and through the real driver process in lockstep (the
+  console script; this process answers every state with the seed's command and sends the loads stamped
+  for their period). Reported: failures (model
   failures, the driver's model_recoveries), non-finite outputs, the range of the Gauss-point stretch and of
   the tip's z and lateral distance. Target: 0 failures.
 - Step cost: the public RitzDynamics.step of the suite's model (ModelConfig defaults) on one fixed input
@@ -37,7 +38,8 @@ SEEDS = 5
 DURATION = 60.0  # [s] of sim time per seed
 LAGS = (0.0, 0.01)  # actuator_time_constant [s]
 PRESSURE_MAX = 150e3
-FORCE_MAX = 5.0
+FORCE_MAX = 2.0  # the driver's force_max and torque_max defaults
+TORQUE_MAX = 0.05
 DT = 1e-3
 RATE_HZ = 250.0
 BASELINE_COMMIT = 'ea55030'  # main before issue 15
@@ -47,7 +49,7 @@ KINDS = ('bending', 'axial', 'torsion')
 
 
 def _schedule(seed: int, duration: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per 1 ms step: the bang-bang pressures (n, 3) and the tip load (n, 3); switch times 2-200 ms."""
+    """Per 1 ms step: the bang-bang pressures (n, 3) and the tip load (n, 6: force, torque); switches 2-200 ms."""
     rng = np.random.default_rng(seed)
     n = round(duration / DT)
     pressures = np.empty((n, 3))
@@ -57,10 +59,11 @@ def _schedule(seed: int, duration: float) -> tuple[np.ndarray, np.ndarray]:
         pressures[k:k + span] = rng.choice([0.0, PRESSURE_MAX], 3)
         k += span
     per_second = round(1.0 / DT)
-    loads = np.zeros((n, 3))
+    loads = np.zeros((n, 6))
     for start in range(0, n, per_second):
-        direction = rng.normal(size=3)
-        loads[start:start + per_second] = rng.uniform(0.0, FORCE_MAX) * direction / np.linalg.norm(direction)
+        force, torque = rng.normal(size=3), rng.normal(size=3)
+        loads[start:start + per_second, :3] = rng.uniform(0.0, FORCE_MAX) * force / np.linalg.norm(force)
+        loads[start:start + per_second, 3:] = rng.uniform(0.0, TORQUE_MAX) * torque / np.linalg.norm(torque)
     return pressures, loads
 
 
@@ -153,7 +156,7 @@ def _stretch_range(dyn: RitzDynamics, q: np.ndarray) -> tuple[float, float]:
 
 def bang_bang_model() -> bool:
     print(f'random bang-bang through RitzDynamics.step (suite form, {SEEDS} seeds x {DURATION:g} s, switches 2-200 '
-          f'ms, 0/{PRESSURE_MAX / 1e3:g} kPa, loads <= {FORCE_MAX:g} N):')
+          f'ms, 0/{PRESSURE_MAX / 1e3:g} kPa, loads <= {FORCE_MAX:g} N and {TORQUE_MAX:g} N m):')
     robot = Manipulator([ModuleParams.stiff_flop()])
     ok = True
     for tau in LAGS:
@@ -166,7 +169,7 @@ def bang_bang_model() -> bool:
             dyn = RitzDynamics(robot, 3, shear=True, damping='kelvin_voigt')
             dyn.reset(dyn.equilibrium(np.full(3, 0.5 * PRESSURE_MAX)).q)
             for k in range(len(applied)):
-                dyn.step(DT, applied[k].tolist(), loads[k].tolist())
+                dyn.step(DT, applied[k].tolist(), loads[k, :3].tolist(), loads[k, 3:].tolist())
                 steps += 1
                 if dyn.status != 'running':
                     failures += 1
@@ -240,7 +243,7 @@ def _driver_run(seed: int, tau: float, dyn: Any, worst: list[float]) -> tuple[in
         if k % 1000 == 0:  # a new load each second, stamped for this period (stamp 0 would mean at once)
             header = Header(frame_id='flop_base')
             header.stamp.sec, header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
-            wrench_pub.publish(wrench_msg(loads[k], (0.0, 0.0, 0.0), header))
+            wrench_pub.publish(wrench_msg(loads[k, :3], loads[k, 3:], header))
         command.data = commands[k].tolist()
         set_lockstep_tag(command, t_ns)
         command_pub.publish(command)

@@ -248,7 +248,7 @@ def eom(q, v, loads, basis, weights, coef, mass, gravity, softening, law, want_m
             # section laws (DESIGN.md section 2, Eq. 11-13): axial force N(lambda), bending moment factor
             if law == LINEAR:
                 if softening:
-                    if lam >= 2.0:  # the sleeve holds lambda far below (N = 5.25 E a at 2): an unstable step
+                    if lam >= 2.0:  # the sleeve needs 5.25 E a for that: not a state the arm can take
                         return SOFTENING_LIMIT
                     n_ax = softened_axial_force(ea, lam)
                 else:

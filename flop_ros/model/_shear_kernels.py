@@ -338,7 +338,7 @@ def eom(q, v, loads, d1, d2, d1_base, shear_basis, twist_basis, weights, coef, m
             # section laws (DESIGN.md section 2, Eq. 11-13), softened as the statics
             if law == LINEAR:
                 if softening:
-                    if lam >= 2.0:  # the sleeve holds lambda far below (N = 5.25 E a at 2): an unstable step
+                    if not 0.0 < lam < 2.0:  # turned over, or a stretch the sleeve needs 5.25 E a for
                         return SOFTENING_LIMIT
                     n_ax = softened_axial_force(ea, lam)
                 else:

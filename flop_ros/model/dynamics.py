@@ -94,8 +94,8 @@ DAMPINGS: tuple[str, ...] = ('lumped', 'distributed', 'kelvin_voigt')
 METHODS: tuple[str, ...] = ('rosenbrock2', 'implicit_euler', 'rk4')
 STATUS_MESSAGES = {
     _k.NON_FINITE: 'the state became non-finite or degenerate (a zero tangent)',
-    _k.SOFTENING_LIMIT: ('a stretch reached 2 (the sleeve holds an equilibrium below 1.7 for any axial load up to '
-                         'E a): the step was unstable'),
+    _k.SOFTENING_LIMIT: ("a section's stretch left (0, 2): not a state the arm can take (the sleeve holds every "
+                         'axial load up to E a below 1.7; at or below 0 the section turned over on its backbone)'),
     _k.FRAME_SINGULAR: "a module's tangent turned back on its base axis (shortest-arc frame undefined)",
     _k.SINGULAR_MATRIX: 'singular iteration matrix',
     _k.MASS_NOT_DEFINITE: 'the mass matrix is not positive definite',

@@ -52,7 +52,6 @@ from flop_ros.model._dynamics_kernels import (
     NON_FINITE,
     OK,
     SINGULAR_MATRIX,
-    SOFTENING_LIMIT,
     assemble_loads,
     cholesky_solve,
     lu_factor,
@@ -71,7 +70,6 @@ from flop_ros.model._packed import (
     forward_difference_stiffness,
     node_count,
     prepare_kernel,
-    stretch_ok,
 )
 
 Array = NDArray[np.float64]
@@ -180,14 +178,12 @@ def _begin_step(sim, h, pressures, n_mats, n_vecs):  # type: ignore[no-untyped-d
 
 
 @njit(cache=True)
-def _accept(q, v, q_new, v_new, model, n_mod, n_g, softening, law, jac_info):  # type: ignore[no-untyped-def]
-    """Copy the new state into (q, v) if it is finite and every stretch has a root; returns a status."""
+def _accept(q, v, q_new, v_new, jac_info):  # type: ignore[no-untyped-def]
+    """Copy the new state into (q, v) if it is finite; returns a status."""
     n_q = q.shape[0]
     for i in range(n_q):
         if not (math.isfinite(q_new[i]) and math.isfinite(v_new[i])):
             return NON_FINITE
-    if not stretch_ok(model, n_mod, n_g, q_new, softening, law):
-        return SOFTENING_LIMIT
     for i in range(n_q):
         q[i] = q_new[i]
         v[i] = v_new[i]
@@ -306,7 +302,7 @@ def implicit_euler_step(evaluate, sim, h, pressures):  # type: ignore[no-untyped
     for i in range(n_q):
         rhs[i] += v[i]  # v_new
         q_new[i] = q[i] + h * rhs[i]
-    return _accept(q, v, q_new, rhs, model, n_mod, n_g, softening, law, jac_info)
+    return _accept(q, v, q_new, rhs, jac_info)
 
 
 @register_jitable
@@ -354,7 +350,7 @@ def rosenbrock2_step(evaluate, sim, h, pressures):  # type: ignore[no-untyped-de
     for i in range(n_q):
         q_s[i] = q[i] + 0.5 * h * (3.0 * k1q[i] + k2q[i])
         v_s[i] = v[i] + 0.5 * h * (3.0 * k1v[i] + k2v[i])
-    return _accept(q, v, q_s, v_s, model, n_mod, n_g, softening, law, jac_info)
+    return _accept(q, v, q_s, v_s, jac_info)
 
 
 @register_jitable
@@ -389,8 +385,6 @@ def rk4_step(evaluate, sim, h, pressures):  # type: ignore[no-untyped-def]
         v_new[i] = y[n_q + i] + h / 6.0 * (dv[0, i] + 2.0 * dv[1, i] + 2.0 * dv[2, i] + dv[3, i])
         if not (math.isfinite(q_new[i]) and math.isfinite(v_new[i])):
             return NON_FINITE
-    if not stretch_ok(model, n_mod, n_g, q_new, softening, law):
-        return SOFTENING_LIMIT
     for i in range(n_q):
         y[i] = q_new[i]
         y[n_q + i] = v_new[i]

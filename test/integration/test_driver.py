@@ -341,14 +341,14 @@ def test_a_model_failure_is_recovered_counted_and_publishing_goes_on(ros, monkey
 
 def test_bang_bang_commands_at_any_rate_never_stop_the_arm(ros):
     # issue 15: each chamber 0 or pressure_max, switched every 2-50 ms, no actuator lag, a tip load near
-    # force_max: the driver keeps publishing finite states and never needs to recover
+    # force_max and torque_max: the driver keeps publishing finite states and never needs to recover
     states = ros.collect(JointState, 'state', depth=5000)
     driver = start_driver(ros, publish_clock=True, lockstep=True, actuator_time_constant=0.0, rate_hz=500.0)
     commands = ros.node('controller').create_publisher(Float64MultiArray, 'pressure_command', 100)
     wrenches = ros.node('load').create_publisher(WrenchStamped, 'external_wrench', 10)
     states.wait_count(1)
     wait_for(lambda: commands.get_subscription_count() > 0 and wrenches.get_subscription_count() > 0)
-    wrenches.publish(wrench_msg((4.0, 0.0, 2.0), (0.0, 0.0, 0.0), Header(frame_id='flop_base')))
+    wrenches.publish(wrench_msg((1.6, 0.0, 1.0), (0.0, 0.03, 0.0), Header(frame_id='flop_base')))
     rng = np.random.default_rng(7)
     level = rng.choice([0.0, 150e3], 3)
     switch = 0

@@ -18,7 +18,8 @@ MM = 1e-3
 TABLE_ONE = ModuleParams.stiff_flop()
 EA = TABLE_ONE.youngs_modulus * TABLE_ONE.area
 PRESSURE_MAX = 150 * KPA
-FORCE_MAX = 5.0  # the driver's force_max default [N]
+FORCE_MAX = 2.0  # the driver's force_max default [N]
+TORQUE_MAX = 0.05  # and torque_max [N m]
 
 
 def arm(n_modules=1, gravity=(0.0, 0.0, 9.81)):
@@ -103,27 +104,30 @@ def test_pressure_beyond_the_softening_peak_settles_in_the_dynamics():
 
 @st.composite
 def bang_bang(draw):
-    """A random bang-bang pressure schedule (switch times 2-200 ms) and a tip load within force_max."""
+    """A random bang-bang pressure schedule (switch times 2-200 ms) and a tip load within force_max, torque_max."""
     n_switches = draw(st.integers(3, 12))
     periods = draw(st.lists(st.integers(2, 200), min_size=n_switches, max_size=n_switches))
     levels = draw(st.lists(st.lists(st.sampled_from([0.0, PRESSURE_MAX]), min_size=3, max_size=3),
                            min_size=n_switches, max_size=n_switches))
-    direction = draw(st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3))
-    magnitude = draw(st.floats(0.0, FORCE_MAX))
-    norm = math.sqrt(sum(c * c for c in direction)) or 1.0
-    return periods, levels, [magnitude * c / norm for c in direction]
+    loads = []
+    for limit in (FORCE_MAX, TORQUE_MAX):
+        direction = draw(st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3))
+        magnitude = draw(st.floats(0.0, limit))
+        norm = math.sqrt(sum(c * c for c in direction)) or 1.0
+        loads.append([magnitude * c / norm for c in direction])
+    return periods, levels, loads
 
 
 @pytest.mark.parametrize('shear', [True, False])
 @settings(max_examples=6, deadline=None, derandomize=True)
 @given(schedule=bang_bang())
 def test_any_bang_bang_sequence_within_the_bounds_leaves_a_running_arm(shear, schedule):
-    periods, levels, force = schedule
+    periods, levels, (force, torque) = schedule
     dyn = RitzDynamics(arm(), shear=shear, damping='kelvin_voigt')
     dyn.reset(dyn.equilibrium(np.full(3, 75 * KPA)).q)
     for period_ms, level in zip(periods, levels, strict=True):
         for _ in range(period_ms):
-            dyn.step(1e-3, level, force)  # a list, as a user sends it
+            dyn.step(1e-3, level, force, torque)  # lists, as a user sends them
             assert dyn.status == 'running', dyn.message
     assert np.all(np.isfinite(dyn.q)) and np.all(np.isfinite(dyn.v))
     assert np.linalg.norm(dyn.tip_position) < 1.7 * TABLE_ONE.length
