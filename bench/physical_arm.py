@@ -8,7 +8,7 @@
   a damped sinusoid fitted to the tip). '-' where the form has no such mode or it is overdamped.
 - Random bang-bang: SEEDS seeds x DURATION s, each chamber 0 or pressure_max, switched after random
   times of 2-200 ms, with the driver's first-order actuator lag 0 and 10 ms, and a random tip load of up
-  to force_max (2 N) and torque_max (0.05 N m) redrawn every second: through the public
+  to force_max (1 N) and torque_max (0.02 N m) redrawn every second: through the public
   RitzDynamics.step (lists, as a user sends them) and through the real driver process in lockstep (the
   console script; this process answers every state with the seed's command and sends the loads stamped
   for their period). Reported: failures (model
@@ -38,8 +38,8 @@ SEEDS = 5
 DURATION = 60.0  # [s] of sim time per seed
 LAGS = (0.0, 0.01)  # actuator_time_constant [s]
 PRESSURE_MAX = 150e3
-FORCE_MAX = 2.0  # the driver's force_max and torque_max defaults
-TORQUE_MAX = 0.05
+FORCE_MAX = 1.0  # the driver's force_max and torque_max defaults
+TORQUE_MAX = 0.02
 DT = 1e-3
 RATE_HZ = 250.0
 BASELINE_COMMIT = 'ea55030'  # main before issue 15

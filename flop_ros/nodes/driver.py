@@ -152,10 +152,10 @@ PARAMS = [
           read_only=True),
     Param('pressure_max', 150000.0, 'upper pressure bound: commands above are rejected, applied ones clipped',
           'Pa', 1.0, 1e6),
-    # a module's physical range (docs/physical-arm.md): 2 N is half its Euler buckling load (3.8 N) and twice the
-    # paper's largest test load; 0.05 N m alone bends it by 42 degrees
-    Param('force_max', 2.0, 'largest accepted external_wrench force', 'N', 0.0, 100.0),
-    Param('torque_max', 0.05, 'largest accepted external_wrench torque', 'N m', 0.0, 10.0),
+    # the range the model holds (docs/physical-arm.md): the paper's largest test load, 1 N (a quarter of a module's
+    # Euler buckling load); 0.02 N m alone bends a module by 17 degrees. A step of either swings it past 90 degrees.
+    Param('force_max', 1.0, 'largest accepted external_wrench force', 'N', 0.0, 100.0),
+    Param('torque_max', 0.02, 'largest accepted external_wrench torque', 'N m', 0.0, 10.0),
     Param('noise_std', 0.0, 'standard deviation of the Gaussian noise on each tip_pose position component '
           '(state is exact)',
           'm', 0.0, 0.01),

@@ -348,7 +348,7 @@ def test_bang_bang_commands_at_any_rate_never_stop_the_arm(ros):
     wrenches = ros.node('load').create_publisher(WrenchStamped, 'external_wrench', 10)
     states.wait_count(1)
     wait_for(lambda: commands.get_subscription_count() > 0 and wrenches.get_subscription_count() > 0)
-    wrenches.publish(wrench_msg((1.6, 0.0, 1.0), (0.0, 0.03, 0.0), Header(frame_id='flop_base')))
+    wrenches.publish(wrench_msg((0.8, 0.0, 0.5), (0.0, 0.015, 0.0), Header(frame_id='flop_base')))
     rng = np.random.default_rng(7)
     level = rng.choice([0.0, 150e3], 3)
     switch = 0

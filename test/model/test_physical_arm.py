@@ -18,8 +18,8 @@ MM = 1e-3
 TABLE_ONE = ModuleParams.stiff_flop()
 EA = TABLE_ONE.youngs_modulus * TABLE_ONE.area
 PRESSURE_MAX = 150 * KPA
-FORCE_MAX = 2.0  # the driver's force_max default [N]
-TORQUE_MAX = 0.05  # and torque_max [N m]
+FORCE_MAX = 1.0  # the driver's force_max default [N]
+TORQUE_MAX = 0.02  # and torque_max [N m]
 
 
 def arm(n_modules=1, gravity=(0.0, 0.0, 9.81)):
