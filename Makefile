@@ -31,7 +31,7 @@ $(WARM_STAMP): $(STAMP)
 	touch $(WARM_STAMP)
 
 lint: venv
-	$(BIN)/ruff check flop_ros msg_bridges test bench
+	$(BIN)/ruff check flop_ros msg_bridges test bench examples
 
 typecheck: venv
 	$(BIN)/mypy

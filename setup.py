@@ -67,5 +67,8 @@ setup(
             'flop_identify = flop_ros.bags.identify:main',
             'flop_warmup = flop_ros.warmup:main',
         ],
+        'pytest11': [
+            'flop_ros = flop_ros.testing.plugin',
+        ],
     },
 )

@@ -79,7 +79,7 @@ def lockstep_across_processes() -> None:
     LATENCY_WINDOW (a Python subscriber of both ~800 Hz streams costs CPU on the same 2 cores, so that
     rate is printed too).
     """
-    from test.integration.ros_helpers import Launcher, RosSession, wait_for
+    from flop_ros.testing import Launcher, RosSession, wait_for
 
     with TemporaryDirectory() as logs:
         launcher = Launcher(Path(logs))
@@ -171,7 +171,7 @@ def lockstep_one_process(kind: str = 'events') -> None:
 
 def real_time_cpu() -> None:
     """CPU per node and of the loop, missed periods, at default rates in real time over CPU_WINDOW."""
-    from test.integration.ros_helpers import Launcher, RosSession, wait_for
+    from flop_ros.testing import Launcher, RosSession, wait_for
 
     with TemporaryDirectory() as logs:
         launcher = Launcher(Path(logs))

@@ -133,7 +133,7 @@ def observer_lockstep(n: int = OBSERVER_PERIODS) -> None:
     """One lockstep hold of n control periods: the observer's estimates per period, the loop rate, its lag."""
     from tempfile import TemporaryDirectory
 
-    from test.integration.ros_helpers import Launcher, RosSession, wait_for
+    from flop_ros.testing import Launcher, RosSession, wait_for
 
     period_ns = int(round(1e9 / RATE_HZ))
     with TemporaryDirectory() as logs:

@@ -8,7 +8,7 @@ import pytest
 import yaml
 from geometry_msgs.msg import PointStamped
 
-from test.integration.ros_helpers import wait_for
+from flop_ros.testing import wait_for
 
 #: scenario players: they start in about a second and need no compiled model (a cold numba cache would
 #: make a model node's start-up take minutes)

@@ -10,7 +10,7 @@ from std_msgs.msg import Float64MultiArray
 
 from flop_ros.nodes.common import ModelConfig
 from flop_ros.nodes.static_solver import StaticSolverNode
-from test.integration.ros_helpers import BIN
+from flop_ros.testing import BIN
 
 
 def flop(*args, timeout=60.0):

@@ -15,8 +15,8 @@ from std_msgs.msg import Float64MultiArray, Header
 
 from flop_ros.model.control import CircleReference
 from flop_ros.nodes.control_loop import REALTIME_GAINS
+from flop_ros.testing import wait_for
 from msg_bridges import find_status, point_msg, pressure_msg, stamp_ns, status_values, time_msg, wrench_msg
-from test.integration.ros_helpers import wait_for
 
 RATE_HZ = 250.0
 PERIOD_NS = int(round(1e9 / RATE_HZ))

@@ -8,8 +8,8 @@ from rclpy.parameter import Parameter
 
 from flop_ros.model import ConfigError
 from flop_ros.nodes.compose import build
+from flop_ros.testing import wait_for
 from msg_bridges import stamp_ns
-from test.integration.ros_helpers import wait_for
 
 
 def test_composed_lockstep_loop_advances_one_period_per_answer(ros):

@@ -15,8 +15,8 @@ from std_msgs.msg import Float64MultiArray, Header
 
 from flop_ros.nodes.control_loop import ControlLoop
 from flop_ros.nodes.controller import LAW_PARAMS, ControllerNode, settings_from
+from flop_ros.testing import wait_for
 from msg_bridges import joint_state, lockstep_stamp, point_msg, pose_from_tip, time_msg, wrench_msg
-from test.integration.ros_helpers import wait_for
 
 PERIOD_NS = 4_000_000
 

@@ -13,8 +13,8 @@ import sys
 
 from std_msgs.msg import Float64MultiArray
 
+from flop_ros.testing import NodeProcess
 from test.integration.conftest import CONFIG
-from test.integration.ros_helpers import NodeProcess
 
 DISCOVERY_BOUND = 2.5  # [s] from the publisher's node creation to the first message received
 START_TIMEOUT = 60.0  # [s] for the child's imports and first message (a loaded machine)

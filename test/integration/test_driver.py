@@ -21,6 +21,7 @@ from visualization_msgs.msg import MarkerArray
 from flop_ros.model import ConfigError
 from flop_ros.nodes.common import ModelConfig
 from flop_ros.nodes.driver import StiffFlopDriver
+from flop_ros.testing import wait_for
 from msg_bridges import (
     applied_pressure_stamp,
     find_status,
@@ -30,7 +31,6 @@ from msg_bridges import (
     time_msg,
     wrench_msg,
 )
-from test.integration.ros_helpers import wait_for
 
 FAST = {'publish_clock': True, 'realtime_factor': 0.0}
 

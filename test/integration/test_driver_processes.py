@@ -10,8 +10,8 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from std_msgs.msg import Float64MultiArray, Header
 
 from flop_ros.nodes.common import ModelConfig
+from flop_ros.testing import wait_for
 from msg_bridges import pressure_msg, stamp_ns, wrench_msg
-from test.integration.ros_helpers import wait_for
 
 SIM_FAST = {'publish_clock': True, 'realtime_factor': 4.0}
 SETTLE = (3.0, 4.0)  # [s] after the input: the window whose mean tip is the settled tip

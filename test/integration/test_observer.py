@@ -15,8 +15,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 
 from flop_ros.nodes.observer import ObserverNode, PressurePairing
+from flop_ros.testing import wait_for
 from msg_bridges import joint_state, pose_from_tip, pressure_msg, stamp_ns, time_msg
-from test.integration.ros_helpers import wait_for
 
 PERIOD_NS = 4_000_000
 PRESSURES = np.array([50e3, 50e3, 50e3])

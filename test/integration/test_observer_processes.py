@@ -18,8 +18,8 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64MultiArray, Header
 
 from flop_ros.nodes.observer import ObserverNode
+from flop_ros.testing import wait_for
 from msg_bridges import applied_pressure_stamp, find_status, stamp_ns, status_values, wrench_msg
-from test.integration.ros_helpers import wait_for
 
 RATE_HZ = 250.0
 PERIOD_NS = int(round(1e9 / RATE_HZ))

@@ -12,8 +12,8 @@ from std_msgs.msg import Float64MultiArray
 
 from flop_ros.model import ConfigError
 from flop_ros.nodes.player import parse_remaps
+from flop_ros.testing import wait_for
 from test.bags.bag_samples import T0_NS, corrupt_a_chunk, write_sample_bag
-from test.integration.ros_helpers import wait_for
 
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 TIMING_TOLERANCE = 0.05

@@ -10,8 +10,8 @@ from std_msgs.msg import Float64MultiArray, Header
 from flop_ros.model import ConfigError
 from flop_ros.nodes.scenario import ScenarioNode
 from flop_ros.scenarios import load_scenario
+from flop_ros.testing import wait_for
 from msg_bridges import lockstep_stamp, stamp_ns, time_msg
-from test.integration.ros_helpers import wait_for
 
 SCENARIO = {
     'duration': 1.0, 'rate_hz': 20.0,

@@ -19,8 +19,8 @@ from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import Trigger
 
 from flop_ros.nodes.common import ModelConfig
+from flop_ros.testing import wait_for
 from msg_bridges import applied_pressure_stamp, find_status, point_msg, pressure_msg, stamp_ns, status_values
-from test.integration.ros_helpers import wait_for
 
 SIM_FAST = {'publish_clock': True, 'realtime_factor': 4.0}
 START = 60.0  # [s] a cold numba cache compiles for a while before the first output

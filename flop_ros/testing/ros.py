@@ -1,21 +1,18 @@
-"""Helpers for tests against real nodes: a private rclpy context spun in a thread, message collectors,
-bounded waits, service calls and console-script processes.
+"""A private rclpy context spun in a thread, message collectors, bounded waits and service calls.
 
 Every wait is bounded (`wait_for` raises AssertionError naming what it waited for); nothing sleeps to
-synchronise. The conftest fixtures `ros` (a RosSession) and `launcher` (a Launcher) wrap these.
+synchronise. The plugin's fixture `ros` is a RosSession; `ros_environment` claims the domain
+(`claim_domain`).
 """
 
 from __future__ import annotations
 
 import fcntl
 import os
-import signal
-import subprocess
-import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +23,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 DEFAULT_TIMEOUT = 10.0
-BIN = Path(sys.executable).parent
 
 
 DOMAINS = range(60, 100)  # test sessions' domains (Makefile and .ci use 42 and 57 for demo and bench)
@@ -34,8 +30,11 @@ _claimed: list[Any] = []  # the lock file of this process's domain, held open un
 
 
 def claim_domain() -> int:
-    """A ROS domain id no other test run on this machine is using: the first of DOMAINS whose lock file
-    this process can lock (flock, released when the process ends, even when it is killed)."""
+    """A ROS domain id no other test run on this machine is using.
+
+    The first of DOMAINS whose lock file this process can lock (flock, released when the process ends,
+    even when it is killed).
+    """
     directory = Path(tempfile.gettempdir()) / 'flop_ros_test_domains'
     directory.mkdir(exist_ok=True)
     start = os.getpid() % len(DOMAINS)
@@ -151,6 +150,11 @@ class RosSession:
         except BaseException as err:  # surfaced by check()/close(): a callback raised
             self._errors.append(err)
 
+    @property
+    def nodes(self) -> list[Node]:
+        """The nodes the session spins (a copy)."""
+        return list(self._nodes)
+
     def node(self, name: str, **kwargs: Any) -> Node:
         """A plain helper node in this context, spun by the session."""
         return self.add(Node(name, context=self.context, **kwargs))
@@ -209,75 +213,3 @@ class RosSession:
         self.executor.shutdown(timeout_sec=1.0)
         self.context.try_shutdown()
         self.check()
-
-
-def ros_arg(value: Any) -> str:
-    """A parameter value as `-p name:=value` text (doubles keep their decimal point)."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(ros_arg(v) for v in value) + ']'
-    return str(value)
-
-
-class NodeProcess:
-    """A console script started in a new session, its output in a log file."""
-
-    def __init__(self, argv: Sequence[str], log_path: Path, env: Mapping[str, str]) -> None:
-        self.argv = list(argv)
-        self.log_path = log_path
-        self._log = log_path.open('wb')
-        self.popen = subprocess.Popen(self.argv, stdout=self._log, stderr=subprocess.STDOUT, env=dict(env),
-                                      start_new_session=True)
-
-    def output(self) -> str:
-        """What the process printed so far."""
-        return self.log_path.read_text(errors='replace')
-
-    def running(self) -> bool:
-        """True while the process has not exited."""
-        return self.popen.poll() is None
-
-    def stop(self, grace: float = 5.0) -> int:
-        """SIGINT, then SIGKILL after `grace` seconds; the exit code (negative: killed by that signal)."""
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGINT)
-            try:
-                self.popen.wait(timeout=grace)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.popen.pid, signal.SIGKILL)
-                self.popen.wait(timeout=grace)
-        self._log.close()
-        return int(self.popen.returncode)
-
-
-class Launcher:
-    """Starts console scripts of the venv (`BIN/<exe> --ros-args ...`) and stops what is left at teardown."""
-
-    def __init__(self, log_dir: Path, env: Mapping[str, str] | None = None) -> None:
-        self.log_dir = log_dir
-        self.env = dict(os.environ if env is None else env)
-        self.processes: list[NodeProcess] = []
-
-    def start(self, exe: str, params: Mapping[str, Any] | None = None, namespace: str | None = None,
-              params_files: Iterable[Path | str] = (), remaps: Mapping[str, str] | None = None,
-              extra_args: Sequence[str] = ()) -> NodeProcess:
-        """Start `exe` with `-p name:=value` for params, a namespace, params files and remaps."""
-        argv = [str(BIN / exe), *extra_args, '--ros-args']
-        for f in params_files:
-            argv += ['--params-file', str(f)]
-        for k, v in (params or {}).items():
-            argv += ['-p', f'{k}:={ros_arg(v)}']
-        if namespace:
-            argv += ['-r', f'__ns:={namespace}']
-        for src, dst in (remaps or {}).items():
-            argv += ['-r', f'{src}:={dst}']
-        proc = NodeProcess(argv, self.log_dir / f'{exe}-{len(self.processes)}.log', self.env)
-        self.processes.append(proc)
-        return proc
-
-    def stop_all(self) -> list[int]:
-        """Stop every process still running; their exit codes."""
-        return [p.stop() for p in self.processes]
