@@ -7,8 +7,13 @@
     flop solve --pressures 100 0 0 --kpa   set the static solver's parameters, call ~/solve, print the JSON
     flop diagnostics                       print every node's diagnostics
 
-Every command takes --namespace NS (the suite's namespace) and --timeout S (how long to wait for a
-subscriber, a publisher or a service before saying that nothing answered; exit code 2 then).
+and ros2cli's verbs with ros2cli's output (flop_ros.cli_graph): `flop topic list|info|echo|hz|pub`,
+`flop node list|info`, `flop param list|get|set|describe|dump`, `flop service list|call`,
+`flop lifecycle get|set`, and `flop bag info|play|record` (flop_bag info, flop_player, flop_recorder).
+
+Every command takes --namespace NS (the suite's namespace; `--ros-args -r __ns:=NS` works too) and
+--timeout S (how long to wait for a subscriber, a publisher or a service before saying that nothing
+answered; exit code 2 then). Other errors (an unknown node, type or transition) are one line, exit code 1.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import sys
 import threading
 import time
@@ -42,6 +48,10 @@ from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
+from flop_ros import cli_graph
+from flop_ros.bags.errors import BagError
+from flop_ros.bags.info import bag_info
+from flop_ros.nodes.common import use_fast_discovery
 from msg_bridges import point_msg, pressure_msg, status_values, wrench_msg
 
 #: the suite's topics (DESIGN.md section 4) and their types; other topics are looked up in the graph
@@ -64,11 +74,13 @@ class NoAnswerError(RuntimeError):
 class Tool:
     """One rclpy node in a private context, spun in a thread; bounded waits."""
 
-    def __init__(self, namespace: str, timeout: float) -> None:
+    def __init__(self, namespace: str, timeout: float, ros_args: Sequence[str] = ()) -> None:
         self.timeout = timeout
         self.context = Context()
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node(f'flop_cli_{int(time.time() * 1e3) % 10**9}', namespace=namespace or '/',
+        use_fast_discovery()
+        rclpy.init(args=['flop', *ros_args], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        # hidden (a leading '_', as ros2cli's own node), so `flop node list` does not show it
+        self.node = Node(f'_flop_cli_{int(time.time() * 1e3) % 10**9}', namespace=namespace or None,
                          context=self.context, start_parameter_services=False)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -301,13 +313,56 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--name', help='only statuses whose name contains this')
     p.add_argument('--window', type=float, default=1.5, metavar='S',
                    help='keep collecting S seconds after the first status (default 1.5; nodes publish at 1 Hz)')
+    cli_graph.add_parsers(sub, common)
+    p = sub.add_parser('bag', help='recordings (ros2 bag): info, play, record',
+                       description='Inspect, play and record rosbag2 MCAP recordings.')
+    bag = p.add_subparsers(dest='verb', required=True, metavar='VERB')
+    p = bag.add_parser('info', help='what ros2 bag info prints', description='Print what `ros2 bag info BAG` prints.')
+    p.add_argument('bag')
+    p = bag.add_parser('play', parents=[common], help='publish a bag (flop_player)',
+                       description='Publish the messages of a bag with their timing (flop_player); exits at the end.')
+    p.add_argument('bag')
+    p.add_argument('--rate', type=float, default=1.0, help='speed relative to the recording (default 1)')
+    p.add_argument('-l', '--loop', action='store_true', help='play again and again')
+    p.add_argument('--clock', action='store_true', help='publish /clock with the recorded times')
+    p = bag.add_parser('record', parents=[common], help='record topics (flop_recorder)',
+                       description='Record topics to a rosbag2 MCAP directory (flop_recorder) until Ctrl-C.')
+    p.add_argument('topics', nargs='*', help='topics to record (default: every suite topic)')
+    p.add_argument('-o', '--output', default='', help='bag directory to create (default bags/flop_<UTC time>)')
     return top
 
 
-def run(args: argparse.Namespace) -> int:
-    """Execute one parsed command."""
-    tool = Tool(args.namespace, args.timeout)
+def bag_node_args(args: argparse.Namespace, params: dict[str, str], ros_args: Sequence[str]) -> list[str]:
+    """The command line of flop_player / flop_recorder for `flop bag play|record`."""
+    argv = ['--ros-args', *[a for k, v in params.items() for a in ('-p', f'{k}:={v}')], *ros_args]
+    return argv + (['-r', f'__ns:={args.namespace}'] if args.namespace else [])
+
+
+def bag(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
+    """Flop bag info|play|record."""
+    if args.verb == 'info':
+        print(bag_info(args.bag))
+        return 0
+    if args.verb == 'play':
+        from flop_ros.nodes.player import main as play
+        return play(bag_node_args(args, {'bag': args.bag, 'rate': repr(float(args.rate)),
+                                          'loop': str(args.loop).lower(),
+                                          'publish_clock': str(args.clock).lower()}, ros_args))
+    from flop_ros.nodes.recorder import main as record
+    topics = '[' + ', '.join(json.dumps(t) for t in args.topics) + ']' if args.topics else None
+    return record(bag_node_args(args, {'output': args.output, **({'topics': topics} if topics else {})}, ros_args))
+
+
+def run(args: argparse.Namespace, ros_args: Sequence[str] = ()) -> int:
+    """Execute one parsed command (ros_args: what followed --ros-args)."""
+    if args.command == 'bag':
+        return bag(args, ros_args)
+    tool = Tool(args.namespace, args.timeout, ros_args)
     try:
+        if args.command == 'topic' and args.verb == 'echo':
+            return echo(tool, args.topic, args.count)
+        if args.command in ('topic', 'node', 'param', 'service', 'lifecycle'):
+            return cli_graph.run(tool, args)
         if args.command == 'pressure':
             values = [p * (1e3 if args.kpa else 1.0) for p in args.pressures]
             return publish(tool, 'pressure_command', Float64MultiArray, lambda: pressure_msg(values), args.rate,
@@ -343,13 +398,22 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script `flop`."""
-    args_in = remove_ros_args(['flop', *(sys.argv[1:] if argv is None else argv)])[1:]
+    given = list(sys.argv[1:] if argv is None else argv)
+    args_in = remove_ros_args(['flop', *given])[1:]
+    ros_args = given[given.index('--ros-args'):] if '--ros-args' in given else []
     args = parser().parse_args(args_in)
+    command = ' '.join([args.command, *([args.verb] if getattr(args, 'verb', None) else [])])
     try:
-        return run(args)
+        return run(args, ros_args)
     except NoAnswerError as err:
-        print(f'flop {args.command}: {err}', file=sys.stderr)
+        print(f'flop {command}: {err}', file=sys.stderr)
         return EXIT_NO_ANSWER
+    except (cli_graph.CommandError, BagError) as err:
+        print(f'flop {command}: {err}', file=sys.stderr)
+        return 1
+    except BrokenPipeError:  # `flop param dump NODE | head`: the reader left; stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         return 130
 
