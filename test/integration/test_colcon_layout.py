@@ -1,14 +1,13 @@
 """The ament_python layout: `colcon build` (colcon from PyPI, pinned in requirements-colcon.txt) gives what
-`ros2 run` needs, an installed executable starts and publishes, and package.xml declares every runtime import."""
+`ros2 run` needs, and an installed executable starts and publishes (package.xml's keys and declared imports:
+test/test_package_xml.py)."""
 
-import ast
 import hashlib
 import os
 import shutil
 import signal
 import subprocess
 import sys
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
@@ -17,12 +16,6 @@ from geometry_msgs.msg import PointStamped
 REPO = Path(__file__).resolve().parents[2]
 PACKAGE_PATHS = ('setup.py', 'setup.cfg', 'package.xml', 'resource', 'flop_ros', 'msg_bridges', 'config')
 COLCON_VENV = REPO / '.venv' / 'colcon'
-#: rosdep keys of the Python libraries the package imports at run time
-PYTHON_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'numba': 'python3-numba',
-               'matplotlib': 'python3-matplotlib', 'yaml': 'python3-yaml', 'psutil': 'python3-psutil',
-               'mcap': 'python3-mcap', 'rosbags': 'python3-rosbags', 'zstandard': 'python3-zstandard',
-               'lz4': 'python3-lz4'}
-OWN = {'flop_ros', 'msg_bridges'}
 
 
 def colcon() -> Path:
@@ -99,23 +92,3 @@ def test_an_installed_executable_starts_and_publishes(install, ros, tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
             code = proc.wait(timeout=10)
     assert code == 0, (tmp_path / 'scenario.log').read_text()
-
-
-def test_package_xml_declares_every_runtime_import():
-    declared = {e.text for e in ET.parse(REPO / 'package.xml').getroot().iter('exec_depend')}
-    stdlib = set(sys.stdlib_module_names)
-    needed: dict[str, str] = {}
-    for path in [*(REPO / 'flop_ros').rglob('*.py'), *(REPO / 'msg_bridges').rglob('*.py')]:
-        # module-level imports are hard dependencies (an import inside a function is an optional, lazy one)
-        for node in ast.parse(path.read_text()).body:
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
-                [node.module] if isinstance(node, ast.ImportFrom) and node.module and not node.level else []
-            for name in names:
-                top = name.split('.')[0]
-                if top not in stdlib and top not in OWN:
-                    needed.setdefault(top, str(path.relative_to(REPO)))
-    for module, where in sorted(needed.items()):
-        key = module if module == 'rclpy' or module.endswith(('_msgs', '_srvs', '_interfaces')) else \
-            PYTHON_KEYS.get(module)
-        assert key is not None, f'{where} imports {module}: add its rosdep key to package.xml and PYTHON_KEYS'
-        assert key in declared, f'{where} imports {module}: package.xml needs <exec_depend>{key}</exec_depend>'
