@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -48,3 +49,18 @@ def test_the_relay_forwards_one_tagged_command_per_period(ros, lockstep_driver):
     assert labels[:3] == ['lockstep:0', 'lockstep:10000000', 'lockstep:20000000']
     assert relay.dropped >= relay.answered - 1
     assert relay.driver.missed_periods == 0
+
+
+def test_the_suite_controller_drives_a_lockstep_driver_within_bounds(ros, flop_nodes):
+    nodes = flop_nodes('stiff_flop_driver', 'flop_controller', time='lockstep')
+    commands = ros.collect(Float64MultiArray, 'pressure_command', depth=1000)
+    messages = commands.wait_count(100, timeout=30.0)
+    assert all(0.0 <= p <= 150e3 for msg in messages for p in msg.data)
+    assert nodes['stiff_flop_driver'].missed_periods == 0
+
+
+def test_the_driver_process_publishes_in_its_namespace(ros, launcher):
+    poses = ros.collect(PoseStamped, '/plugin_ns/tip_pose')
+    driver = launcher.start('stiff_flop_driver', {'rate_hz': 100.0}, namespace='/plugin_ns')
+    poses.wait_count(10, timeout=20.0)
+    assert driver.stop() == 0, driver.output()
