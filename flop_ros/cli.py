@@ -100,15 +100,24 @@ class Tool:
         self.node.destroy_node()
         self.context.try_shutdown()
 
-    def wait(self, predicate: Callable[[], object], what: str, timeout: float | None = None) -> None:
-        """Return once predicate() holds; NoAnswerError naming `what` after the timeout."""
+    def poll(self, predicate: Callable[[], object], timeout: float | None = None) -> bool:
+        """True as soon as predicate() holds, False once the timeout (default: the tool's) has passed."""
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
         while not predicate():
             if time.monotonic() > deadline:
-                msg = (f'no {what} after {self.timeout if timeout is None else timeout:g} s (is the suite running, '
-                       'on this ROS_DOMAIN_ID and namespace?)')
-                raise NoAnswerError(msg)
+                return False
             time.sleep(0.01)
+        return True
+
+    def no_answer(self, what: str, timeout: float | None = None) -> NoAnswerError:
+        """The error for `what` not turning up within the timeout (default: the tool's)."""
+        return NoAnswerError(f'no {what} after {self.timeout if timeout is None else timeout:g} s (is the suite '
+                             'running, on this ROS_DOMAIN_ID and namespace?)')
+
+    def wait(self, predicate: Callable[[], object], what: str, timeout: float | None = None) -> None:
+        """Return once predicate() holds; NoAnswerError naming `what` after the timeout."""
+        if not self.poll(predicate, timeout):
+            raise self.no_answer(what, timeout)
 
     def resolve(self, topic: str) -> str:
         """The full name of a topic in the tool's namespace."""

@@ -69,23 +69,23 @@ def is_hidden(name: str) -> bool:
     return any(token.startswith('_') for token in name.split('/'))
 
 
+def node_names(tool: Tool) -> list[str]:
+    """The sorted full names of the visible nodes the tool knows now."""
+    return sorted(full_name(n, ns) for n, ns in tool.node.get_node_names_and_namespaces() if not is_hidden(n))
+
+
 def discover(tool: Tool) -> list[str]:
     """The full names of the other nodes once discovery has settled (NoAnswerError when there are none)."""
-    from flop_ros.cli import NoAnswerError
-
     seen: list[list[str]] = [[]]
     stable_since = [time.monotonic()]
 
     def settled() -> bool:
-        names = sorted(full_name(n, ns) for n, ns in tool.node.get_node_names_and_namespaces() if not is_hidden(n))
+        names = node_names(tool)
         if names != seen[0]:
             seen[0], stable_since[0] = names, time.monotonic()
         return bool(names) and time.monotonic() - stable_since[0] >= SETTLE
-    try:
-        tool.wait(settled, 'node in the graph')
-    except NoAnswerError:
-        if not seen[0]:
-            raise
+    if not tool.poll(settled) and not seen[0]:
+        raise tool.no_answer('node in the graph')
     return seen[0]
 
 
@@ -103,15 +103,10 @@ def resolve_node(tool: Tool, name: str) -> str:
 
 def find_node(tool: Tool, name: str) -> str:
     """The full name of a node that is in the graph (bounded wait); CommandError naming the known ones."""
-    from flop_ros.cli import NoAnswerError
-
     full = resolve_node(tool, name)
-    try:
-        tool.wait(lambda: full in [full_name(n, ns) for n, ns in tool.node.get_node_names_and_namespaces()],
-                  f'node {full}')
-    except NoAnswerError:
-        msg = f'Node not found: {full} (nodes: {", ".join(discover(tool)) or "none"})'
-        raise CommandError(msg) from None
+    if not tool.poll(lambda: full in node_names(tool)):
+        msg = f'Node not found: {full} (nodes: {", ".join(node_names(tool)) or "none"})'
+        raise CommandError(msg)
     return full
 
 
@@ -166,19 +161,15 @@ def parse_values(text: str | None) -> object:
 
 def topic_types(tool: Tool, topic: str) -> list[str]:
     """The types of a topic in the graph (bounded wait); CommandError when it is unknown."""
-    from flop_ros.cli import NoAnswerError
-
     full = tool.resolve(topic)
     found: list[str] = []
 
     def lookup() -> bool:
         found[:] = [t for name, types in tool.node.get_topic_names_and_types() if name == full for t in types]
         return bool(found)
-    try:
-        tool.wait(lookup, f'topic {full}')
-    except NoAnswerError:
+    if not tool.poll(lookup):
         msg = f"Unknown topic '{full}'"
-        raise CommandError(msg) from None
+        raise CommandError(msg)
     return found
 
 
@@ -259,11 +250,13 @@ def topic_pub(tool: Tool, topic: str, type_name: str, values: str | None, rate: 
     print('publisher: beginning loop')
     sent, start = 0, time.monotonic()
     try:
-        while times is None or sent < times:
+        while True:
             publisher.publish(message)
             sent += 1
             print(f'publishing #{sent}: {message!r}\n', flush=True)
-            time.sleep(max(0.0, start + sent / rate - time.monotonic()) if times is None or sent < times else 0.0)
+            if times is not None and sent >= times:
+                break
+            time.sleep(max(0.0, start + sent / rate - time.monotonic()))
     except KeyboardInterrupt:
         pass
     publisher.wait_for_all_acked(Duration(seconds=min(tool.timeout, 2.0)))
@@ -326,6 +319,14 @@ def param_list(tool: Tool, node: str | None, with_types: bool) -> int:
     return 0
 
 
+def python_value(value: Any) -> Any:
+    """A ParameterValue as a plain Python value (arrays as lists)."""
+    python = parameter_value_to_python(value)
+    if hasattr(python, 'tolist'):
+        return python.tolist()
+    return list(python) if isinstance(python, Sequence) and not isinstance(python, str) else python
+
+
 def get_values(tool: Tool, node: str, names: Sequence[str]) -> list[Any]:
     """The ParameterValues of names."""
     return list(tool.call(GetParameters, f'{node}/get_parameters', GetParameters.Request(names=list(names))).values)
@@ -338,9 +339,7 @@ def param_get(tool: Tool, node: str, name: str, hide_type: bool) -> int:
     if not values or values[0].type == ParameterType.PARAMETER_NOT_SET:
         msg = f'Parameter not set: {name} on {full}'
         raise CommandError(msg)
-    value = parameter_value_to_python(values[0])
-    value = value.tolist() if hasattr(value, 'tolist') else list(value) if isinstance(value, Sequence) \
-        and not isinstance(value, str) else value
+    value = python_value(values[0])
     print(value if hide_type else f'{VALUE_LABELS[values[0].type]} {value}')
     return 0
 
@@ -396,14 +395,11 @@ def param_dump(tool: Tool, node: str) -> int:
     names = param_names(tool, full)
     tree: dict[str, Any] = {}
     for name, value in zip(names, get_values(tool, full, names), strict=True):
-        python = parameter_value_to_python(value)
-        python = python.tolist() if hasattr(python, 'tolist') else list(python) \
-            if isinstance(python, Sequence) and not isinstance(python, str) else python
         place = tree
         *parents, leaf = name.split('.')
         for part in parents:
             place = place.setdefault(part, {})
-        place[leaf] = python
+        place[leaf] = python_value(value)
     print(yaml.dump({full: {'ros__parameters': tree}}, default_flow_style=False))
     return 0
 
