@@ -277,8 +277,9 @@ def diagnostics(tool: Tool, name: str | None, window: float) -> int:
 
 def parser() -> argparse.ArgumentParser:
     """The argument parser (one sub-command per job)."""
-    common = argparse.ArgumentParser(add_help=False)
-    common.add_argument('--namespace', '-n', default='', help="the suite's namespace (default: none)")
+    in_namespace = argparse.ArgumentParser(add_help=False)
+    in_namespace.add_argument('--namespace', '-n', default='', help="the suite's namespace (default: none)")
+    common = argparse.ArgumentParser(add_help=False, parents=[in_namespace])
     common.add_argument('--timeout', type=float, default=10.0, metavar='S',
                         help='wait at most S seconds for the suite to answer (default 10)')
     repeat = argparse.ArgumentParser(add_help=False)
@@ -329,13 +330,15 @@ def parser() -> argparse.ArgumentParser:
     p = bag.add_parser('info', help='what ros2 bag info prints', description='Print what `ros2 bag info BAG` prints.')
     p.add_argument('bag')
     p = bag.add_parser('play', parents=[common], help='publish a bag (flop_player)',
-                       description='Publish the messages of a bag with their timing (flop_player); exits at the end.')
+                       description='Publish the messages of a bag with their timing (flop_player); exits at the end. '
+                       '--timeout: the longest wait for subscribers before the first message (at most 60 s).')
     p.add_argument('bag')
     p.add_argument('--rate', type=float, default=1.0, help='speed relative to the recording (default 1)')
     p.add_argument('-l', '--loop', action='store_true', help='play again and again')
     p.add_argument('--clock', action='store_true', help='publish /clock with the recorded times')
-    p = bag.add_parser('record', parents=[common], help='record topics (flop_recorder)',
-                       description='Record topics to a rosbag2 MCAP directory (flop_recorder) until Ctrl-C.')
+    p = bag.add_parser('record', parents=[in_namespace], help='record topics (flop_recorder)',
+                       description='Record topics to a rosbag2 MCAP directory (flop_recorder) until Ctrl-C; '
+                       'topics are found as they appear, so there is nothing to time out on.')
     p.add_argument('topics', nargs='*', help='topics to record (default: every suite topic)')
     p.add_argument('-o', '--output', default='', help='bag directory to create (default bags/flop_<UTC time>)')
     return top
@@ -355,6 +358,7 @@ def bag(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
     if args.verb == 'play':
         from flop_ros.nodes.player import main as play
         return play(bag_node_args(args, {'bag': args.bag, 'rate': repr(float(args.rate)),
+                                          'wait_for_subscribers': repr(min(float(args.timeout), 60.0)),
                                           'loop': str(args.loop).lower(),
                                           'publish_clock': str(args.clock).lower()}, ros_args))
     from flop_ros.nodes.recorder import main as record
