@@ -173,13 +173,13 @@ def topic_types(tool: Tool, topic: str) -> list[str]:
     return found
 
 
-def topic_list(tool: Tool, show_types: bool, count: bool) -> int:
-    """ros2 topic list [-t] [-c]."""
+def print_names(tool: Tool, query: Callable[[], list[tuple[str, list[str]]]], show_types: bool, count: bool) -> int:
+    """ros2 topic/service list: the visible names query() gives once discovery settled ([types] with -t; -c)."""
     discover(tool)
-    topics = [(name, types) for name, types in tool.node.get_topic_names_and_types() if not is_hidden(name)]
+    names = [(name, types) for name, types in query() if not is_hidden(name)]
     if count:
-        print(len(topics))
-    for name, types in [] if count else topics:
+        print(len(names))
+    for name, types in [] if count else names:
         print(f'{name} [{", ".join(types)}]' if show_types else name)
     return 0
 
@@ -406,17 +406,6 @@ def param_dump(tool: Tool, node: str) -> int:
 
 # --- service -----------------------------------------------------------------------------------------
 
-def service_list(tool: Tool, show_types: bool, count: bool) -> int:
-    """ros2 service list [-t] [-c]."""
-    discover(tool)
-    services = [(n, t) for n, t in tool.node.get_service_names_and_types() if not is_hidden(n)]
-    if count:
-        print(len(services))
-    for name, types in [] if count else services:
-        print(f'{name} [{", ".join(types)}]' if show_types else name)
-    return 0
-
-
 def service_call(tool: Tool, name: str, type_name: str, values: str | None) -> int:
     """ros2 service call: print the request and the response as ros2cli does."""
     srv_type = import_type(type_name, 'srv')
@@ -464,10 +453,14 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
         p = sub.add_parser(name, help=text, description=text)
         return p.add_subparsers(dest='verb', required=True, metavar='VERB')
 
+    def listing(verbs: Any, things: str, types: bool = True) -> None:
+        p = verbs.add_parser('list', parents=[common], help=f'the {things}', description=f'List the {things}.')
+        if types:
+            p.add_argument('-t', '--show-types', action='store_true', help='with their types')
+        p.add_argument('-c', f'--count-{things}', action='store_true', dest='count', help='only their number')
+
     topic = group('topic', 'topics of the graph (ros2 topic)')
-    p = topic.add_parser('list', parents=[common], help='the topics', description='List the topics.')
-    p.add_argument('-t', '--show-types', action='store_true', help='with their types')
-    p.add_argument('-c', '--count-topics', action='store_true', help='only their number')
+    listing(topic, 'topics')
     p = topic.add_parser('info', parents=[common], help='type and endpoint counts of a topic',
                          description='Print the type and the publisher and subscription counts of a topic.')
     p.add_argument('topic')
@@ -495,8 +488,7 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
                    help='wait for N matching subscriptions before publishing (default 1)')
 
     node = group('node', 'nodes of the graph (ros2 node)')
-    p = node.add_parser('list', parents=[common], help='the nodes', description='List the nodes.')
-    p.add_argument('-c', '--count-nodes', action='store_true', help='only their number')
+    listing(node, 'nodes', types=False)
     p = node.add_parser('info', parents=[common], help="a node's topics and services",
                         description="Print a node's subscribers, publishers, services and actions.")
     p.add_argument('node')
@@ -522,9 +514,7 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument('node')
 
     service = group('service', 'services of the graph (ros2 service)')
-    p = service.add_parser('list', parents=[common], help='the services', description='List the services.')
-    p.add_argument('-t', '--show-types', action='store_true', help='with their types')
-    p.add_argument('-c', '--count-services', action='store_true', help='only their number')
+    listing(service, 'services')
     p = service.add_parser('call', parents=[common], help='call a service',
                            description='Call a service: flop service call stiff_flop_driver/reset std_srvs/srv/Trigger')
     p.add_argument('service')
@@ -544,19 +534,20 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
 def run(tool: Tool, args: argparse.Namespace) -> int:
     """Execute one parsed topic/node/param/service/lifecycle command."""
     verbs: dict[tuple[str, str], Callable[[], int]] = {
-        ('topic', 'list'): lambda: topic_list(tool, args.show_types, args.count_topics),
+        ('topic', 'list'): lambda: print_names(tool, tool.node.get_topic_names_and_types, args.show_types, args.count),
         ('topic', 'info'): lambda: topic_info(tool, args.topic, args.verbose),
         ('topic', 'hz'): lambda: topic_hz(tool, args.topic, args.window, args.count),
         ('topic', 'pub'): lambda: topic_pub(tool, args.topic, args.type, args.values, args.rate, args.times,
                                                  args.matching),
-        ('node', 'list'): lambda: node_list(tool, args.count_nodes),
+        ('node', 'list'): lambda: node_list(tool, args.count),
         ('node', 'info'): lambda: node_info(tool, args.node),
         ('param', 'list'): lambda: param_list(tool, args.node, args.param_type),
         ('param', 'get'): lambda: param_get(tool, args.node, args.name, args.hide_type),
         ('param', 'set'): lambda: param_set(tool, args.node, args.name, args.value),
         ('param', 'describe'): lambda: param_describe(tool, args.node, args.names),
         ('param', 'dump'): lambda: param_dump(tool, args.node),
-        ('service', 'list'): lambda: service_list(tool, args.show_types, args.count_services),
+        ('service', 'list'): lambda: print_names(tool, tool.node.get_service_names_and_types, args.show_types,
+                                                 args.count),
         ('service', 'call'): lambda: service_call(tool, args.service, args.type, args.values),
         ('lifecycle', 'get'): lambda: lifecycle_get(tool, args.node),
         ('lifecycle', 'set'): lambda: lifecycle_set(tool, args.node, args.transition),

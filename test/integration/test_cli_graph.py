@@ -71,6 +71,8 @@ def test_topic_pub_publishes_the_yaml_fields(driver, ros, capsys):
 def test_node_list_and_info(driver, capsys):
     code, out, _ = flop(capsys, 'node', 'list')
     assert code == 0 and DRIVER in out.splitlines() and '_flop_cli' not in out
+    code, out, _ = flop(capsys, 'topic', 'list', '-c')
+    assert code == 0 and int(out) >= 10  # the driver's nine topics, /parameter_events, /rosout
     code, out, _ = flop(capsys, 'node', 'info', 'stiff_flop_driver', '-n', NS)
     lines = out.splitlines()
     assert code == 0 and lines[0] == DRIVER and lines[1] == '  Subscribers:'
