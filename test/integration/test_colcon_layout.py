@@ -2,6 +2,7 @@
 `ros2 run` needs, and an installed executable starts and publishes (package.xml's keys and declared imports:
 test/test_package_xml.py)."""
 
+import configparser
 import hashlib
 import os
 import shutil
@@ -54,9 +55,11 @@ def site_packages(install: Path) -> Path:
 
 
 def test_colcon_installs_every_executable_the_index_marker_and_the_share_files(install):
-    entry_points = next(site_packages(install).glob('flop_ros*info/entry_points.txt')).read_text()
-    scripts = [line.split('=')[0].strip() for line in entry_points.splitlines() if '=' in line]
+    entry_points = configparser.ConfigParser()
+    entry_points.read(next(site_packages(install).glob('flop_ros*info/entry_points.txt')))
+    scripts = list(entry_points['console_scripts'])  # not the pytest11 plugin, which is no executable
     assert 'flop_static_solver' in scripts and 'flop_bringup' in scripts
+    assert entry_points['pytest11']['flop_ros'] == 'flop_ros.testing.plugin'
     for exe in scripts:
         path = install / 'lib' / 'flop_ros' / exe
         assert path.is_file() and os.access(path, os.X_OK), f'lib/flop_ros/{exe} missing'
