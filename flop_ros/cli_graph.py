@@ -7,7 +7,7 @@
     flop lifecycle get NODE | set NODE TRANSITION
     flop bag info BAG | play BAG [--rate R] [--loop] [--clock] | record [-o DIR] [TOPIC ...]
 
-The formats are ros2cli's (ros2/ros2cli, jazzy): `topic hz` prints "average rate: X" then
+The formats are copied from ros2cli's source (ros2/ros2cli 0.36.1): `topic hz` prints "average rate: X" then
 "min: Xs max: Xs std dev: Xs window: N" every second; `param get` "Double value is: 250.0"; `lifecycle
 get` "active [3]"; `node info` the Subscribers/Publishers/Service Servers/... sections. Node and topic
 names are resolved in the tool's namespace (`--namespace NS` or `--ros-args -r __ns:=NS`), so
@@ -124,6 +124,23 @@ def import_type(name: str, kind: str) -> Any:
         raise CommandError(msg) from None
 
 
+def field_value(current: Any, value: object, where: str) -> Any:
+    """The value for a field, checked against the type of its current value (rosidl's own checks are off)."""
+    if isinstance(current, (bool, str)):
+        ok = isinstance(value, type(current))
+    elif isinstance(current, int):
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif isinstance(current, float):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        value = float(value) if ok else value
+    else:  # a sequence field (list, array.array, numpy array)
+        ok = isinstance(value, list)
+    if not ok:
+        msg = f'bad value for {where}: {value!r} (expected {type(current).__name__})'
+        raise CommandError(msg)
+    return value
+
+
 def fill(message: Any, values: object, where: str = '') -> None:
     """Set the fields of message from a mapping (nested mappings fill nested messages); CommandError on a bad one."""
     if values is None:
@@ -134,15 +151,14 @@ def fill(message: Any, values: object, where: str = '') -> None:
     fields = message.get_fields_and_field_types()
     for key, value in values.items():
         if key not in fields:
-            msg = f'{type(message).__name__} has no field {where}{key!r} (fields: {", ".join(fields)})'
+            msg = f"{type(message).__name__} has no field '{where}{key}' (fields: {', '.join(fields)})"
             raise CommandError(msg)
         current = getattr(message, key)
+        if hasattr(current, 'get_fields_and_field_types'):
+            fill(current, value, f'{where}{key}.')
+            continue
         try:
-            if hasattr(current, 'get_fields_and_field_types'):
-                fill(current, value, f'{where}{key}.')
-            else:
-                setattr(message, key, float(value) if isinstance(current, float) and isinstance(value, int)
-                        else value)
+            setattr(message, key, field_value(current, value, f'{where}{key}'))
         except (AssertionError, TypeError, ValueError) as err:
             msg = f'bad value for {where}{key}: {value!r} ({err})'
             raise CommandError(msg) from None
