@@ -6,7 +6,9 @@ process (`main(argv)`, output captured), except `bag record` and `bag play`, whi
 
 from __future__ import annotations
 
+import os
 import re
+import subprocess
 
 import pytest
 import yaml
@@ -14,7 +16,7 @@ from geometry_msgs.msg import PoseStamped
 from std_msgs.msg import Float64MultiArray
 
 from flop_ros.cli import main, parser
-from flop_ros.testing import Launcher, RosSession, wait_for
+from flop_ros.testing import BIN, Launcher, RosSession, claim_domain, wait_for
 
 NS = '/cli_ns'
 DRIVER = f'{NS}/stiff_flop_driver'
@@ -158,3 +160,16 @@ def test_every_command_has_help(argv, capsys):
     with pytest.raises(SystemExit) as exited:
         parser().parse_args([*argv, '--help'])
     assert exited.value.code == 0 and capsys.readouterr().out.startswith(f'usage: flop {" ".join(argv)}')
+
+
+def test_the_commands_work_on_the_environments_domain_only(driver):
+    domain = claim_domain()  # a free domain: nobody there (held by this process, so the next claim differs)
+    if str(domain) == os.environ['ROS_DOMAIN_ID']:  # FLOP_TEST_ROS_DOMAIN_ID forced the session's, unlocked
+        domain = claim_domain()
+    other = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    here = subprocess.run([str(BIN / 'flop'), 'node', 'list'], capture_output=True, text=True, timeout=60)
+    assert here.returncode == 0 and DRIVER in here.stdout.splitlines()
+    there = subprocess.run([str(BIN / 'flop'), 'node', 'list', '--timeout', '1'], capture_output=True, text=True,
+                           timeout=60, env=other)
+    assert (there.returncode, there.stdout) == (2, '')
+    assert there.stderr.startswith('flop node list: no node in the graph')
