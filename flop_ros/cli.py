@@ -57,7 +57,8 @@ from msg_bridges import point_msg, pressure_msg, status_values, wrench_msg
 #: the suite's topics (DESIGN.md section 4) and their types; other topics are looked up in the graph
 TOPIC_TYPES: dict[str, Any] = {
     'tip_pose': PoseStamped, 'state': JointState, 'backbone': Path, 'markers': MarkerArray,
-    'applied_pressure': Float64MultiArray, 'applied_wrench': WrenchStamped, 'diagnostics': DiagnosticArray,
+    'applied_pressure': Float64MultiArray, 'applied_wrench': WrenchStamped, 'contact_wrench': WrenchStamped,
+    'diagnostics': DiagnosticArray,
     'pressure_command': Float64MultiArray, 'external_wrench': WrenchStamped, 'tip_setpoint': PointStamped,
     'wrench_setpoint': WrenchStamped, 'estimated_wrench': WrenchStamped, '/clock': Clock,
     'flop_static_solver/equilibrium/tip_pose': PoseStamped, 'flop_static_solver/equilibrium/backbone': Path,
