@@ -43,6 +43,7 @@ setup(
         'ros': ROS_WHEELS,
         'test': ['pytest>=8', 'pytest-timeout>=2.3', 'hypothesis>=6.100', 'ruff>=0.6', 'mypy>=1.10'],
         'bench': ['pyelastica==1.0.0'],
+        'sweep': ['dask>=2026.8,<2027', 'distributed>=2026.8,<2027', 'pyarrow>=26,<27'],
     },
     zip_safe=True,
     maintainer='flop_ros developers',
@@ -66,6 +67,7 @@ setup(
             'flop_analyze = flop_ros.bags.analyze:main',
             'flop_identify = flop_ros.bags.identify:main',
             'flop_warmup = flop_ros.warmup:main',
+            'flop_sweep = flop_ros.sweep.cli:main',
         ],
     },
 )

@@ -1,0 +1,148 @@
+"""The `model` backend: one closed loop on the control package's plant, the suite's lockstep period in Python.
+
+Each control period does what the lockstep suite does, in the same order, with the same objects:
+stiff_flop_driver's outputs of period k (state, tip_pose with its noise draw, applied_pressure,
+applied_wrench), flop_observer's estimate of that tip with that period's applied pressure (its
+sub-steps of at most max_step), flop_controller's `ControlLoop` tick on the state with the
+setpoint due, then the driver's period: the due tip-load change, then rate/dt steps of the
+`LaggedPlant` (the Ritz dynamics behind the actuator lag) under the held command. No ROS, no
+messages: a run costs the model's arithmetic only, so it is the fast backend; the `nodes`
+backend runs the same period through the real nodes and topics.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from flop_ros.model.control import ForceObserver, LaggedPlant
+from flop_ros.model.dynamics import DynamicsError
+from flop_ros.model.errors import ConfigError
+from flop_ros.nodes.common import DEFAULT_STEPPER
+from flop_ros.nodes.control_loop import ControlLoop
+from flop_ros.sweep.inputs import DT, NS_PER_S, RATE_HZ, RunInputs, schedule
+from flop_ros.sweep.metrics import Samples
+
+#: flop_observer's MAX_GAP [s]: a measurement this long after the previous one restarts the estimate
+OBSERVER_MAX_GAP = 0.5
+
+
+class RunTimeoutError(Exception):
+    """A run exceeded its wall-time budget."""
+
+
+class RunFailedError(Exception):
+    """The run's model failed (the samples so far are kept)."""
+
+
+class ObserverReplica:
+    """flop_observer's `_observe` on one ForceObserver: one estimate per measured tip, sub-stepped by max_step."""
+
+    def __init__(self, inputs: RunInputs) -> None:
+        config = inputs.model_config()
+        params = inputs.observer_params()
+        self.max_step = params.max_step
+        self.observer = ForceObserver(config.manipulator(), params, config.points_per_module, shear=config.shear)
+        self.observer.update(0.0, self.observer.q_hat[self.observer.tip], np.zeros(config.n_inputs))  # as the node
+        self.observer.reset()
+        self._t_ns: int | None = None
+        self._origin_ns = 0
+
+    def observe(self, t_ns: int, tip: np.ndarray, p: np.ndarray) -> np.ndarray | None:
+        """The estimated tip force [N] for the tip [m] measured at t_ns under pressures p [Pa] (None: restarted)."""
+        obs = self.observer
+        try:
+            if self._t_ns is None or not 0 <= t_ns - self._t_ns <= OBSERVER_MAX_GAP * 1e9:
+                self._origin_ns = t_ns
+                obs.reset(pressures=p)
+                out = obs.update(0.0, tip, p)
+            else:
+                span_ns = t_ns - self._t_ns
+                n_sub = max(1, math.ceil(span_ns * 1e-9 / self.max_step - 1e-9))
+                for k in range(1, n_sub + 1):
+                    out = obs.update((self._t_ns - self._origin_ns + span_ns * k // n_sub) * 1e-9, tip, p)
+        except (DynamicsError, ConfigError):
+            obs.reset(pressures=p)
+            self._t_ns = None
+            return None
+        self._t_ns = t_ns
+        force: np.ndarray = out.force
+        return force
+
+
+def run_model(inputs: RunInputs, samples: Samples, deadline: float) -> int:
+    """Run the closed loop, filling `samples`; returns the missed periods (always 0: nothing is late here).
+
+    Raises:
+        RunFailedError: the plant's model failed or diverged (samples up to then are kept).
+        RunTimeoutError: time.monotonic() passed `deadline`.
+    """
+    config = inputs.model_config()
+    sched = schedule(inputs)
+    plant = LaggedPlant(config.manipulator(), inputs.driver['actuator_time_constant'], config.points_per_module,
+                        shear=config.shear)
+    if config.stepper != DEFAULT_STEPPER:
+        plant.dynamics = config.dynamics()
+    dyn = plant.dynamics
+    initial = np.full(config.n_inputs, float(inputs.driver['initial_pressure']))
+    plant.settle(initial)
+    loop = ControlLoop(inputs.settings(), config.system())
+    observer = ObserverReplica(inputs) if inputs.observer is not None else None
+    rng = np.random.default_rng(inputs.seed)
+    noise = float(inputs.driver['noise_std'])
+    steps = int(round(1.0 / (RATE_HZ * DT)))
+    changes = list(sched.wrench_changes)
+    force = np.zeros(6)
+    while changes and changes[0][0] == 0:  # stamp 0: at once, before the first period
+        force = changes.pop(0)[1]
+    command = initial.copy()
+    origin_ns: int | None = None
+    for k in range(sched.n_periods + 1):
+        t_ns = k * sched.period_ns
+        t = t_ns / NS_PER_S
+        q, v = dyn.q, dyn.v
+        samples.add('state', t, np.concatenate([q, v]))
+        tip = dyn.tip_position
+        if noise > 0.0:
+            tip = tip + rng.normal(0.0, noise, 3)
+        samples.add('tip_pose', t, np.concatenate([tip, dyn.tip_orientation]))
+        samples.add('applied_pressure', t, plant.applied)
+        samples.add('applied_wrench', t, force)
+        if inputs.dataset:
+            samples.add('backbone', t, dyn.backbone(inputs.backbone_points))
+        if observer is not None:
+            estimate = observer.observe(t_ns, tip, plant.applied.copy())
+            if estimate is not None:
+                samples.add('estimated_wrench', t, np.concatenate([estimate, np.zeros(3)]))
+        if k == sched.n_periods:
+            break
+        setpoint = sched.setpoints[k]
+        if setpoint is not None:
+            samples.add('tip_setpoint', t, setpoint)
+        if sched.pressures is not None:
+            command = sched.pressures[k]
+            samples.add('pressure_command', t, command)
+        elif loop.law is not None:
+            if setpoint is not None:
+                loop.setpoint = setpoint
+            origin_ns = t_ns if origin_ns is None else origin_ns
+            try:
+                tick = loop.tick((t_ns - origin_ns) * 1e-9, q, v)
+            except (DynamicsError, ConfigError):
+                tick = None  # the node holds the last command
+            if tick is not None:
+                command = tick.pressures
+            samples.add('pressure_command', t, command)
+        while changes and sched.wrench_period(changes[0][0]) <= k:
+            force = changes.pop(0)[1]
+        for _ in range(steps):
+            plant.step(DT, command, force[:3], force[3:])
+        if dyn.status == 'failed' or not np.all(np.abs(dyn.q) < 1.0):
+            msg = f'the model failed at t = {t:.3f} s: {dyn.message or "diverged"}'
+            raise RunFailedError(msg)
+        if time.monotonic() > deadline:
+            msg = f'timed out at t = {t:.3f} s of {inputs.duration:g} s'
+            raise RunTimeoutError(msg)
+    return 0

@@ -1,0 +1,269 @@
+"""A study's results: the Parquet table, the dataset table and the plots (`flop_sweep report DIR`).
+
+`results.parquet` has one row per design run, in design order: `index`, `point`, `key`, one column
+per factor (as the study gives it: a relative factor's multiplier), `status`, `error`, the metrics
+(`metrics.METRICS`, SI units) and the wall-clock columns `run_time_s` and `worker`. `dataset.parquet`
+(studies with `run.dataset`) has one row per control period of every run: `index`, `key`, `t`
+[s], `pressure` and `command` [Pa] (3 per module), `tip_position` [m], `tip_orientation` (x, y, z, w)
+and `backbone` [m] (flattened (backbone_points, 3)). Plots (PNG, matplotlib, in `plots/`): every
+metric's distribution (histogram of the runs that finished), the study's requested plots (a metric
+against one factor as curves, the mean over the other factors with the min-max band; against two
+factors as a heat map of the mean), and without requests one curve per metric and numeric factor.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from flop_ros.sweep.metrics import METRICS
+from flop_ros.sweep.study import StudyError, load_study
+
+if TYPE_CHECKING:
+    from flop_ros.sweep.execute import Planned, Store
+
+TABLE = 'results.parquet'
+DATASET = 'dataset.parquet'
+PLOTS_DIR = 'plots'
+WALL_COLUMNS = ('run_time_s', 'worker')
+#: metrics plotted by default (the others only as histograms)
+HEADLINE = ('tracking_rms_m', 'tracking_max_m', 'force_error_rms_n', 'command_at_max_fraction')
+
+
+def _column(values: list[Any]) -> Any:
+    import pyarrow as pa
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return pa.array([float(v) for v in values], type=pa.float64())
+    if all(isinstance(v, (list, tuple)) for v in values):
+        return pa.array([[float(x) for x in v] for v in values], type=pa.list_(pa.float64()))
+    return pa.array([v if isinstance(v, (str, bool)) or v is None else str(v) for v in values])
+
+
+def write_table(study: Any, planned: Sequence[Planned], store: Store) -> Path:
+    """results.parquet from the run records (runs without one yet: status 'pending', metrics NaN)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    records = store.finished()
+    names = [f.name for f in study.factors] + (['seed'] if study.replicates > 1 else [])
+    cols: dict[str, list[Any]] = {'index': [], 'point': [], 'key': []}
+    for name in names:
+        cols[name] = []
+    cols.update({'status': [], 'error': []})
+    for metric in METRICS:
+        cols[metric] = []
+    cols.update({'run_time_s': [], 'worker': []})
+    for p in planned:
+        rec = records.get(p.inputs.key)
+        cols['index'].append(p.spec.index)
+        cols['point'].append(p.spec.point)
+        cols['key'].append(p.inputs.key)
+        for name in names:
+            cols[name].append(p.spec.factors.get(name))
+        cols['status'].append('pending' if rec is None else rec['status'])
+        cols['error'].append('' if rec is None else rec['error'])
+        for metric in METRICS:
+            value = None if rec is None else rec['metrics'].get(metric)
+            cols[metric].append(math.nan if value is None else float(value))
+        cols['run_time_s'].append(math.nan if rec is None else float(rec['run_time_s']))
+        cols['worker'].append('' if rec is None else rec['worker'])
+    arrays = {k: (pa.array(v, type=pa.int64()) if k in ('index', 'point') else _column(v)) for k, v in cols.items()}
+    table = pa.table(arrays)
+    path = store.out / TABLE
+    pq.write_table(table, path)
+    if study.run.dataset:
+        write_dataset(store.out, [p.inputs.key for p in planned])
+    return path
+
+
+def read_table(out: Path) -> Any:
+    """results.parquet of a study directory as a pyarrow Table."""
+    import pyarrow.parquet as pq
+    return pq.read_table(out / TABLE)
+
+
+def comparable(table: Any) -> dict[str, list[Any]]:
+    """The table without the wall-clock columns, as Python lists (NaN as None) for equality checks."""
+    out = {}
+    for name in table.column_names:
+        if name in WALL_COLUMNS:
+            continue
+        out[name] = [None if isinstance(v, float) and math.isnan(v) else v for v in table.column(name).to_pylist()]
+    return out
+
+
+def write_dataset_part(path: Path, rows: dict[str, np.ndarray]) -> None:
+    """One run's dataset rows (runs.dataset_rows) as a Parquet file."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    arrays = {}
+    for name, values in rows.items():
+        if values.ndim == 1:
+            arrays[name] = pa.array(values, type=pa.float64())
+        else:
+            arrays[name] = pa.FixedSizeListArray.from_arrays(pa.array(values.ravel(), type=pa.float64()),
+                                                             values.shape[1])
+    pq.write_table(pa.table(arrays), path)
+
+
+def write_dataset(out: Path, keys: Sequence[str]) -> Path | None:
+    """dataset.parquet: every finished run's rows, in design order, with its `index` and `key` (None: no rows)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from flop_ros.sweep.execute import DATASET_DIR
+    parts, seen = [], set()
+    for index, key in enumerate(keys):
+        part = out / DATASET_DIR / f'{key}.parquet'
+        if key in seen or not part.is_file():
+            continue
+        seen.add(key)
+        table = pq.read_table(part)
+        n = table.num_rows
+        table = table.add_column(0, 'key', pa.array([key] * n))
+        parts.append(table.add_column(0, 'index', pa.array([index] * n, type=pa.int64())))
+    if not parts:
+        return None
+    path = out / DATASET
+    pq.write_table(pa.concat_tables(parts), path)
+    return path
+
+
+# --- plots -----------------------------------------------------------------------------------------------
+
+def _numeric(values: list[Any]) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def _levels(values: list[Any]) -> list[Any]:
+    seen: list[Any] = []
+    for v in values:
+        if v not in seen:
+            seen.append(v)
+    return sorted(seen) if _numeric(seen) else seen
+
+
+def _label(name: str) -> str:
+    for suffix, unit in (('_m', 'mm'), ('_n', 'N'), ('_fraction', '%'), ('_s', 's')):
+        if name.endswith(suffix):
+            return f'{name.removesuffix(suffix)} [{unit}]'
+    return name
+
+
+def _scale(name: str) -> float:
+    return 1e3 if name.endswith('_m') else 100.0 if name.endswith('_fraction') else 1.0
+
+
+def _rows(cols: dict[str, list[Any]], metric: str) -> list[int]:
+    return [i for i, s in enumerate(cols['status']) if s == 'ok' and not math.isnan(cols[metric][i])]
+
+
+def plot_curve(cols: dict[str, list[Any]], metric: str, x: str, path: Path, title: str) -> None:
+    """Metric against factor x: the mean over the other factors, with the min-max band."""
+    import matplotlib.pyplot as plt
+    ok = _rows(cols, metric)
+    levels = _levels([cols[x][i] for i in ok])
+    scale = _scale(metric)
+    groups = [[cols[metric][i] * scale for i in ok if cols[x][i] == level] for level in levels]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    pos = levels if _numeric(levels) else list(range(len(levels)))
+    ax.plot(pos, [np.mean(g) for g in groups], 'o-', label='mean over the other factors')
+    ax.fill_between(pos, [min(g) for g in groups], [max(g) for g in groups], alpha=0.25, label='min - max')
+    if not _numeric(levels):
+        ax.set_xticks(pos, [str(v) for v in levels])
+    ax.set_xlabel(x)
+    ax.set_ylabel(_label(metric))
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_heatmap(cols: dict[str, list[Any]], metric: str, x: str, y: str, path: Path, title: str) -> None:
+    """Metric against factors x and y: the mean over the other factors in each cell."""
+    import matplotlib.pyplot as plt
+    ok = _rows(cols, metric)
+    xs, ys = _levels([cols[x][i] for i in ok]), _levels([cols[y][i] for i in ok])
+    grid = np.full((len(ys), len(xs)), np.nan)
+    for iy, vy in enumerate(ys):
+        for ix, vx in enumerate(xs):
+            cell = [cols[metric][i] for i in ok if cols[x][i] == vx and cols[y][i] == vy]
+            if cell:
+                grid[iy, ix] = np.mean(cell) * _scale(metric)
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    image = ax.imshow(grid, origin='lower', aspect='auto', cmap='viridis')
+    ax.set_xticks(range(len(xs)), [f'{v:g}' if isinstance(v, float) else str(v) for v in xs])
+    ax.set_yticks(range(len(ys)), [f'{v:g}' if isinstance(v, float) else str(v) for v in ys])
+    for iy in range(len(ys)):
+        for ix in range(len(xs)):
+            if not math.isnan(grid[iy, ix]):
+                ax.text(ix, iy, f'{grid[iy, ix]:.3g}', ha='center', va='center', color='w', fontsize=8)
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    ax.set_title(title)
+    fig.colorbar(image, ax=ax, label=_label(metric))
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_histogram(cols: dict[str, list[Any]], metric: str, path: Path, title: str) -> None:
+    """The distribution of a metric over the runs that finished."""
+    import matplotlib.pyplot as plt
+    values = [cols[metric][i] * _scale(metric) for i in _rows(cols, metric)]
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.hist(values, bins=min(30, max(5, len(values) // 2)))
+    ax.set_xlabel(_label(metric))
+    ax.set_ylabel('runs')
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def write_plots(out: Path) -> list[Path]:
+    """Draw a study directory's plots from results.parquet and its study.yaml copy (`flop_sweep report`).
+
+    Raises:
+        StudyError: no results table or study copy in `out`.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    from flop_ros.sweep.execute import STUDY_COPY
+    if not (out / TABLE).is_file() or not (out / STUDY_COPY).is_file():
+        msg = f'{out}: not a study directory (no {TABLE} and {STUDY_COPY}); run `flop_sweep STUDY.yaml --out {out}`'
+        raise StudyError(msg)
+    study = load_study(out / STUDY_COPY)
+    table = read_table(out)
+    cols = {name: table.column(name).to_pylist() for name in table.column_names}
+    plots = out / PLOTS_DIR
+    plots.mkdir(exist_ok=True)
+    written = []
+    n_ok = sum(1 for s in cols['status'] if s == 'ok')
+    for metric in METRICS:
+        if _rows(cols, metric) and metric != 'sim_duration_s':
+            path = plots / f'hist_{metric}.png'
+            plot_histogram(cols, metric, path, f'{study.name}: {n_ok} runs')
+            written.append(path)
+    requests = list(study.plots)
+    if not requests:
+        from flop_ros.sweep.study import PlotSpec
+        numeric = [n for n in cols if n in {f.name for f in study.factors} and _numeric(cols[n])
+                   and len(_levels(cols[n])) > 1]
+        requests = [PlotSpec(metric=m, x=x) for m in HEADLINE for x in numeric if _rows(cols, m)]
+    for spec in requests:
+        if spec.metric not in cols or not _rows(cols, spec.metric):
+            continue
+        if spec.y is None:
+            path = plots / f'{spec.metric}_vs_{spec.x}.png'
+            plot_curve(cols, spec.metric, spec.x, path, study.name)
+        else:
+            path = plots / f'{spec.metric}_vs_{spec.x}_{spec.y}.png'
+            plot_heatmap(cols, spec.metric, spec.x, spec.y, path, study.name)
+        written.append(path)
+    return written
