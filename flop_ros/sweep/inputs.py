@@ -63,7 +63,8 @@ class RunInputs:
 
     Attributes:
         key: the hash of the inputs (`study.input_hash`).
-        seed: the run's seed (from the key): the driver's noise, a random pressure trajectory.
+        seed: the run's seed (from the hash of the inputs but the backend): the driver's noise, a random
+            pressure trajectory.
         backend: 'model' or 'nodes'.
         model: the model parameters by name (config/stiff_flop.yaml's).
         controller: flop_controller's law parameters (`ControlSettings` fields).
@@ -225,8 +226,10 @@ def resolve(study: Study, spec: RunSpec) -> RunInputs:
     hashed = dict(content)
     hashed['scenario'] = Path(str(scenario)).name  # the content hash keys the file, wherever it lives
     key = input_hash(hashed)
+    hashed.pop('backend')  # the two backends of one run draw the same random numbers
+    seed = run_seed(input_hash(hashed))
     content.pop('replicate')
-    inputs = RunInputs(key=key, seed=run_seed(key), timeout=study.run.timeout, **content)
+    inputs = RunInputs(key=key, seed=seed, timeout=study.run.timeout, **content)
     _check(inputs, study.source)
     return inputs
 

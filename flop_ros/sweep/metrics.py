@@ -85,7 +85,7 @@ class Samples:
         """One sample of a topic (role as in SuiteRecording: 'tip_pose', 'state', ...)."""
         times, rows = self._rows.setdefault(role, ([], []))
         times.append(t)
-        rows.append(np.asarray(values, dtype=float).ravel())
+        rows.append(np.array(values, dtype=float).ravel())  # a copy: the backends pass arrays they go on changing
 
     def count(self, role: str) -> int:
         """Samples of a role so far."""

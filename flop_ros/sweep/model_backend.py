@@ -1,13 +1,14 @@
-"""The `model` backend: one closed loop on the control package's plant, the suite's lockstep period in Python.
+"""The `model` backend: one closed loop on the model, the suite's lockstep period in Python.
 
 Each control period does what the lockstep suite does, in the same order, with the same objects:
 stiff_flop_driver's outputs of period k (state, tip_pose with its noise draw, applied_pressure,
-applied_wrench), flop_observer's estimate of that tip with that period's applied pressure (its
-sub-steps of at most max_step), flop_controller's `ControlLoop` tick on the state with the
-setpoint due, then the driver's period: the due tip-load change, then rate/dt steps of the
-`LaggedPlant` (the Ritz dynamics behind the actuator lag) under the held command. No ROS, no
-messages: a run costs the model's arithmetic only, so it is the fast backend; the `nodes`
-backend runs the same period through the real nodes and topics.
+applied_wrench), flop_observer's estimate of that tip with that period's applied pressure (a
+`ForceObserver` sub-stepped by max_step), flop_controller's `ControlLoop` tick on the state with the
+setpoint due (the control package's `TipController` / `ConfigurationController`), then the driver's
+period: the due tip-load change, then rate/dt steps of the suite's `RitzDynamics` behind the
+actuator lag under the held command (`DriverPlant`). No ROS, no messages: a run costs the model's
+arithmetic only, so it is the fast backend; the `nodes` backend runs the same period through the
+real nodes and topics, and the two give bit-identical samples (test/sweep/test_backends.py).
 """
 
 from __future__ import annotations
@@ -17,10 +18,9 @@ import time
 
 import numpy as np
 
-from flop_ros.model.control import ForceObserver, LaggedPlant
+from flop_ros.model.control import ForceObserver
 from flop_ros.model.dynamics import DynamicsError
 from flop_ros.model.errors import ConfigError
-from flop_ros.nodes.common import DEFAULT_STEPPER
 from flop_ros.nodes.control_loop import ControlLoop
 from flop_ros.sweep.inputs import DT, NS_PER_S, RATE_HZ, RunInputs, schedule
 from flop_ros.sweep.metrics import Samples
@@ -72,6 +72,47 @@ class ObserverReplica:
         return force
 
 
+class DriverPlant:
+    """stiff_flop_driver's plant without the node: the suite's `RitzDynamics` behind its actuator lag.
+
+    The lag is the driver's discretisation, applied += (command - applied) (-expm1(-dt / tau)), and the
+    model is stepped without a load argument while no tip load is applied, as the driver does;
+    `flop_ros.model.control.LaggedPlant` writes the lag as 1 - exp(-dt / tau), which differs in the last
+    bit and, once a command moves, leaves the two backends 1e-10 m apart instead of bit-identical.
+    The configure step (one step and a reset, which loads the kernels) is the driver's too.
+    """
+
+    def __init__(self, inputs: RunInputs) -> None:
+        config = inputs.model_config()
+        self.dyn = config.dynamics()
+        self.applied = np.full(config.n_inputs, float(inputs.driver['initial_pressure']))
+        rest = self.dyn.equilibrium(self.applied)
+        if not rest.converged:
+            msg = f'no rest state of the model: {rest.message}'
+            raise RunFailedError(msg)
+        self.dyn.step(DT, self.applied)
+        self.dyn.reset(rest.q)
+        tau = float(inputs.driver['actuator_time_constant'])
+        self.lag = 1.0 if tau == 0.0 else -math.expm1(-DT / tau)
+        self.force, self.torque = np.zeros(3), np.zeros(3)
+        self.loaded = False
+
+    def apply_wrench(self, wrench: np.ndarray) -> None:
+        """The tip load [N, N m] (6,) from the next step on."""
+        self.force, self.torque = wrench[:3].copy(), wrench[3:].copy()
+        self.loaded = bool(np.any(self.force) or np.any(self.torque))
+
+    def step(self, command: np.ndarray) -> None:
+        """One dt towards the command [Pa]."""
+        delta = command - self.applied
+        delta *= self.lag
+        self.applied += delta
+        if self.loaded:
+            self.dyn.step(DT, self.applied, self.force, self.torque)
+        else:
+            self.dyn.step(DT, self.applied)
+
+
 def run_model(inputs: RunInputs, samples: Samples, deadline: float) -> int:
     """Run the closed loop, filling `samples`; returns the missed periods (always 0: nothing is late here).
 
@@ -81,23 +122,17 @@ def run_model(inputs: RunInputs, samples: Samples, deadline: float) -> int:
     """
     config = inputs.model_config()
     sched = schedule(inputs)
-    plant = LaggedPlant(config.manipulator(), inputs.driver['actuator_time_constant'], config.points_per_module,
-                        shear=config.shear)
-    if config.stepper != DEFAULT_STEPPER:
-        plant.dynamics = config.dynamics()
-    dyn = plant.dynamics
-    initial = np.full(config.n_inputs, float(inputs.driver['initial_pressure']))
-    plant.settle(initial)
+    plant = DriverPlant(inputs)
+    dyn = plant.dyn
     loop = ControlLoop(inputs.settings(), config.system())
     observer = ObserverReplica(inputs) if inputs.observer is not None else None
     rng = np.random.default_rng(inputs.seed)
     noise = float(inputs.driver['noise_std'])
     steps = int(round(1.0 / (RATE_HZ * DT)))
     changes = list(sched.wrench_changes)
-    force = np.zeros(6)
     while changes and changes[0][0] == 0:  # stamp 0: at once, before the first period
-        force = changes.pop(0)[1]
-    command = initial.copy()
+        plant.apply_wrench(changes.pop(0)[1])
+    command = plant.applied.copy()
     origin_ns: int | None = None
     for k in range(sched.n_periods + 1):
         t_ns = k * sched.period_ns
@@ -106,21 +141,21 @@ def run_model(inputs: RunInputs, samples: Samples, deadline: float) -> int:
         samples.add('state', t, np.concatenate([q, v]))
         tip = dyn.tip_position
         if noise > 0.0:
-            tip = tip + rng.normal(0.0, noise, 3)
+            tip += rng.normal(0.0, noise, 3)
         samples.add('tip_pose', t, np.concatenate([tip, dyn.tip_orientation]))
         samples.add('applied_pressure', t, plant.applied)
-        samples.add('applied_wrench', t, force)
+        samples.add('applied_wrench', t, np.concatenate([plant.force, plant.torque]))
         if inputs.dataset:
             samples.add('backbone', t, dyn.backbone(inputs.backbone_points))
         if observer is not None:
             estimate = observer.observe(t_ns, tip, plant.applied.copy())
             if estimate is not None:
                 samples.add('estimated_wrench', t, np.concatenate([estimate, np.zeros(3)]))
-        if k == sched.n_periods:
-            break
         setpoint = sched.setpoints[k]
         if setpoint is not None:
             samples.add('tip_setpoint', t, setpoint)
+        if k == sched.n_periods:
+            break
         if sched.pressures is not None:
             command = sched.pressures[k]
             samples.add('pressure_command', t, command)
@@ -136,11 +171,13 @@ def run_model(inputs: RunInputs, samples: Samples, deadline: float) -> int:
                 command = tick.pressures
             samples.add('pressure_command', t, command)
         while changes and sched.wrench_period(changes[0][0]) <= k:
-            force = changes.pop(0)[1]
+            plant.apply_wrench(changes.pop(0)[1])
         for _ in range(steps):
-            plant.step(DT, command, force[:3], force[3:])
-        if dyn.status == 'failed' or not np.all(np.abs(dyn.q) < 1.0):
-            msg = f'the model failed at t = {t:.3f} s: {dyn.message or "diverged"}'
+            plant.step(command)
+            if dyn.status == 'failed':
+                break
+        if dyn.status == 'failed':
+            msg = f'the model failed at t = {t:.3f} s: {dyn.message}'
             raise RunFailedError(msg)
         if time.monotonic() > deadline:
             msg = f'timed out at t = {t:.3f} s of {inputs.duration:g} s'
