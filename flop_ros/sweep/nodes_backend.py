@@ -82,7 +82,7 @@ def claim_domain() -> int:
 
 def _overrides(values: dict[str, Any]) -> list[Any]:
     from rclpy.parameter import Parameter
-    return [Parameter(name, value=value) for name, value in values.items()]
+    return [Parameter(name, value=value) for name, value in values.items()]  # type: ignore[no-untyped-call]
 
 
 class Player:
@@ -248,16 +248,17 @@ def run_nodes(inputs: RunInputs, samples: Samples, deadline: float) -> int:
         controller_values = {**model, **inputs.controller, 'lockstep': True, 'use_sim_time': True,
                              'tip_source': 'state'}
         try:
-            (controller,) = build(['flop_controller'], context=context,
-                                  parameter_overrides=_overrides(controller_values))
+            controller: Any = build(['flop_controller'], context=context,
+                                    parameter_overrides=_overrides(controller_values))[0]
             nodes.append(controller)
-            observer = None
+            observer: Any = None
             if inputs.observer is not None:
                 observer_values = {**model, **inputs.observer, 'use_sim_time': True,
                                    'pressure_max': inputs.driver['pressure_max']}
-                (observer,) = build(['flop_observer'], context=context, parameter_overrides=_overrides(observer_values))
+                observer = build(['flop_observer'], context=context, parameter_overrides=_overrides(observer_values))[0]
                 nodes.append(observer)
-            (driver,) = build(['stiff_flop_driver'], context=context, parameter_overrides=_overrides(driver_values))
+            driver: Any = build(['stiff_flop_driver'], context=context,
+                                parameter_overrides=_overrides(driver_values))[0]
             nodes.append(driver)
         except ValueError as err:  # ConfigError: a node refused a parameter
             msg = f'a node refused its parameters: {err}'
