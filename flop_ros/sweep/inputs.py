@@ -13,7 +13,7 @@ inputs are plain JSON; their hash is the run's key (resume) and the source of it
   `tip_load_start`): a change stamped s applies from the first period starting at or after s
   (stiff_flop_driver's stamped wrenches);
 - open loop (controller mode 'off'): the pressure command of period k, from the scenario's
-  pressure_command profile or a random pressure trajectory (seeded by the run's key).
+  pressure_command profile or a random pressure trajectory (seeded by the run's key), and no setpoints.
 """
 
 from __future__ import annotations
@@ -337,6 +337,8 @@ def schedule(inputs: RunInputs) -> Schedule:
             for k in range(n + 1):
                 hold = scenario.sample(k * period_ns / NS_PER_S).get(PRESSURE_PROFILE, hold)
                 pressures.append(hold)
+    if pressures is not None:  # open loop: no setpoint to track
+        setpoints = [None] * (n + 1)
     return Schedule(period_ns=period_ns, n_periods=n, setpoints=setpoints, wrench_changes=changes,
                     pressures=pressures)
 

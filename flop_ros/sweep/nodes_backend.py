@@ -6,12 +6,13 @@ rclpy Context of their own (`rclpy.init(context=..., domain_id=...)`) and one ex
 a helper node plays the run's schedule onto the topics and records what the suite publishes, as a
 user's test or bringup would. Every message goes through the middleware (loopback only).
 
-Determinism: the helper sends the first setpoints (the one of period 0 stamped 0: at once) and the
-first tip-load changes before the driver is activated, once every publisher has matched its
-subscribers, so period 0 is answered the first time it is published; then, on the state of period
-k, it sends the setpoint of period k + SETPOINT_AHEAD and the tip-load changes stamped up to
-WRENCH_AHEAD after it (the driver applies a stamped wrench from its period on; at most
-WRENCH_QUEUE wait), and in open loop the command of period k tagged as its answer. So the run is
+Determinism: once every publisher has matched its subscribers, the helper sends every setpoint
+(the one of period 0 stamped 0: at once; the controller queues the others until their stamps) and
+the first tip-load changes, and waits until the controller and the driver hold them; then it
+activates the driver, so period 0 is answered the first time it is published. On the state of
+period k it sends the tip-load changes stamped up to WRENCH_AHEAD after it (the driver applies a
+stamped wrench from its period on; at most WRENCH_QUEUE wait; one that arrived late would make the
+run fail, not drift) and in open loop the command of period k tagged as its answer. So the run is
 the same period by period as the `model` backend's.
 
 Domains: each process claims one ROS domain id for its runs (a lock file per id, the one the
@@ -37,8 +38,9 @@ from flop_ros.sweep.model_backend import RunFailedError, RunTimeoutError
 
 DOMAINS_ENV = 'FLOP_SWEEP_DOMAINS'
 DEFAULT_DOMAINS = '60-99'
-#: periods a setpoint is sent ahead of its period (flop_controller holds it until its stamp)
-SETPOINT_AHEAD = 25
+#: setpoints sent at once before the run starts (flop_controller's tip_setpoint queue is 1000 deep); the
+#: controller holds each until its stamp
+SETPOINT_BATCH = 500
 #: [ns] tip-load changes are sent this far ahead of their stamp
 WRENCH_AHEAD = 200_000_000
 #: [s, wall] the driver's lockstep_timeout: long enough that a loaded machine never advances a period unanswered
@@ -171,7 +173,6 @@ class Player:
         q, v = self.reader.read(msg)
         self.samples.add('state', t_ns / NS_PER_S, np.concatenate([q, v]))
         k = t_ns // self.sched.period_ns
-        self.send_setpoints(k + SETPOINT_AHEAD)
         self.send_wrenches(t_ns + WRENCH_AHEAD)
         if self.commands is not None and self.sched.pressures is not None and k < self.sched.n_periods:
             command = self.sched.pressures[k]
@@ -283,17 +284,31 @@ def run_nodes(inputs: RunInputs, samples: Samples, deadline: float) -> int:
                     and (observer is None or observer.pub.get_subscription_count() >= 1))
         _spin_until(executor, matched, min(deadline, time.monotonic() + DISCOVERY_TIMEOUT), 'the nodes to discover '
                     'each other')
-        stamped = player.send_setpoints(SETPOINT_AHEAD) - (sched.setpoints[0] is not None)
-        queued = player.send_wrenches(WRENCH_AHEAD) - any(t == 0 for t, _ in sched.wrench_changes)
-        _spin_until(executor, lambda: len(controller.schedule) >= stamped and len(driver._wrench_queue) >= queued
-                    and (sched.setpoints[0] is None or controller.loop.setpoint is not None), deadline,
-                    'the first setpoints and tip loads')
+        stamped = 0
+        while player.next_setpoint <= sched.n_periods:  # every setpoint, in batches the subscription's depth holds
+            stamped += player.send_setpoints(player.next_setpoint + SETPOINT_BATCH - 1)
+            expected = stamped - (sched.setpoints[0] is not None)
+            _spin_until(executor, lambda: len(controller.schedule) >= expected, deadline, 'the setpoints')  # noqa: B023
+        stamped -= sched.setpoints[0] is not None
+        at_once = [w for t, w in sched.wrench_changes if t == 0]  # applied on arrival: before period 0 is published
+        queued = player.send_wrenches(WRENCH_AHEAD) - len(at_once)
+
+        def delivered() -> bool:
+            load = np.concatenate([driver.force, driver.torque])
+            return (len(controller.schedule) >= stamped and len(driver._wrench_queue) >= queued
+                    and (sched.setpoints[0] is None or controller.loop.setpoint is not None)
+                    and (not at_once or np.array_equal(load, at_once[-1])))
+        _spin_until(executor, delivered, deadline, 'the first setpoints and tip loads')
         driver.trigger_activate()
         n = sched.n_periods + 1
         _spin_until(executor, lambda: driver.failed or (player.count('state') >= n and player.count('tip_pose') >= n
                                                         and player.count('applied_pressure') >= n
                                                         and player.count('applied_wrench') >= n),
                     deadline, f'the {inputs.duration:g} s of sim time')
+        late = driver.health.counts.get('late_wrenches', 0) + driver.health.counts.get('rejected_wrenches', 0)
+        if late:
+            msg = f'{late} tip-load change(s) reached the driver after their period or were refused: not deterministic'
+            raise RunFailedError(msg)
         if driver.failed:
             msg = f'the driver\'s model failed at t = {driver.sim_time_ns / NS_PER_S:.3f} s: {driver.failed}'
             raise RunFailedError(msg)
