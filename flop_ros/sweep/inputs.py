@@ -189,15 +189,19 @@ def resolve(study: Study, spec: RunSpec) -> RunInputs:
     values = dict(defaults)
     for name, value in study.base.items():
         values[name] = value
-    relative = {f.name for f in study.factors if f.relative}
+    factors = {f.name: f for f in study.factors}
     for name, value in spec.factors.items():
-        if name in relative:
-            base = values.get(name)
-            if isinstance(base, bool) or not isinstance(base, (int, float)):
-                msg = f'{study.source}: `factors.{name}` is relative but its base value is {base!r}, not a number'
-                raise StudyError(msg)
-            value = float(value) * float(base)
-        values[name] = value
+        factor = factors.get(name)
+        for target in (name, *(factor.also if factor is not None else ())):
+            if factor is not None and factor.relative:
+                base = values.get(target)
+                if isinstance(base, bool) or not isinstance(base, (int, float)):
+                    msg = (f'{study.source}: `factors.{name}` is relative but the base value of `{target}` is '
+                           f'{base!r}, not a number')
+                    raise StudyError(msg)
+                values[target] = float(value) * float(base)
+            else:
+                values[target] = value
     typed = {name: (_coerce(name, v, defaults[name], study.source) if defaults[name] is not None else v)
              for name, v in values.items() if name not in ('scenario', 'tip_load', 'seed')}
     scenario_name = values['scenario'] if values['scenario'] is not None else study.run.scenario

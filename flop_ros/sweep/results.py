@@ -161,17 +161,30 @@ def _rows(cols: dict[str, list[Any]], metric: str) -> list[int]:
     return [i for i, s in enumerate(cols['status']) if s == 'ok' and not math.isnan(cols[metric][i])]
 
 
+def _wide(values: list[float]) -> bool:
+    """Positive values spanning more than a factor of 20: drawn on a log scale."""
+    positive = [v for v in values if v > 0.0]
+    return len(positive) == len(values) and bool(positive) and max(positive) > 20.0 * min(positive)
+
+
 def plot_curve(cols: dict[str, list[Any]], metric: str, x: str, path: Path, title: str) -> None:
-    """Metric against factor x: the mean over the other factors, with the min-max band."""
+    """A metric against factor x: the median over the other factors, the min-max band, failed runs counted."""
     import matplotlib.pyplot as plt
     ok = _rows(cols, metric)
     levels = _levels([cols[x][i] for i in ok])
     scale = _scale(metric)
     groups = [[cols[metric][i] * scale for i in ok if cols[x][i] == level] for level in levels]
+    failed = [sum(1 for i, s in enumerate(cols['status']) if s != 'ok' and cols[x][i] == level) for level in levels]
     fig, ax = plt.subplots(figsize=(6, 4))
     pos = levels if _numeric(levels) else list(range(len(levels)))
-    ax.plot(pos, [np.mean(g) for g in groups], 'o-', label='mean over the other factors')
+    ax.plot(pos, [np.median(g) for g in groups], 'o-', label='median over the other factors')
     ax.fill_between(pos, [min(g) for g in groups], [max(g) for g in groups], alpha=0.25, label='min - max')
+    for p, n, g in zip(pos, failed, groups, strict=True):
+        if n:
+            ax.annotate(f'{n} failed', (p, max(g)), textcoords='offset points', xytext=(0, 4), ha='center',
+                        fontsize=8, color='C3')
+    if _wide([v for g in groups for v in g]):
+        ax.set_yscale('log')
     if not _numeric(levels):
         ax.set_xticks(pos, [str(v) for v in levels])
     ax.set_xlabel(x)
@@ -185,24 +198,33 @@ def plot_curve(cols: dict[str, list[Any]], metric: str, x: str, path: Path, titl
 
 
 def plot_heatmap(cols: dict[str, list[Any]], metric: str, x: str, y: str, path: Path, title: str) -> None:
-    """Metric against factors x and y: the mean over the other factors in each cell."""
+    """A metric against factors x and y: the mean over the other factors in each cell, failed runs counted."""
     import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+    every = range(len(cols['status']))
     ok = _rows(cols, metric)
-    xs, ys = _levels([cols[x][i] for i in ok]), _levels([cols[y][i] for i in ok])
+    xs, ys = _levels([cols[x][i] for i in every]), _levels([cols[y][i] for i in every])
     grid = np.full((len(ys), len(xs)), np.nan)
+    failed = np.zeros((len(ys), len(xs)), dtype=int)
     for iy, vy in enumerate(ys):
         for ix, vx in enumerate(xs):
             cell = [cols[metric][i] for i in ok if cols[x][i] == vx and cols[y][i] == vy]
+            failed[iy, ix] = sum(1 for i in every if cols['status'][i] != 'ok' and cols[x][i] == vx
+                                 and cols[y][i] == vy)
             if cell:
                 grid[iy, ix] = np.mean(cell) * _scale(metric)
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    image = ax.imshow(grid, origin='lower', aspect='auto', cmap='viridis')
+    finite = [float(v) for v in grid[np.isfinite(grid)]]
+    image = ax.imshow(grid, origin='lower', aspect='auto', cmap='viridis', norm=LogNorm() if _wide(finite) else None)
     ax.set_xticks(range(len(xs)), [f'{v:g}' if isinstance(v, float) else str(v) for v in xs])
     ax.set_yticks(range(len(ys)), [f'{v:g}' if isinstance(v, float) else str(v) for v in ys])
     for iy in range(len(ys)):
         for ix in range(len(xs)):
-            if not math.isnan(grid[iy, ix]):
-                ax.text(ix, iy, f'{grid[iy, ix]:.3g}', ha='center', va='center', color='w', fontsize=8)
+            text = '' if math.isnan(grid[iy, ix]) else f'{grid[iy, ix]:.3g}'
+            if failed[iy, ix]:
+                text += f'\n{failed[iy, ix]} failed'
+            ax.text(ix, iy, text.strip(), ha='center', va='center', color='C3' if text.startswith('\n') else 'w',
+                    fontsize=8)
     ax.set_xlabel(x)
     ax.set_ylabel(y)
     ax.set_title(title)
@@ -261,9 +283,10 @@ def write_plots(out: Path) -> list[Path]:
             continue
         if spec.y is None:
             path = plots / f'{spec.metric}_vs_{spec.x}.png'
-            plot_curve(cols, spec.metric, spec.x, path, study.name)
+            plot_curve(cols, spec.metric, spec.x, path, f'{study.name} ({n_ok} runs ok of {len(cols["status"])})')
         else:
             path = plots / f'{spec.metric}_vs_{spec.x}_{spec.y}.png'
-            plot_heatmap(cols, spec.metric, spec.x, spec.y, path, study.name)
+            plot_heatmap(cols, spec.metric, spec.x, spec.y, path,
+                         f'{study.name}: mean over the other factors ({n_ok} runs ok of {len(cols["status"])})')
         written.append(path)
     return written

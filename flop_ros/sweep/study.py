@@ -39,7 +39,9 @@ Factor names (`base` takes the same): a model parameter of config/stiff_flop.yam
 file), `tip_load` (a constant tip force [N]: a number is +x, or [fx, fy, fz]; added to the
 scenario's external_wrench) and `seed` (a replicate label: every run's random numbers come from the
 hash of its inputs, so two seeds are two noise draws). `relative: true` multiplies the values or
-the range by the base value (config/stiff_flop.yaml, controller.yaml, observer.yaml, then `base`).
+the range by the base value (config/stiff_flop.yaml, controller.yaml, observer.yaml, then `base`);
+`also: [names]` gives more parameters the same value or multiplier (`damping_linear: {values: [0.5, 2.0],
+relative: true, also: [damping_angular]}` scales both dampings; the column is the factor's name).
 
 A bad file raises `StudyError` with one line naming the file and the key.
 """
@@ -59,6 +61,7 @@ from typing import Any
 import numpy as np
 
 from flop_ros.config_files import ConfigFileError, MappingReader, read_yaml
+from flop_ros.nodes.common import model_params
 from flop_ros.nodes.control_loop import ControlSettings
 from flop_ros.sweep.metrics import METRICS
 
@@ -72,15 +75,13 @@ RUN_KEYS = frozenset({'backend', 'timing', 'duration', 'scenario', 'settle', 'ti
                       'pressure_trajectory', 'dataset', 'backbone_points'})
 DESIGN_KEYS = frozenset({'kind', 'samples', 'seed', 'replicates'})
 OUTPUT_KEYS = frozenset({'mcap', 'plots'})
-FACTOR_KEYS = frozenset({'values', 'range', 'levels', 'relative', 'log'})
+FACTOR_KEYS = frozenset({'values', 'range', 'levels', 'relative', 'log', 'also'})
 PLOT_KEYS = frozenset({'metric', 'x', 'y'})
 TRAJECTORY_KEYS = frozenset({'kind', 'levels', 'hold'})
 DEFAULT_SCENARIO = 'circle_load_step'
 
-#: the model parameters of config/stiff_flop.yaml (`flop_ros.nodes.common.model_params`)
-MODEL_FACTORS = ('length', 'outer_radius', 'inner_radius', 'chamber_radius', 'chamber_offset', 'youngs_modulus',
-                 'density', 'tip_mass', 'pressure_area', 'damping_linear', 'damping_angular', 'n_modules', 'gravity',
-                 'stretch_softening', 'shear', 'points_per_module', 'stepper')
+#: the model parameters of config/stiff_flop.yaml, as every node declares them (a new one is a factor at once)
+MODEL_FACTORS = tuple(p.name for p in model_params())
 CONTROLLER_FACTORS = tuple(f.name for f in dataclasses.fields(ControlSettings))
 #: flop_observer's parameters -> the `ObserverParams` field each sets
 OBSERVER_FACTORS = {'cutoff_hz': 'cutoff', 'axial': 'axial', 'axial_prior': 'axial_prior',
@@ -120,6 +121,7 @@ class Factor:
         levels: points of the range in a grid design (0: not given).
         relative: values and range multiply the base value.
         log: the range is sampled (and gridded) on a log scale.
+        also: more factor names that take the same value (relative: the same multiplier of their own base).
     """
 
     name: str
@@ -129,6 +131,7 @@ class Factor:
     levels: int = 0
     relative: bool = False
     log: bool = False
+    also: tuple[str, ...] = ()
 
     def grid(self) -> list[Any]:
         """The values of a grid design."""
@@ -268,6 +271,9 @@ def _factor(reader: MappingReader, name: str, design: str) -> Factor:
     spec = reader.child(name, reader.data[name])
     spec.check_keys(FACTOR_KEYS)
     relative, log = spec.flag('relative', False), spec.flag('log', False)
+    also = tuple(spec.strings('also'))
+    for other in also:
+        check_factor_name(spec, other)
     if ('values' in spec.data) == ('range' in spec.data):
         spec.fail('needs exactly one of `values` (a list) or `range` ([low, high])')
     if 'values' in spec.data:
@@ -278,7 +284,7 @@ def _factor(reader: MappingReader, name: str, design: str) -> Factor:
             spec.fail('must be numbers with `relative` or `log`', 'values')
         if 'levels' in spec.data:
             spec.fail('is only for a `range`', 'levels')
-        return Factor(name=name, values=tuple(values), relative=relative, log=log)
+        return Factor(name=name, values=tuple(values), relative=relative, log=log, also=also)
     low_high = spec.data['range']
     if not (isinstance(low_high, list) and len(low_high) == 2 and all(_is_number(v) for v in low_high)
             and low_high[0] < low_high[1]):
@@ -291,7 +297,7 @@ def _factor(reader: MappingReader, name: str, design: str) -> Factor:
     if design == 'grid' and levels == 0:
         spec.fail('a range in a grid design needs `levels` (the number of points)')
     return Factor(name=name, low=float(low_high[0]), high=float(low_high[1]), levels=levels, relative=relative,
-                  log=log)
+                  log=log, also=also)
 
 
 def _trajectory(reader: MappingReader) -> PressureTrajectory | None:

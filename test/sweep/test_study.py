@@ -48,7 +48,7 @@ def test_value_errors_surface_when_the_runs_are_resolved():
     with pytest.raises(StudyError, match=r"bad.yaml: `stepper` must be like 'rosenbrock2', got 3"):
         resolve(bad_type, bad_type.runs()[0])
     not_numeric = parse_study(study(factors={'controller.mode': {'values': [2.0], 'relative': True}}), 'bad.yaml')
-    with pytest.raises(StudyError, match='`factors.controller.mode` is relative but its base value'):
+    with pytest.raises(StudyError, match='`factors.controller.mode` is relative but the base value'):
         resolve(not_numeric, not_numeric.runs()[0])
     modules = parse_study(study(factors={'n_modules': {'values': [2]}}), 'bad.yaml')
     with pytest.raises(StudyError, match='is written for n_modules = 1, the run has n_modules = 2'):
@@ -69,13 +69,15 @@ def test_unreadable_and_non_yaml_files_give_one_line(tmp_path: Path):
 
 def test_grid_is_the_full_factorial_in_file_order_with_relative_values_multiplied():
     s = parse_study(study(factors={'youngs_modulus': {'values': [0.8, 1.2], 'relative': True},
-                                   'damping_linear': {'range': [0.5, 2.0], 'levels': 3, 'log': True}}), 's.yaml')
+                                   'damping_linear': {'range': [0.5, 2.0], 'levels': 3, 'log': True,
+                                                      'relative': True, 'also': ['damping_angular']}}), 's.yaml')
     runs = s.runs()
     assert [r.factors['youngs_modulus'] for r in runs] == [0.8] * 3 + [1.2] * 3
     assert np.allclose([r.factors['damping_linear'] for r in runs[:3]], [0.5, 1.0, 2.0])
-    inputs = resolve(s, runs[4])
+    inputs = resolve(s, runs[5])
     assert inputs.model['youngs_modulus'] == pytest.approx(1.2 * 205000.0)
-    assert inputs.model['damping_linear'] == pytest.approx(1.0)  # not relative: the value itself
+    assert inputs.model['damping_linear'] == pytest.approx(2.0 * 0.001)  # both dampings doubled
+    assert inputs.model['damping_angular'] == pytest.approx(2.0 * 0.00004)
 
 
 def test_random_and_latin_hypercube_designs_are_seeded_and_inside_their_ranges():
