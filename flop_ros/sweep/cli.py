@@ -65,6 +65,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigFileError as err:
         print(f'flop_sweep: error: {err}', file=sys.stderr)
         return 1
+    except (OSError, TimeoutError) as err:  # an unreachable scheduler, an unwritable output directory
+        print(f'flop_sweep: error: {type(err).__name__}: {err}', file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print('flop_sweep: interrupted; rerun the same command to resume', file=sys.stderr)
         return 130

@@ -17,6 +17,7 @@ on several and serially (`workers=0`), but for the wall-clock columns (`WALL_COL
 from __future__ import annotations
 
 import json
+import logging
 import os
 import shutil
 import sys
@@ -215,7 +216,7 @@ def make_client(workers: int, scheduler: str | None) -> tuple[Any, Any]:
     if scheduler is not None:
         return Client(scheduler, timeout=30), None  # type: ignore[no-untyped-call]
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,  # type: ignore[no-untyped-call]
-                           dashboard_address=None, silence_logs=40)
+                           dashboard_address=None, silence_logs=logging.CRITICAL)
     return Client(cluster), cluster  # type: ignore[no-untyped-call]
 
 

@@ -7,8 +7,9 @@ per factor (as the study gives it: a relative factor's multiplier), `status`, `e
 [s], `pressure` and `command` [Pa] (3 per module), `tip_position` [m], `tip_orientation` (x, y, z, w)
 and `backbone` [m] (flattened (backbone_points, 3)). Plots (PNG, matplotlib, in `plots/`): every
 metric's distribution (histogram of the runs that finished), the study's requested plots (a metric
-against one factor as curves, the mean over the other factors with the min-max band; against two
-factors as a heat map of the mean), and without requests one curve per metric and numeric factor.
+against one factor as curves, the median over the other factors with the min-max band; against two
+factors as a heat map of the mean; failed runs counted in both), without requests one curve per
+headline metric and numeric factor, and for a dataset study the tip paths and the pressure distribution.
 """
 
 from __future__ import annotations
@@ -248,6 +249,32 @@ def plot_histogram(cols: dict[str, list[Any]], metric: str, path: Path, title: s
     plt.close(fig)
 
 
+def plot_dataset(out: Path, path: Path, title: str, runs: int = 16) -> None:
+    """A dataset's coverage: the tip's x-y path of (at most `runs`) runs and the distribution of every pressure."""
+    import matplotlib.pyplot as plt
+    import pyarrow.parquet as pq
+    table = pq.read_table(out / DATASET, columns=['index', 'tip_position', 'pressure'])
+    index = np.asarray(table.column('index').to_pylist())
+    tip = np.asarray(table.column('tip_position').to_pylist()) * 1e3
+    pressure = np.asarray(table.column('pressure').to_pylist()) * 1e-3
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
+    for i in sorted(set(index.tolist()))[:runs]:
+        left.plot(tip[index == i, 0], tip[index == i, 1], lw=0.8)
+    left.set_aspect('equal')
+    left.set_xlabel('tip x [mm]')
+    left.set_ylabel('tip y [mm]')
+    left.set_title(f'tip paths ({min(runs, len(set(index.tolist())))} runs)')
+    right.hist(pressure, bins=30, label=[f'input {k + 1}' for k in range(pressure.shape[1])], histtype='step')
+    right.set_xlabel('applied pressure [kPa]')
+    right.set_ylabel('control periods')
+    right.legend()
+    right.set_title(f'{len(index)} rows')
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def write_plots(out: Path) -> list[Path]:
     """Draw a study directory's plots from results.parquet and its study.yaml copy (`flop_sweep report`).
 
@@ -272,6 +299,9 @@ def write_plots(out: Path) -> list[Path]:
             path = plots / f'hist_{metric}.png'
             plot_histogram(cols, metric, path, f'{study.name}: {n_ok} runs')
             written.append(path)
+    if (out / DATASET).is_file():
+        plot_dataset(out, plots / 'dataset.png', study.name)
+        written.append(plots / 'dataset.png')
     requests = list(study.plots)
     if not requests:
         from flop_ros.sweep.study import PlotSpec

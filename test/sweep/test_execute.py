@@ -42,17 +42,24 @@ def test_the_table_is_the_same_serially_and_on_one_or_two_workers(tmp_path: Path
     reference = comparable(read_table(tmp_path / 'serial'))
     assert reference['status'] == ['ok'] * 4 and all(v > 0 for v in reference['tracking_rms_all_m'][1::2])
     workers_seen = {}
-    for workers in (1, 2):
-        client, cluster = make_client(workers, None)
-        try:
+    client, cluster = make_client(2, None)
+    try:
+        for workers in (2, 1):
+            if workers == 1:
+                cluster.scale(1)
+                client.wait_for_workers(1, timeout=30)
+                deadline = time.monotonic() + 30.0
+                while len(client.scheduler_info()['workers']) > 1:  # the retired worker has left
+                    assert time.monotonic() < deadline, 'the cluster did not scale down to one worker'
+                    time.sleep(0.05)
             run_study(study, tmp_path / f'w{workers}', client=client, progress=False, plots=False)
-        finally:
-            client.close()
-            cluster.close()
-        table = read_table(tmp_path / f'w{workers}')
-        assert comparable(table) == reference  # bit-identical: every factor and metric
-        workers_seen[workers] = set(table.column('worker').to_pylist())
-    assert len(workers_seen[2]) == 2  # both workers ran some of the runs
+            table = read_table(tmp_path / f'w{workers}')
+            assert comparable(table) == reference  # bit-identical: every factor and metric
+            workers_seen[workers] = set(table.column('worker').to_pylist())
+    finally:
+        client.close()
+        cluster.close()
+    assert len(workers_seen[2]) == 2 and len(workers_seen[1]) == 1  # two workers shared the runs, then one
 
 
 def test_a_failing_and_a_timed_out_run_are_recorded_and_the_study_goes_on(tmp_path: Path):
