@@ -202,6 +202,8 @@ def resolve(study: Study, spec: RunSpec) -> RunInputs:
                 values[target] = float(value) * float(base)
             else:
                 values[target] = value
+    if values['controller.mode'] is False:  # `mode: off` in YAML is false (flop_controller reads it the same way)
+        values['controller.mode'] = 'off'
     typed = {name: (_coerce(name, v, defaults[name], study.source) if defaults[name] is not None else v)
              for name, v in values.items() if name not in ('scenario', 'tip_load', 'seed')}
     scenario_name = values['scenario'] if values['scenario'] is not None else study.run.scenario
@@ -249,9 +251,20 @@ def _check(inputs: RunInputs, source: str) -> None:
         msg = f'{source}: {err}'
         raise StudyError(msg) from None
     scenario = load_scenario(inputs.scenario)
+    name = Path(inputs.scenario).name
     if scenario.n_modules != config.n_modules:
-        msg = (f'{source}: scenario {Path(inputs.scenario).name} is written for n_modules = {scenario.n_modules}, '
+        msg = (f'{source}: scenario {name} is written for n_modules = {scenario.n_modules}, '
                f'the run has n_modules = {config.n_modules}')
+        raise StudyError(msg)
+    mode = inputs.controller['mode']
+    if mode == 'force':
+        msg = (f"{source}: `controller.mode` 'force' is not supported by studies (flop_controller applies a "
+               'wrench_setpoint on arrival, not at its stamp, so a lockstep run through the nodes would not be '
+               'deterministic)')
+        raise StudyError(msg)
+    if PRESSURE_PROFILE in scenario.profiles and mode != 'off' and inputs.trajectory is None:
+        msg = (f"{source}: scenario {name} commands the pressures (open loop): set `controller.mode: 'off'` in "
+               f'`base` (the controller is in {mode!r} mode)')
         raise StudyError(msg)
 
 

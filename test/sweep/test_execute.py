@@ -107,19 +107,35 @@ def test_a_killed_study_resumes_without_running_a_run_twice(tmp_path: Path):
 
 
 def test_the_model_and_node_backends_give_the_same_metrics(tmp_path: Path, monkeypatch):
+    """The node runs go two at a time on two workers (each claims a domain of its own: no cross-talk)."""
     monkeypatch.setenv('FLOP_SWEEP_DOMAINS', os.environ.get('FLOP_TEST_SWEEP_DOMAINS', '60-99'))
     data = {'name': 'backends', 'run': {'duration': 0.4, 'settle': 0.1},
-            'factors': {'tip_load': {'values': [0.0, 0.2]}, 'driver.noise_std': {'values': [2e-5]}}}
+            'factors': {'tip_load': {'values': [0.0, 0.1, 0.2, 0.3]}, 'driver.noise_std': {'values': [2e-5]}}}
     tables = {}
-    for backend in ('model', 'nodes'):
+    for backend, workers in (('model', 0), ('nodes', 2)):
         spec = {**data, 'run': {**data['run'], 'backend': backend}}
-        run_study(parse_study(spec, f'{backend}.yaml'), tmp_path / backend, workers=0, progress=False, plots=False)
-        tables[backend] = comparable(read_table(tmp_path / backend))
-        assert tables[backend]['status'] == ['ok', 'ok'], tables[backend]['error']
+        run_study(parse_study(spec, f'{backend}.yaml'), tmp_path / backend, workers=workers, progress=False,
+                  plots=False)
+        table = read_table(tmp_path / backend)
+        tables[backend] = comparable(table)
+        assert tables[backend]['status'] == ['ok'] * 4, tables[backend]['error']
         del tables[backend]['key']  # the key includes the backend
-    assert tables['nodes']['missed_periods'] == [0.0, 0.0]
+    assert len(set(table.column('worker').to_pylist())) == 2
+    assert tables['nodes']['missed_periods'] == [0.0] * 4
     assert tables['model'] == tables['nodes']  # the same arithmetic in the same order: bit-identical
-    assert tables['model']['force_error_rms_n'][1] > 0.0
+    assert tables['model']['force_error_rms_n'][3] > tables['model']['force_error_rms_n'][1] > 0.0
+
+
+def test_a_runs_bag_gives_flop_analyze_the_metrics_of_the_table(tmp_path: Path):
+    data = {'name': 'bags', 'run': {'duration': 0.5, 'settle': 0.1}, 'factors': {'tip_load': {'values': [0.2]}},
+            'outputs': {'mcap': True}}
+    run_study(parse_study(data, 'bags.yaml'), tmp_path, workers=0, progress=False, plots=False)
+    row = read_table(tmp_path).to_pylist()[0]
+    from flop_ros.bags.analyze import analyze, load_run
+    metrics = analyze(load_run(tmp_path / 'mcap' / row['key']), settle=0.1)
+    assert metrics['tracking']['xy_settled_m']['rms'] == pytest.approx(row['tracking_rms_m'], rel=1e-9)
+    assert metrics['tracking']['xy_m']['max'] >= row['tracking_max_m'] > 0.0
+    assert metrics['wrench_estimation']['force_n']['rms'] == pytest.approx(row['force_error_rms_n'], rel=1e-9)
 
 
 def test_a_dataset_study_writes_one_row_per_control_period_and_report_redraws(tmp_path: Path):

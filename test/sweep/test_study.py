@@ -53,6 +53,15 @@ def test_value_errors_surface_when_the_runs_are_resolved():
     modules = parse_study(study(factors={'n_modules': {'values': [2]}}), 'bad.yaml')
     with pytest.raises(StudyError, match='is written for n_modules = 1, the run has n_modules = 2'):
         resolve(modules, modules.runs()[0])
+    force = parse_study(study(base={'controller.mode': 'force'}), 'bad.yaml')
+    with pytest.raises(StudyError, match="`controller.mode` 'force' is not supported by studies"):
+        resolve(force, force.runs()[0])
+    open_loop = parse_study(study(base={'n_modules': 2, 'scenario': 'two_modules'}), 'bad.yaml')
+    with pytest.raises(StudyError, match=r"scenario two_modules.yaml commands the pressures \(open loop\)"):
+        resolve(open_loop, open_loop.runs()[0])
+    off = parse_study(yaml.safe_load("{run: {duration: 0.1}, base: {n_modules: 2, scenario: two_modules, "
+                                     "controller.mode: off}}"), 'ok.yaml')
+    assert schedule(resolve(off, off.runs()[0])).pressures is not None  # `off` (YAML false) is the mode 'off'
     refused = parse_study(study(factors={'controller.kp': {'values': [-1.0]}}), 'bad.yaml')
     with pytest.raises(StudyError, match='kp'):
         resolve(refused, refused.runs()[0])
