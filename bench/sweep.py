@@ -118,8 +118,7 @@ def run() -> None:
         study = load_study(study_path)
         planned = plan(study)
         assert len(planned) == RUNS
-        warm_worker()
-        execute(planned[0].inputs)  # loads the run's kernels in this process
+        warm_worker()  # loads a run's kernels in this process
         serial = [execute(p.inputs).run_time_s for p in planned[:SERIAL_RUNS]]
         run_s = sum(serial) / len(serial)
         print(f'study: {RUNS} model-backend runs of {DURATION:g} s of sim time (circle_short, E x tip load grid); '

@@ -184,9 +184,13 @@ def _serial(todo: Iterable[Planned], keep: bool) -> Iterable[tuple[Planned, RunR
 
 
 def warm_worker() -> str:
-    """Load the model's compiled kernels in a worker (the numba cache) before its first timed run."""
-    from flop_ros.model.control import compile_control_kernels
-    compile_control_kernels()
+    """Load the compiled kernels a run uses (the numba cache) in a worker, by one short run of the suite's defaults.
+
+    For a benchmark's clock: a study does not need it (a worker's first run just takes longer).
+    """
+    from flop_ros.sweep.study import parse_study
+    study = parse_study({'run': {'duration': 0.02}}, '<warm-up>')
+    execute(resolve(study, study.runs()[0]))
     return f'{os.getpid()}'
 
 
@@ -221,8 +225,7 @@ def make_client(workers: int, scheduler: str | None) -> tuple[Any, Any]:
 
 
 def run_study(study: Study, out: Path, *, workers: int = 2, scheduler: str | None = None, client: Any = None,
-              retry_failed: bool = False, progress: bool = True, plots: bool = True,
-              limit: int | None = None) -> Summary:
+              retry_failed: bool = False, progress: bool = True, plots: bool = True) -> Summary:
     """Run the study's unfinished runs and write the table (module docstring).
 
     Args:
@@ -234,7 +237,6 @@ def run_study(study: Study, out: Path, *, workers: int = 2, scheduler: str | Non
         retry_failed: run again the runs recorded as failed or timed out.
         progress: draw the progress line on stderr.
         plots: draw the plots after the table.
-        limit: run at most this many of the unfinished runs (tests, benchmarks).
     """
     from flop_ros.sweep.results import write_plots, write_table
     start = time.monotonic()
@@ -244,10 +246,8 @@ def run_study(study: Study, out: Path, *, workers: int = 2, scheduler: str | Non
         shutil.copyfile(study.source, out / STUDY_COPY)
     done = store.finished()
     todo = _todo(planned, done, retry_failed)
-    if limit is not None:
-        todo = todo[:limit]
     keys = {p.inputs.key for p in planned}
-    bar = Progress(len(keys), len(keys & set(done)) - sum(1 for p in todo if p.inputs.key in done), progress)
+    bar = Progress(len(keys), len(keys) - len(todo), progress)
     store.event(event='start', runs=len(keys), finished=len(keys & set(done)), todo=len(todo),
                 backend=study.run.backend, workers=workers, scheduler=scheduler)
     for p in todo:
