@@ -124,6 +124,7 @@ def run() -> None:
         print(f'study: {RUNS} model-backend runs of {DURATION:g} s of sim time (circle_short, E x tip load grid); '
               f'one run alone (serial, warm): {run_s:.3f} s ({DURATION / run_s:.1f}x real time)')
         walls: dict[int, float] = {}
+        per_run: dict[int, float] = {}
         for workers in (1, 2):
             client, cluster = make_client(workers, None)
             try:
@@ -133,6 +134,7 @@ def run() -> None:
                 client.close()
                 cluster.close()
             walls[workers] = wall
+            per_run[workers] = busy / RUNS
             overhead = (workers * wall - busy) / RUNS
             print(f'LocalCluster, {workers} worker(s) x 1 thread: {RUNS} runs in {wall:.2f} s = '
                   f'{60.0 * RUNS / wall:.1f} runs/min; overhead per task {1e3 * overhead:.0f} ms against '
@@ -142,6 +144,12 @@ def run() -> None:
         print(f'speed-up 2 workers / 1 worker: {speedup:.2f}x  '
               f'[{"PASS" if speedup >= SPEEDUP_TARGET else "MISS"}: >= {SPEEDUP_TARGET:g}x on this 2-core machine; '
               f'CPU shared with whatever else runs]')
+        bound = 2.0 * per_run[1] / per_run[2]
+        print(f'  a run took {per_run[1]:.2f} s on 1 worker and {per_run[2]:.2f} s on 2 (the cores\' contention), '
+              f'which bounds the speed-up at 2 x {per_run[1]:.2f} / {per_run[2]:.2f} = {bound:.2f}x; measured / bound '
+              f'= {100 * speedup / bound:.0f} % (the rest is Dask and the last run\'s tail)')
+        load = os.getloadavg()[0]
+        print(f'  load average during the bench: {load:.1f} on {os.cpu_count()} cores')
         local = comparable(read_table(work / 'local2'))
         same_workers = local == comparable(read_table(work / 'local1'))
         wall, _ = _dask_cli_cluster(study_path, work / 'cli', work)

@@ -34,7 +34,7 @@ from flop_ros.config_files import read_yaml
 from flop_ros.model.control import ObserverParams
 from flop_ros.nodes.common import ModelConfig, find_config, model_params
 from flop_ros.nodes.control_loop import ControlSettings
-from flop_ros.scenarios import PRESSURE_PROFILE, load_scenario
+from flop_ros.scenarios import PRESSURE_PROFILE, Scenario, load_scenario
 from flop_ros.sweep.study import (
     CONTROLLER_FACTORS,
     DRIVER_FACTORS,
@@ -110,6 +110,17 @@ class RunInputs:
         return ObserverParams(**{OBSERVER_FACTORS[k]: v for k, v in values.items()})
 
 
+@lru_cache(maxsize=64)
+def _scenario(path: str, sha: str) -> Scenario:
+    """A parsed scenario file, once per content (a study resolves every run before it starts)."""
+    return load_scenario(path)
+
+
+def _scenario_of(path: str | Path) -> Scenario:
+    data = Path(path).read_bytes()
+    return _scenario(str(path), hashlib.sha256(data).hexdigest())
+
+
 @lru_cache(maxsize=8)
 def _section(name: str, section: str) -> dict[str, Any]:
     """The ros__parameters of `section` in a shipped params file."""
@@ -118,8 +129,8 @@ def _section(name: str, section: str) -> dict[str, Any]:
     return dict(values)
 
 
-def shipped_defaults() -> dict[str, Any]:
-    """The base value of every factor name: the shipped params files and the lockstep driver's settings."""
+@lru_cache(maxsize=1)
+def _shipped_defaults() -> dict[str, Any]:
     model = _section('stiff_flop.yaml', '/**')
     controller = _section('controller.yaml', '/**/flop_controller')
     observer = _section('observer.yaml', '/**/flop_observer')
@@ -131,6 +142,11 @@ def shipped_defaults() -> dict[str, Any]:
     out.update({f'driver.{n}': v for n, v in DRIVER_DEFAULTS.items()})
     out.update({'scenario': None, 'tip_load': 0.0, 'seed': 0})
     return out
+
+
+def shipped_defaults() -> dict[str, Any]:
+    """The base value of every factor name: the shipped params files and the lockstep driver's settings."""
+    return dict(_shipped_defaults())
 
 
 def _coerce(name: str, value: Any, default: Any, source: str) -> Any:
@@ -167,16 +183,20 @@ def _tip_load(value: Any, source: str) -> tuple[float, float, float]:
     raise StudyError(msg)
 
 
-def _scenario_file(name: str, study: Study) -> Path:
-    relative = study.directory / name
+@lru_cache(maxsize=64)
+def _scenario_file(name: str, directory: Path, source: str) -> tuple[Path, str]:
+    """A scenario file (relative to the study, else a path or a shipped name) and the hash of its content."""
+    relative = directory / name
     if relative.is_file():
-        return relative.resolve()
-    from flop_ros.nodes.scenario import scenario_path
-    try:
-        return scenario_path(name).resolve()
-    except Exception as err:  # ConfigError naming the file
-        msg = f'{study.source}: `scenario`: {err}'
-        raise StudyError(msg) from None
+        path = relative.resolve()
+    else:
+        from flop_ros.nodes.scenario import scenario_path
+        try:
+            path = scenario_path(name).resolve()
+        except ValueError as err:  # ConfigError naming the file
+            msg = f'{source}: `scenario`: {err}'
+            raise StudyError(msg) from None
+    return path, hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
 def resolve(study: Study, spec: RunSpec) -> RunInputs:
@@ -210,8 +230,8 @@ def resolve(study: Study, spec: RunSpec) -> RunInputs:
     if not isinstance(scenario_name, str):
         msg = f'{study.source}: `scenario` must be a scenario file name, got {scenario_name!r}'
         raise StudyError(msg)
-    scenario = _scenario_file(scenario_name, study)
-    duration = study.run.duration if study.run.duration is not None else load_scenario(scenario).duration
+    scenario, scenario_sha = _scenario_file(scenario_name, study.directory, study.source)
+    duration = study.run.duration if study.run.duration is not None else _scenario_of(scenario).duration
     traj = study.run.pressure_trajectory
     controller = {n: typed[f'controller.{n}'] for n in CONTROLLER_FACTORS}
     if traj is not None:
@@ -222,7 +242,7 @@ def resolve(study: Study, spec: RunSpec) -> RunInputs:
         'controller': controller,
         'observer': {n: typed[f'observer.{n}'] for n in OBSERVER_FACTORS} if study.run.observer else None,
         'driver': {n: typed[f'driver.{n}'] for n in DRIVER_FACTORS},
-        'scenario': str(scenario), 'scenario_sha': hashlib.sha256(scenario.read_bytes()).hexdigest()[:16],
+        'scenario': str(scenario), 'scenario_sha': scenario_sha,
         'duration': float(duration), 'settle': study.run.settle,
         'tip_load': _tip_load(values['tip_load'], study.source), 'tip_load_start': study.run.tip_load_start,
         'trajectory': None if traj is None else {'levels': list(traj.levels), 'hold': list(traj.hold)},
@@ -240,8 +260,15 @@ def resolve(study: Study, spec: RunSpec) -> RunInputs:
     return inputs
 
 
+_CHECKED: set[str] = set()
+
+
 def _check(inputs: RunInputs, source: str) -> None:
-    """Refuse inputs the nodes would refuse at start (one line, named)."""
+    """Refuse inputs the nodes would refuse at start (one line, named); each combination is checked once."""
+    combination = input_hash({'model': inputs.model, 'controller': inputs.controller, 'observer': inputs.observer,
+                              'scenario': inputs.scenario_sha, 'trajectory': inputs.trajectory, 'source': source})
+    if combination in _CHECKED:
+        return
     try:
         config = inputs.model_config()
         inputs.settings().controller_params()
@@ -250,7 +277,7 @@ def _check(inputs: RunInputs, source: str) -> None:
     except (ValueError, TypeError) as err:  # ConfigError is a ValueError
         msg = f'{source}: {err}'
         raise StudyError(msg) from None
-    scenario = load_scenario(inputs.scenario)
+    scenario = _scenario_of(inputs.scenario)
     name = Path(inputs.scenario).name
     if scenario.n_modules != config.n_modules:
         msg = (f'{source}: scenario {name} is written for n_modules = {scenario.n_modules}, '
@@ -266,6 +293,7 @@ def _check(inputs: RunInputs, source: str) -> None:
         msg = (f"{source}: scenario {name} commands the pressures (open loop): set `controller.mode: 'off'` in "
                f'`base` (the controller is in {mode!r} mode)')
         raise StudyError(msg)
+    _CHECKED.add(combination)
 
 
 # --- the schedule ------------------------------------------------------------------------------------------
@@ -320,7 +348,7 @@ def _trajectory_at(times: list[Array], values: list[Array], t: float) -> Array:
 
 def schedule(inputs: RunInputs) -> Schedule:
     """The periods, setpoints, tip-load changes and open-loop pressures of a run (module docstring)."""
-    scenario = load_scenario(inputs.scenario)
+    scenario = _scenario_of(inputs.scenario)
     period_ns = round(NS_PER_S / RATE_HZ)
     n = int(round(inputs.duration * RATE_HZ))
     setpoints: list[Array | None] = []
