@@ -42,16 +42,12 @@ def test_the_table_is_the_same_serially_and_on_one_or_two_workers(tmp_path: Path
     reference = comparable(read_table(tmp_path / 'serial'))
     assert reference['status'] == ['ok'] * 4 and all(v > 0 for v in reference['tracking_rms_all_m'][1::2])
     workers_seen = {}
-    client, cluster = make_client(2, None)
+    client, cluster = make_client(1, None)
     try:
-        for workers in (2, 1):
-            if workers == 1:
-                cluster.scale(1)
-                client.wait_for_workers(1, timeout=30)
-                deadline = time.monotonic() + 30.0
-                while len(client.scheduler_info()['workers']) > 1:  # the retired worker has left
-                    assert time.monotonic() < deadline, 'the cluster did not scale down to one worker'
-                    time.sleep(0.05)
+        for workers in (1, 2):
+            if workers == 2:
+                cluster.scale(2)  # (scaling down races in distributed 2026.8: a retired worker's removal can raise)
+                client.wait_for_workers(2, timeout=60)
             run_study(study, tmp_path / f'w{workers}', client=client, progress=False, plots=False)
             table = read_table(tmp_path / f'w{workers}')
             assert comparable(table) == reference  # bit-identical: every factor and metric
@@ -59,7 +55,7 @@ def test_the_table_is_the_same_serially_and_on_one_or_two_workers(tmp_path: Path
     finally:
         client.close()
         cluster.close()
-    assert len(workers_seen[2]) == 2 and len(workers_seen[1]) == 1  # two workers shared the runs, then one
+    assert len(workers_seen[1]) == 1 and len(workers_seen[2]) == 2  # one worker ran them all, then two shared them
 
 
 def test_a_failing_and_a_timed_out_run_are_recorded_and_the_study_goes_on(tmp_path: Path):
