@@ -238,7 +238,8 @@ def run_nodes(inputs: RunInputs, samples: Samples, deadline: float) -> int:
     use_fast_discovery()
     sched = schedule(inputs)
     context = Context()
-    rclpy.init(context=context, domain_id=claim_domain())
+    quiet = ['--ros-args', '--log-level', 'warn']  # the nodes' start-up banners, once per run, are noise here
+    rclpy.init(args=quiet, context=context, domain_id=claim_domain())
     executor = make_executor(None, context)
     nodes: list[Any] = []
     try:
@@ -305,6 +306,8 @@ def run_nodes(inputs: RunInputs, samples: Samples, deadline: float) -> int:
                                                         and player.count('applied_pressure') >= n
                                                         and player.count('applied_wrench') >= n),
                     deadline, f'the {inputs.duration:g} s of sim time')
+        missed = int(driver.missed_periods)
+        driver.trigger_deactivate()  # the loop would go on past the run while the observer catches up
         late = driver.health.counts.get('late_wrenches', 0) + driver.health.counts.get('rejected_wrenches', 0)
         if late:
             msg = f'{late} tip-load change(s) reached the driver after their period or were refused: not deterministic'
@@ -316,7 +319,7 @@ def run_nodes(inputs: RunInputs, samples: Samples, deadline: float) -> int:
             _spin_until(executor, lambda: player.count('pressure_command') >= n - 1, deadline, 'the commands')
         if observer is not None:
             _spin_until(executor, lambda: player.count('estimated_wrench') >= n, deadline, 'the observer\'s estimates')
-        return int(driver.missed_periods)
+        return missed
     finally:
         for node in nodes[::-1]:
             executor.remove_node(node)
