@@ -5,7 +5,7 @@ A study is a YAML mapping::
     name: robustness                  # optional, default: the file's stem
     description: what it shows        # optional
     run:                              # how each run goes (all optional)
-      backend: model                  # model (the control package's plant: fast) | nodes (the real nodes)
+      backend: model                  # model (the suite's period on the model: fast) | nodes (the real nodes)
       timing: lockstep                # the only timing a study runs: deterministic, as fast as it computes
       duration: 6.0                   # [s] of sim time (default: the scenario's duration)
       scenario: circle_load_step      # scenario file: a path (relative to the study) or a shipped name

@@ -154,3 +154,12 @@ def test_a_dataset_study_writes_one_row_per_control_period_and_report_redraws(tm
     missing = subprocess.run([sys.executable, '-m', 'flop_ros.sweep.cli', 'report', str(tmp_path)],
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode == 1 and missing.stderr.count('\n') == 1 and 'not a study directory' in missing.stderr
+
+
+def test_the_command_refuses_a_bad_study_with_one_line(tmp_path: Path):
+    bad = write(tmp_path, {'run': {'duration': 0.1}, 'factors': {'youngs_modulu': {'values': [1.0]}}}, 'bad.yaml')
+    done = subprocess.run([sys.executable, '-m', 'flop_ros.sweep.cli', str(bad), '--workers', '0'],
+                          capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert done.returncode == 1
+    assert done.stderr.count('\n') == 1 and '`factors.youngs_modulu` is not a factor; known: length' in done.stderr
+    assert not (tmp_path / 'sweep_bad').exists()  # nothing ran, nothing was written
