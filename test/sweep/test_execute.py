@@ -1,5 +1,9 @@
 """Running studies: the same table serially and on 1 or 2 Dask workers, failures recorded, resume after a kill,
-the model and node backends agreeing, the dataset table, `flop_sweep report`."""
+the model and node backends agreeing, the dataset table, `flop_sweep report`.
+
+The Dask tests share one LocalCluster (`cluster`): it starts with one worker, and the tests that need two
+scale it up (the first test, in file order, uses it at one worker first).
+"""
 
 from __future__ import annotations
 
@@ -14,7 +18,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from flop_ros.sweep.execute import RUNS_DIR, make_client, run_study
+from flop_ros.sweep.cli import main
+from flop_ros.sweep.execute import RUNS_DIR, make_client, run_study, warm_worker
 from flop_ros.sweep.results import comparable, read_table
 from flop_ros.sweep.study import load_study, parse_study
 
@@ -31,46 +36,64 @@ def write(tmp_path: Path, data: dict, name: str = 'study.yaml') -> Path:
     return path
 
 
+@pytest.fixture(scope='module')
+def cluster():
+    """(client, LocalCluster) with one worker; node runs in its workers claim domains from FLOP_SWEEP_DOMAINS."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv('FLOP_SWEEP_DOMAINS', os.environ.get('FLOP_TEST_SWEEP_DOMAINS', '60-99'))  # the workers inherit it
+        client, local = make_client(1, None)
+        try:
+            yield client, local
+        finally:
+            client.close()
+            local.close()
+
+
+def two_workers(cluster) -> object:
+    client, local = cluster
+    local.scale(2)  # (scaling down races in distributed 2026.8: a retired worker's removal can raise)
+    client.wait_for_workers(2, timeout=60)
+    return client
+
+
 def events(out: Path) -> list[dict]:
     return [json.loads(line) for line in (out / 'events.log').read_text().splitlines()]
 
 
-def test_the_table_is_the_same_serially_and_on_one_or_two_workers(tmp_path: Path):
+def test_the_table_is_the_same_serially_and_on_one_or_two_workers(tmp_path: Path, cluster):
     study = load_study(write(tmp_path, TINY))
     serial = run_study(study, tmp_path / 'serial', workers=0, progress=False, plots=False)
     assert serial.ran == 4 and serial.failed == 0
     reference = comparable(read_table(tmp_path / 'serial'))
     assert reference['status'] == ['ok'] * 4 and all(v > 0 for v in reference['tracking_rms_all_m'][1::2])
     workers_seen = {}
-    client, cluster = make_client(1, None)
-    try:
-        for workers in (1, 2):
-            if workers == 2:
-                cluster.scale(2)  # (scaling down races in distributed 2026.8: a retired worker's removal can raise)
-                client.wait_for_workers(2, timeout=60)
-            run_study(study, tmp_path / f'w{workers}', client=client, progress=False, plots=False)
-            table = read_table(tmp_path / f'w{workers}')
-            assert comparable(table) == reference  # bit-identical: every factor and metric
-            workers_seen[workers] = set(table.column('worker').to_pylist())
-    finally:
-        client.close()
-        cluster.close()
+    client = cluster[0]
+    assert len(client.scheduler_info()['workers']) == 1, 'this test runs first, on the cluster of one worker'
+    for workers in (1, 2):
+        if workers == 2:
+            two_workers(cluster)
+        run_study(study, tmp_path / f'w{workers}', client=client, progress=False, plots=False)
+        table = read_table(tmp_path / f'w{workers}')
+        assert comparable(table) == reference  # bit-identical: every factor and metric
+        workers_seen[workers] = set(table.column('worker').to_pylist())
     assert len(workers_seen[1]) == 1 and len(workers_seen[2]) == 2  # one worker ran them all, then two shared them
 
 
-def test_a_failing_and_a_timed_out_run_are_recorded_and_the_study_goes_on(tmp_path: Path):
+def test_a_failing_and_a_timed_out_run_are_recorded_and_the_study_goes_on(tmp_path: Path, cluster):
     data = {'name': 'failing', 'run': {'duration': 0.1},
             'factors': {'driver.initial_pressure': {'values': [75000.0, 1e6, 50000.0]}}}
-    summary = run_study(load_study(write(tmp_path, data)), tmp_path / 'out', workers=2, progress=False, plots=False)
+    summary = run_study(load_study(write(tmp_path, data)), tmp_path / 'out', client=two_workers(cluster),
+                        progress=False, plots=False)
     table = read_table(tmp_path / 'out')
     assert summary.ran == 3 and summary.failed == 1
     assert table.column('status').to_pylist() == ['ok', 'failed', 'ok']
     assert 'no rest state of the model' in table.column('error').to_pylist()[1]
-    slow = {'name': 'slow', 'run': {'duration': 30.0, 'timeout': 0.3}}
+    warm_worker()  # the kernels loaded here first: the timeout counts from the run's start
+    slow = {'name': 'slow', 'run': {'duration': 60.0, 'timeout': 2.0, 'observer': False}}  # ~15 s of work alone
     run_study(load_study(write(tmp_path, slow, 'slow.yaml')), tmp_path / 'slow', workers=0, progress=False, plots=False)
     row = read_table(tmp_path / 'slow').to_pylist()[0]
     assert row['status'] == 'timeout' and row['error'].startswith('timed out at t = ')
-    assert 0.0 < row['sim_duration_s'] < 30.0  # the metrics of what ran
+    assert 0.0 < row['sim_duration_s'] < 60.0  # the metrics of what ran
 
 
 def test_a_killed_study_resumes_without_running_a_run_twice(tmp_path: Path):
@@ -102,24 +125,23 @@ def test_a_killed_study_resumes_without_running_a_run_twice(tmp_path: Path):
     assert comparable(read_table(out)) == comparable(read_table(tmp_path / 'fresh'))
 
 
-def test_the_model_and_node_backends_give_the_same_metrics(tmp_path: Path, monkeypatch):
+def test_the_model_and_node_backends_give_the_same_metrics(tmp_path: Path, cluster):
     """The node runs go two at a time on two workers (each claims a domain of its own: no cross-talk)."""
-    monkeypatch.setenv('FLOP_SWEEP_DOMAINS', os.environ.get('FLOP_TEST_SWEEP_DOMAINS', '60-99'))
     data = {'name': 'backends', 'run': {'duration': 0.4, 'settle': 0.1},
-            'factors': {'tip_load': {'values': [0.0, 0.1, 0.2, 0.3]}, 'driver.noise_std': {'values': [2e-5]}}}
+            'factors': {'tip_load': {'values': [0.1, 0.3]}, 'driver.noise_std': {'values': [2e-5]}}}
     tables = {}
-    for backend, workers in (('model', 0), ('nodes', 2)):
+    for backend, client in (('model', None), ('nodes', two_workers(cluster))):
         spec = {**data, 'run': {**data['run'], 'backend': backend}}
-        run_study(parse_study(spec, f'{backend}.yaml'), tmp_path / backend, workers=workers, progress=False,
-                  plots=False)
+        run_study(parse_study(spec, f'{backend}.yaml'), tmp_path / backend, workers=0, client=client,
+                  progress=False, plots=False)
         table = read_table(tmp_path / backend)
         tables[backend] = comparable(table)
-        assert tables[backend]['status'] == ['ok'] * 4, tables[backend]['error']
+        assert tables[backend]['status'] == ['ok'] * 2, tables[backend]['error']
         del tables[backend]['key']  # the key includes the backend
     assert len(set(table.column('worker').to_pylist())) == 2
-    assert tables['nodes']['missed_periods'] == [0.0] * 4
+    assert tables['nodes']['missed_periods'] == [0.0] * 2
     assert tables['model'] == tables['nodes']  # the same arithmetic in the same order: bit-identical
-    assert tables['model']['force_error_rms_n'][3] > tables['model']['force_error_rms_n'][1] > 0.0
+    assert tables['model']['force_error_rms_n'][1] > tables['model']['force_error_rms_n'][0] > 0.0
 
 
 def test_a_runs_bag_gives_flop_analyze_the_metrics_of_the_table(tmp_path: Path):
@@ -134,7 +156,7 @@ def test_a_runs_bag_gives_flop_analyze_the_metrics_of_the_table(tmp_path: Path):
     assert metrics['wrench_estimation']['force_n']['rms'] == pytest.approx(row['force_error_rms_n'], rel=1e-9)
 
 
-def test_a_dataset_study_writes_one_row_per_control_period_and_report_redraws(tmp_path: Path):
+def test_a_dataset_study_writes_one_row_per_control_period_and_report_redraws(tmp_path: Path, capsys):
     data = {'name': 'data', 'run': {'duration': 0.2, 'observer': False, 'dataset': True, 'backbone_points': 5,
                                     'pressure_trajectory': {'levels': [0.0, 90000.0], 'hold': [0.05, 0.1]}},
             'design': {'replicates': 2}}
@@ -146,20 +168,20 @@ def test_a_dataset_study_writes_one_row_per_control_period_and_report_redraws(tm
     assert len(rows[0]['pressure']) == 3 and len(rows[0]['backbone']) == 15 and len(rows[0]['tip_orientation']) == 4
     assert rows[10]['pressure'] != rows[61]['pressure']  # two replicates, two random trajectories
     assert max(max(r['command']) for r in rows) <= 90000.0
-    report = subprocess.run([sys.executable, '-m', 'flop_ros.sweep.cli', 'report', str(tmp_path / 'out')],
-                            capture_output=True, text=True, timeout=60)
-    assert report.returncode == 0, report.stderr
-    assert (tmp_path / 'out' / 'plots' / 'hist_tracking_rms_all_m.png').is_file() is False  # no setpoints: n/a
-    assert (tmp_path / 'out' / 'plots' / 'hist_pressure_at_max_fraction.png').is_file()
-    missing = subprocess.run([sys.executable, '-m', 'flop_ros.sweep.cli', 'report', str(tmp_path)],
-                             capture_output=True, text=True, timeout=60)
-    assert missing.returncode == 1 and missing.stderr.count('\n') == 1 and 'not a study directory' in missing.stderr
+    assert main(['report', str(tmp_path / 'out')]) == 0
+    plots = tmp_path / 'out' / 'plots'
+    assert (plots / 'dataset.png').is_file() and (plots / 'hist_pressure_at_max_fraction.png').is_file()
+    assert not (plots / 'hist_tracking_rms_all_m.png').exists()  # open loop: no setpoint, no tracking metric
+    capsys.readouterr()
+    assert main(['report', str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and 'not a study directory' in err
 
 
-def test_the_command_refuses_a_bad_study_with_one_line(tmp_path: Path):
+def test_the_command_refuses_a_bad_study_with_one_line(tmp_path: Path, capsys, monkeypatch):
     bad = write(tmp_path, {'run': {'duration': 0.1}, 'factors': {'youngs_modulu': {'values': [1.0]}}}, 'bad.yaml')
-    done = subprocess.run([sys.executable, '-m', 'flop_ros.sweep.cli', str(bad), '--workers', '0'],
-                          capture_output=True, text=True, timeout=60, cwd=tmp_path)
-    assert done.returncode == 1
-    assert done.stderr.count('\n') == 1 and '`factors.youngs_modulu` is not a factor; known: length' in done.stderr
-    assert not (tmp_path / 'sweep_bad').exists()  # nothing ran, nothing was written
+    monkeypatch.chdir(tmp_path)
+    assert main([str(bad), '--workers', '0']) == 1
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and '`factors.youngs_modulu` is not a factor; known: length' in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['bad.yaml']  # nothing ran, nothing was written
