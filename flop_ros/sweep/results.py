@@ -10,6 +10,7 @@ metric's distribution (histogram of the runs that finished), the study's request
 against one factor as curves, the median over the other factors with the min-max band; against two
 factors as a heat map of the mean; failed runs counted in both), without requests one curve per
 headline metric and numeric factor, and for a dataset study the tip paths and the pressure distribution.
+A factor with more than MAX_LEVELS distinct numbers (random and LHS designs) is binned for the plots.
 """
 
 from __future__ import annotations
@@ -31,6 +32,9 @@ TABLE = 'results.parquet'
 DATASET = 'dataset.parquet'
 PLOTS_DIR = 'plots'
 WALL_COLUMNS = ('run_time_s', 'worker')
+#: a numeric factor with more distinct values than this is binned into BINS for the plots
+MAX_LEVELS = 12
+BINS = 8
 #: metrics plotted by default (the others only as histograms)
 HEADLINE = ('tracking_rms_m', 'tracking_max_m', 'force_error_rms_n', 'command_at_max_fraction')
 
@@ -217,8 +221,8 @@ def plot_heatmap(cols: dict[str, list[Any]], metric: str, x: str, y: str, path: 
     fig, ax = plt.subplots(figsize=(6, 4.5))
     finite = [float(v) for v in grid[np.isfinite(grid)]]
     image = ax.imshow(grid, origin='lower', aspect='auto', cmap='viridis', norm=LogNorm() if _wide(finite) else None)
-    ax.set_xticks(range(len(xs)), [f'{v:g}' if isinstance(v, float) else str(v) for v in xs])
-    ax.set_yticks(range(len(ys)), [f'{v:g}' if isinstance(v, float) else str(v) for v in ys])
+    ax.set_xticks(range(len(xs)), [f'{v:.3g}' if isinstance(v, float) else str(v) for v in xs])
+    ax.set_yticks(range(len(ys)), [f'{v:.3g}' if isinstance(v, float) else str(v) for v in ys])
     for iy in range(len(ys)):
         for ix in range(len(xs)):
             text = '' if math.isnan(grid[iy, ix]) else f'{grid[iy, ix]:.3g}'
@@ -275,6 +279,19 @@ def plot_dataset(out: Path, path: Path, title: str, runs: int = 16) -> None:
     plt.close(fig)
 
 
+def binned(values: list[Any], bins: int = BINS) -> list[Any]:
+    """Values as the plots group them: numbers with more than MAX_LEVELS distinct values binned.
+
+    Random and LHS designs give every run its own value; those become the centres of `bins` equal bins
+    over their range, so runs group into curve points and heat-map cells. Other values stay as they are.
+    """
+    if not _numeric(values) or len(set(values)) <= MAX_LEVELS:
+        return list(values)
+    low, high = min(values), max(values)
+    width = (high - low) / bins
+    return [float(low + (min(int((v - low) / width), bins - 1) + 0.5) * width) for v in values]
+
+
 def write_plots(out: Path) -> list[Path]:
     """Draw a study directory's plots from results.parquet and its study.yaml copy (`flop_sweep report`).
 
@@ -308,6 +325,8 @@ def write_plots(out: Path) -> list[Path]:
         numeric = [n for n in cols if n in {f.name for f in study.factors} and _numeric(cols[n])
                    and len(_levels(cols[n])) > 1]
         requests = [PlotSpec(metric=m, x=x) for m in HEADLINE for x in numeric if _rows(cols, m)]
+    factor_names = {f.name for f in study.factors} | {'seed'}
+    cols = {name: (binned(values) if name in factor_names else values) for name, values in cols.items()}
     for spec in requests:
         if spec.metric not in cols or not _rows(cols, spec.metric):
             continue
