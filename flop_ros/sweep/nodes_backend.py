@@ -24,6 +24,7 @@ domain), from FLOP_SWEEP_DOMAINS ('60-99' by default); with ROS_AUTOMATIC_DISCOV
 from __future__ import annotations
 
 import fcntl
+import gc
 import os
 import tempfile
 import time
@@ -326,3 +327,4 @@ def run_nodes(inputs: RunInputs, samples: Samples, deadline: float) -> int:
             node.destroy_node()
         executor.shutdown(timeout_sec=1.0)
         context.try_shutdown()
+        gc.collect()  # the nodes' reference cycles hold their middleware threads and shared memory until collected
