@@ -8,7 +8,8 @@ setpoint due (the control package's `TipController` / `ConfigurationController`)
 period: the due tip-load change, then rate/dt steps of the suite's `RitzDynamics` behind the
 actuator lag under the held command (`DriverPlant`). No ROS, no messages: a run costs the model's
 arithmetic only, so it is the fast backend; the `nodes` backend runs the same period through the
-real nodes and topics, and the two give bit-identical samples (test/sweep/test_backends.py).
+real nodes and topics, and the two give bit-identical samples
+(test/sweep/test_execute.py::test_the_model_and_node_backends_give_the_same_metrics).
 """
 
 from __future__ import annotations
@@ -22,11 +23,9 @@ from flop_ros.model.control import ForceObserver
 from flop_ros.model.dynamics import DynamicsError
 from flop_ros.model.errors import ConfigError
 from flop_ros.nodes.control_loop import ControlLoop
+from flop_ros.nodes.observer import MAX_GAP as OBSERVER_MAX_GAP
 from flop_ros.sweep.inputs import DT, NS_PER_S, RATE_HZ, RunInputs, schedule
 from flop_ros.sweep.metrics import Samples
-
-#: flop_observer's MAX_GAP [s]: a measurement this long after the previous one restarts the estimate
-OBSERVER_MAX_GAP = 0.5
 
 
 class RunTimeoutError(Exception):
