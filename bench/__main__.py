@@ -18,6 +18,7 @@ from bench import (
     nodes_tools,
     physical_arm,
     statics,
+    sweep,
 )
 
 #: (name, run) in the order they run
@@ -33,6 +34,7 @@ SECTIONS: list[tuple[str, Callable[[], None]]] = [
     ('nodes_tools', nodes_tools.run),
     ('bags_record', bags_record.run),
     ('bags_analyze', bags_analyze.run),
+    ('sweep', sweep.run),
 ]
 
 
