@@ -23,12 +23,9 @@ domain), from FLOP_SWEEP_DOMAINS ('60-99' by default); with ROS_AUTOMATIC_DISCOV
 
 from __future__ import annotations
 
-import fcntl
 import gc
 import os
-import tempfile
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -48,39 +45,26 @@ WRENCH_AHEAD = 200_000_000
 LOCKSTEP_TIMEOUT = 5.0
 #: [s, wall] the longest wait for the nodes to discover each other
 DISCOVERY_TIMEOUT = 30.0
-_claimed: list[Any] = []
 
 
 def claim_domain() -> int:
-    """The ROS domain id of this process's runs: the first of FLOP_SWEEP_DOMAINS whose lock file it can take.
+    """The ROS domain id of this process's runs: the first of FLOP_SWEEP_DOMAINS no other process holds.
 
     Raises:
         RunFailedError: a malformed range, or every domain of it is taken.
     """
-    if _claimed:
-        return int(_claimed[0][1])
+    from flop_ros.testing.ros import claim_domain as claim
+
     text = os.environ.get(DOMAINS_ENV, DEFAULT_DOMAINS)
     try:
         low, high = (int(part) for part in text.split('-'))
     except ValueError:
         msg = f'{DOMAINS_ENV} must be LOW-HIGH (e.g. 60-99), got {text!r}'
         raise RunFailedError(msg) from None
-    directory = Path(tempfile.gettempdir()) / 'flop_ros_test_domains'
-    directory.mkdir(exist_ok=True)
-    span = list(range(low, high + 1))
-    start = os.getpid() % len(span)
-    for i in range(len(span)):
-        domain = span[(start + i) % len(span)]
-        handle = (directory / f'{domain}.lock').open('w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        _claimed.append((handle, domain))
-        return domain
-    msg = f'every ROS domain in {DOMAINS_ENV}={text} is in use'
-    raise RunFailedError(msg)
+    try:
+        return claim(range(low, high + 1))
+    except RuntimeError as err:
+        raise RunFailedError(str(err)) from None
 
 
 def _overrides(values: dict[str, Any]) -> list[Any]:

@@ -26,29 +26,34 @@ DEFAULT_TIMEOUT = 10.0
 
 
 DOMAINS = range(60, 100)  # test sessions' domains (Makefile and .ci use 42 and 57 for demo and bench)
-_claimed: list[Any] = []  # the lock file of this process's domain, held open until it exits
+_claimed: list[Any] = []  # (lock file, domain) of this process's domain, the file held open until it exits
 
 
-def claim_domain() -> int:
-    """A ROS domain id no other test run on this machine is using.
+def claim_domain(domains: range = DOMAINS) -> int:
+    """A ROS domain id of `domains` no other process on this machine is using (the same one on later calls).
 
-    The first of DOMAINS whose lock file this process can lock (flock, released when the process ends,
-    even when it is killed).
+    The first whose lock file this process can lock (flock, released when the process ends, even when it
+    is killed); test runs and flop_sweep's workers share the lock files.
+
+    Raises:
+        RuntimeError: every domain of `domains` is taken.
     """
+    if _claimed:
+        return int(_claimed[0][1])
     directory = Path(tempfile.gettempdir()) / 'flop_ros_test_domains'
     directory.mkdir(exist_ok=True)
-    start = os.getpid() % len(DOMAINS)
-    for i in range(len(DOMAINS)):
-        domain = DOMAINS[(start + i) % len(DOMAINS)]
+    start = os.getpid() % len(domains)
+    for i in range(len(domains)):
+        domain = domains[(start + i) % len(domains)]
         handle = (directory / f'{domain}.lock').open('w')
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             handle.close()
             continue
-        _claimed.append(handle)
+        _claimed.append((handle, domain))
         return domain
-    msg = f'every test domain {DOMAINS.start}-{DOMAINS.stop - 1} is in use by another test run'
+    msg = f'every ROS domain {domains.start}-{domains.stop - 1} is in use by another process'
     raise RuntimeError(msg)
 
 
