@@ -28,7 +28,7 @@ def test_solve_sets_the_parameters_and_prints_the_solvers_json(ros):
     np.testing.assert_allclose(answer['tip_position'], eq.tip_position, atol=1e-9)
     refused = flop('solve', '--pressures', '1', '2')
     assert refused.returncode == 1 and '3 entries' in refused.stderr
-    failed = flop('solve', '--force', '0', '0', '200')
+    failed = flop('solve', '--force', '50', '0', '0')  # a 50 N lateral load: no answer, and it says so
     assert failed.returncode == 1 and json.loads(failed.stdout)['converged'] is False
 
 
