@@ -38,10 +38,11 @@ setup(
     python_requires='>=3.10',
     install_requires=['numpy>=1.26,<2.5', 'scipy>=1.11,<1.18', 'numba>=0.60,<0.69', 'matplotlib>=3.8',
                       'rosbags>=0.11,<0.12', 'mcap>=1.6,<2', 'zstandard>=0.22', 'lz4>=4',
-                      'PyYAML>=6'],
+                      'PyYAML>=6', 'viser>=1.1,<1.2', 'foxglove-sdk>=0.30,<0.31'],
     extras_require={
         'ros': ROS_WHEELS,
-        'test': ['pytest>=8', 'pytest-timeout>=2.3', 'hypothesis>=6.100', 'ruff>=0.6', 'mypy>=1.10'],
+        'test': ['pytest>=8', 'pytest-timeout>=2.3', 'hypothesis>=6.100', 'ruff>=0.6', 'mypy>=1.10',
+                 'websockets>=13.1,<17', 'selenium>=4.30,<5'],
         'bench': ['pyelastica==1.0.0'],
     },
     zip_safe=True,
@@ -66,6 +67,9 @@ setup(
             'flop_analyze = flop_ros.bags.analyze:main',
             'flop_identify = flop_ros.bags.identify:main',
             'flop_warmup = flop_ros.warmup:main',
+            'flop_viewer = flop_ros.nodes.viewer:main',
+            'flop_view = flop_ros.viewer.bag_view:main',
+            'flop_foxglove = flop_ros.nodes.foxglove_bridge:main',
         ],
     },
 )
