@@ -14,7 +14,7 @@ export ROS_DOMAIN_ID ?= 42
 MODEL_HASH := $(shell find $(CURDIR)/flop_ros/model -name '*.py' | sort | xargs cat | sha1sum | cut -c1-12)
 WARM_STAMP := $(VENV)/.warm-$(MODEL_HASH)
 
-.PHONY: venv test lint typecheck unit demo demo-static bench clean
+.PHONY: venv test lint typecheck unit demo demo-static bench clean browser demo-live
 
 venv: $(STAMP) $(WARM_STAMP)
 
@@ -49,6 +49,16 @@ demo: venv
 	mkdir -p report
 	$(BIN)/flop_bringup demo_recorded --record report/demo_bag 2>&1 | tee report/demo_bringup.log | grep -E '^\[bringup\]'
 	$(BIN)/flop_analyze report/demo_bag --out report/demo
+
+# Headless Chromium for the viewer's browser test (test/integration/test_viewer_browser.py): Debian's
+# chromium and chromium-driver; nothing is done when they are there already
+browser:
+	@if [ -x /usr/bin/chromium ] && [ -x /usr/bin/chromedriver ]; then echo "browser: /usr/bin/chromium is installed"; \
+	else apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null; fi
+
+# The closed-loop suite in real time with the live cockpit (flop_viewer): open the printed URL; Ctrl-C stops
+demo-live: venv
+	$(BIN)/flop_bringup suite --view
 
 # The model-level comparison (static solvers against each other, figures and plots in report/)
 demo-static: venv

@@ -105,8 +105,8 @@ class Cockpit:
         scene.add_frame('/base', axes_length=0.02, axes_radius=0.0008)
         scene.add_grid('/grid', width=0.3, height=0.3, cell_size=0.01, section_size=0.05, plane='xy')
         length = 0.045 * self.n_modules  # about the arm's length [m]
-        self.server.initial_camera.position = (1.6 * length + 0.03, -1.6 * length - 0.03, -0.2 * length)
-        self.server.initial_camera.look_at = (0.0, 0.0, 0.5 * length)
+        self.server.initial_camera.position = (1.5 * length + 0.03, -1.5 * length - 0.03, -0.5 * length)
+        self.server.initial_camera.look_at = (0.0, 0.0, 0.6 * length)
         self._chambers = scene.add_line_segments('/arm/chambers', np.zeros((1, 2, 3)), (0, 0, 0), thickness=0.0015,
                                                  visible=False)
         self._rings = scene.add_line_segments('/arm/rings', np.zeros((1, 2, 3)), (40, 40, 40), thickness=0.0012,
@@ -332,8 +332,9 @@ class Cockpit:
                     self.setpoint_mm.value = tuple(float(v) for v in np.round(1e3 * snap.setpoint, 2))
             self._setpoint.visible = True
         elif self.actions is not None and not self._setpoint.visible and tip is not None:
-            self._setpoint.position = tuple(tip)  # a handle to drag from where the tip is
+            self._setpoint.position = tuple(tip)  # a handle (and fields) to move from where the tip is
             self._setpoint.visible = True
+            self.setpoint_mm.value = tuple(float(v) for v in np.round(1e3 * tip, 2))
         if snap.equilibrium is not None and len(snap.equilibrium) >= 2 and self._changed('ghost', snap.equilibrium):
             vertices, faces = geometry.tube_mesh(snap.equilibrium, self.radius * 0.9, TUBE_SIDES)
             if self._ghost_handle is None or self._ghost_shape != vertices.shape:

@@ -18,10 +18,10 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 CHAMBER_ANGLES = np.deg2rad([0.0, 120.0, -120.0])
-#: colour of zero pressure (blue) and of pressure_max (red), RGB in [0, 1]
-LOW_COLOR = np.array([0.23, 0.30, 0.75])
-HIGH_COLOR = np.array([0.71, 0.02, 0.15])
-MID_COLOR = np.array([0.87, 0.87, 0.87])
+#: colour of zero pressure (blue) and of pressure_max (red), RGB in [0, 1]; modules without data are grey
+LOW_COLOR = np.array([0.20, 0.30, 0.80])
+HIGH_COLOR = np.array([0.85, 0.10, 0.10])
+NO_DATA_COLOR = np.array([0.7, 0.7, 0.7])
 
 
 def checked_points(points: Array, what: str = 'backbone') -> Array:
@@ -145,14 +145,13 @@ def chamber_lines(points: Array, n_modules: int, offset: float,
 
 
 def pressure_colors(pressures: Array, pressure_max: float) -> Array:
-    """RGB in [0, 1] per pressure [Pa], shape (n, 3): blue at 0, grey at half, red at pressure_max (clipped)."""
+    """RGB in [0, 1] per pressure [Pa], shape (n, 3): blue at 0 to red at pressure_max (clipped), linear between."""
     if not pressure_max > 0:
         msg = f'`pressure_max` must be > 0, got {pressure_max!r}'
         raise ValueError(msg)
     p = np.asarray(pressures, dtype=np.float64)
     s = np.clip(np.nan_to_num(p, nan=0.0) / pressure_max, 0.0, 1.0)[:, None]
-    low = LOW_COLOR + (MID_COLOR - LOW_COLOR) * np.clip(2.0 * s, 0.0, 1.0)
-    out: Array = np.where(s < 0.5, low, MID_COLOR + (HIGH_COLOR - MID_COLOR) * np.clip(2.0 * s - 1.0, 0.0, 1.0))
+    out: Array = LOW_COLOR + (HIGH_COLOR - LOW_COLOR) * s
     return out
 
 
@@ -160,7 +159,7 @@ def module_colors(pressures: Array, n_modules: int, pressure_max: float) -> Arra
     """One RGB per module: the colour of its largest chamber pressure, shape (n_modules, 3)."""
     p = np.asarray(pressures, dtype=np.float64)
     if p.size != 3 * n_modules:
-        return np.tile(MID_COLOR, (n_modules, 1))
+        return np.tile(NO_DATA_COLOR, (n_modules, 1))
     return pressure_colors(p.reshape(n_modules, 3).max(axis=1), pressure_max)
 
 

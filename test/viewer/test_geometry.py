@@ -61,9 +61,10 @@ def test_two_modules_have_three_rings_centred_at_base_junction_and_tip():
     np.testing.assert_allclose(centres, points[[0, 10, 20]], atol=1e-12)
 
 
-@pytest.mark.parametrize(('pressure', 'colour'), [(0.0, geometry.LOW_COLOR), (75e3, geometry.MID_COLOR),
-                                                  (150e3, geometry.HIGH_COLOR), (400e3, geometry.HIGH_COLOR)])
-def test_pressure_colours_run_from_blue_through_grey_to_red(pressure, colour):
+@pytest.mark.parametrize(('pressure', 'colour'), [
+    (0.0, geometry.LOW_COLOR), (75e3, 0.5 * (geometry.LOW_COLOR + geometry.HIGH_COLOR)),
+    (150e3, geometry.HIGH_COLOR), (400e3, geometry.HIGH_COLOR), (-5.0, geometry.LOW_COLOR)])
+def test_pressure_colours_run_from_blue_to_red(pressure, colour):
     np.testing.assert_allclose(geometry.pressure_colors(np.array([pressure]), 150e3)[0], colour)
 
 
