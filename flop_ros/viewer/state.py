@@ -89,6 +89,19 @@ class History:
         """Forget every row."""
         self._count = 0
 
+    def replace(self, times: Array, values: Array) -> None:
+        """Hold exactly these rows (times ascending), the newest max_rows of them."""
+        if len(times) == 0:
+            self._count = 0
+            return
+        times = np.asarray(times, dtype=np.float64)[-len(self._times):]
+        rows = np.asarray(values, dtype=np.float64).reshape(len(values), -1)[-len(self._times):]
+        if rows.shape[1] != self._values.shape[1]:
+            self._values = np.empty((len(self._times), rows.shape[1]))
+        self._times[:len(times)] = times
+        self._values[:len(times)] = rows
+        self._count = len(times)
+
 
 class Telemetry:
     """Thread-safe latest values plus plot histories; `version` counts the changes.
@@ -103,6 +116,7 @@ class Telemetry:
         self._lock = threading.Lock()
         self._snapshot = Snapshot()
         self.history_period = history_period
+        self.window = window
         self.histories = {name: History(window) for name in SERIES}
         self.version = 0
 
@@ -134,6 +148,20 @@ class Telemetry:
             merged = dict(self._snapshot.diagnostics)
             merged[name] = (level, message, values)
             self._snapshot = replace(self._snapshot, diagnostics=merged)
+            self.version += 1
+
+    def show(self, t: float, values: dict[str, object], windows: dict[str, tuple[Array, Array]]) -> None:
+        """Replace everything at once (a bag at time t): the snapshot's fields and each named history's rows.
+
+        Diagnostics are cleared (the caller sets those of time t); unnamed histories are emptied.
+        """
+        with self._lock:
+            self._snapshot = replace(Snapshot(), t=t, **values)  # type: ignore[arg-type]
+            for name, history in self.histories.items():
+                if name in windows:
+                    history.replace(*windows[name])
+                else:
+                    history.clear()
             self.version += 1
 
     def reset(self) -> None:
