@@ -58,7 +58,7 @@ browser:
 
 # The closed-loop suite in real time with the live cockpit (flop_viewer): open the printed URL; Ctrl-C stops
 demo-live: venv
-	$(BIN)/flop_bringup suite --view
+	$(BIN)/flop_bringup live --view
 
 # The model-level comparison (static solvers against each other, figures and plots in report/)
 demo-static: venv

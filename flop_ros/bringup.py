@@ -57,6 +57,8 @@ from flop_ros.config_files import ConfigFileError, MappingReader, read_yaml
 PACKAGE = 'flop_ros'
 SCENARIO_EXE = 'flop_scenario'
 RECORDER_EXE = 'flop_recorder'
+VIEWER_EXE = 'flop_viewer'
+VIEWER_PORT = 8080
 TOP_LEVEL_KEYS = frozenset({'name', 'description', 'namespace', 'params_files', 'parameters', 'record',
                             'stop_timeout', 'nodes'})
 NODE_KEYS = frozenset({'executable', 'name', 'namespace', 'parameters', 'params_files', 'remaps', 'on_exit'})
@@ -493,6 +495,15 @@ def run_one_process(bringup: Bringup, output: Output, duration: float | None = N
     return code
 
 
+def viewer_spec(bringup: Bringup, port: int) -> NodeSpec:
+    """flop_viewer for a bringup (`--view`): the suite's namespace, shared params files and clock, on `port`."""
+    suite = [spec for spec in bringup.nodes if spec.executable != RECORDER_EXE]
+    shared = [path for path in suite[0].params_files if all(path in spec.params_files for spec in suite)]
+    sim_time = any(spec.parameters.get('use_sim_time') for spec in suite)
+    return NodeSpec(executable=VIEWER_EXE, label='viewer', namespace=suite[0].namespace, params_files=shared,
+                    parameters={'port': port, 'use_sim_time': sim_time}, on_exit='fail')
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script `flop_bringup`."""
     args_in = remove_ros_args(list(sys.argv if argv is None else ['flop_bringup', *argv]))[1:]
@@ -506,6 +517,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--one-process', action='store_true',
                         help='run the nodes in this process on one executor instead of one process each')
     parser.add_argument('--check', action='store_true', help='only validate the file and print the commands')
+    parser.add_argument('--view', nargs='?', type=int, const=VIEWER_PORT, metavar='PORT',
+                        help=f'add the live web cockpit (flop_viewer) at http://127.0.0.1:PORT (default {VIEWER_PORT})')
     args = parser.parse_args(args_in)
     output = Output(sys.stdout)
     try:
@@ -513,6 +526,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigFileError as err:
         output.line('bringup', str(err))
         return 2
+    if args.view is not None:
+        bringup.nodes.append(viewer_spec(bringup, args.view))
+        output.line('bringup', f'viewer: open http://127.0.0.1:{args.view} (the viewer logs its URL when it is up)')
     if args.check:
         for spec in bringup.nodes:
             output.line('bringup', f'{spec.label}: {spec.executable} {" ".join(spec.ros_args(Path("<params>")))} '

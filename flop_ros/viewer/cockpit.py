@@ -36,6 +36,8 @@ ESTIMATED_COLOR = (30, 150, 60)
 GHOST_COLOR = (150, 150, 220)
 TRAIL_COLOR = np.array([0.1, 0.4, 0.9])
 PLOT_COLORS = ('#d62728', '#2ca02c', '#1f77b4', '#9467bd', '#8c564b', '#e377c2', '#7f7f7f', '#bcbd22', '#17becf')
+#: the plots' x axis: seconds before the newest data, not a date
+PLOT_SCALES: dict[str, Any] = {'x': viser.uplot.Scale(time=False)}
 #: diagnostics values the panel names first (the rest follow)
 KEY_VALUES = ('status', 'mode', 'missed_periods', 'realtime_factor', 'saturated', 'saturated_ticks', 'feasible',
               'infeasible_ticks', 'tracking_error_mm', 'rejected_commands', 'rejected_setpoints', 'last_converged')
@@ -132,19 +134,21 @@ class Cockpit:
         self.status = gui.add_markdown(f'**{title}**')
         if self.actions is not None:
             self._build_controls()
-        self.diagnostics = gui.add_markdown('*no diagnostics yet*')
         empty = np.zeros(1)
         with gui.add_folder('Plots'):
             self.plot_tip = gui.add_uplot(
                 (empty,) * 7, self._series('t [s]', ['tip x', 'tip y', 'tip z', 'set x', 'set y', 'set z'], dashed=3),
-                title='tip and setpoint [mm]', aspect=1.6)
+                title='tip and setpoint [mm]', aspect=1.6, scales=PLOT_SCALES)
             n = 3 * self.n_modules
             self.plot_pressure = gui.add_uplot(
                 (empty,) * (n + 2), self._series('t [s]', [f'p{i + 1}' for i in range(n)] + ['max'], dashed=1),
-                title='applied pressure and bound [kPa]', aspect=1.6)
+                title='applied pressure and bound [kPa]', aspect=1.6, scales=PLOT_SCALES)
             self.plot_force = gui.add_uplot(
                 (empty,) * 7, self._series('t [s]', ['applied x', 'applied y', 'applied z', 'est. x', 'est. y',
-                                                     'est. z'], dashed=3), title='tip force [N]', aspect=1.6)
+                                                     'est. z'], dashed=3), title='tip force [N]', aspect=1.6,
+                scales=PLOT_SCALES)
+        with gui.add_folder('Diagnostics', expand_by_default=False):
+            self.diagnostics = gui.add_markdown('*no diagnostics yet*')
 
     @staticmethod
     def _series(x_label: str, labels: list[str], dashed: int) -> tuple[Any, ...]:
@@ -288,7 +292,7 @@ class Cockpit:
                 self._tube_handles[k].color = colour
             else:
                 handle = self.server.scene.add_mesh_simple(f'/arm/tube/m{k}', vertices, faces, color=colour,
-                                                           opacity=None, side='double')
+                                                           opacity=0.8, side='double')
                 if k < len(self._tube_handles):
                     self._tube_handles[k] = handle
                 else:
