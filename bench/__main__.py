@@ -17,6 +17,7 @@ from bench import (
     nodes_loop,
     nodes_tools,
     statics,
+    viewer,
 )
 
 #: (name, run) in the order they run
@@ -31,6 +32,7 @@ SECTIONS: list[tuple[str, Callable[[], None]]] = [
     ('nodes_tools', nodes_tools.run),
     ('bags_record', bags_record.run),
     ('bags_analyze', bags_analyze.run),
+    ('viewer', viewer.run),
 ]
 
 

@@ -82,6 +82,7 @@ PARAMS = [
 ]
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 DEPTH = 10
+IDLE_RATE = 1.0  # [Hz] scene updates while no browser is connected (a new page gets the state at once)
 STALE_AFTER = 2.0  # [s] without tip_pose: the header says how old the data is
 
 
@@ -302,13 +303,17 @@ class ViewerNode(Node):
     def _render_loop(self) -> None:
         period = 1.0 / self.p['rate_hz']
         plot_period = 1.0 / self.p['plot_rate_hz']
-        next_plot = 0.0
+        next_plot = next_idle = 0.0
         deadline = time.monotonic()
         while not self._stop.wait(max(0.0, deadline - time.monotonic())):
             deadline += period
             now = time.monotonic()
             if now - deadline > period:  # fell behind (a stall): skip, do not burst
                 deadline = now + period
+            if not self.server.get_clients():  # nobody looks: keep the scene current at IDLE_RATE only
+                if now < next_idle:
+                    continue
+                next_idle = now + 1.0 / IDLE_RATE
             plots = now >= next_plot
             if plots:
                 next_plot = now + plot_period

@@ -132,6 +132,8 @@ class Cockpit:
         gui = self.server.gui
         gui.configure_theme(control_width='large')
         self.status = gui.add_markdown(f'**{title}**')
+        self.stamp: Any = gui.add_text('newest stamp [s]', '', disabled=True,
+                                       hint='header stamp of the newest data shown (sim or wall time)')
         if self.actions is not None:
             self._build_controls()
         empty = np.zeros(1)
@@ -252,8 +254,10 @@ class Cockpit:
             with self.server.atomic():
                 if text != self.status.content:
                     self.status.content = text
+                if math.isfinite(snap.t):
+                    self.stamp.value = f'{snap.t:.3f}'
                 self._render_arm(snap)
-                self._render_markers(snap)
+                self._render_markers(snap, trail=plots)
                 if self._changed('diagnostics', snap.diagnostics):
                     self.diagnostics.content = diagnostics_markdown(snap.diagnostics)
                 if plots:
@@ -312,21 +316,15 @@ class Cockpit:
             return int(snap.pressures.size // 3)
         return self.n_modules
 
-    def _render_markers(self, snap: Snapshot) -> None:
+    def _render_markers(self, snap: Snapshot, trail: bool) -> None:
         tip = snap.tip if snap.tip is not None else (snap.backbone[-1] if snap.backbone is not None else None)
         if tip is not None:
             self._tip.position = tuple(tip)
             self._tip.visible = True
-            times, trail = self.telemetry.plot_arrays('tip', 3)
-            recent = trail[times >= times[-1] - TRAIL_SECONDS] if len(times) else trail
-            if len(recent) >= 2:
-                self._trail.points = np.stack([recent[:-1], recent[1:]], axis=1).astype(np.float32)
-                self._trail.colors = np.rint(255 * geometry.trail_colors(len(recent), TRAIL_COLOR)).astype(np.uint8)
-                self._trail.visible = True
-            for handle, force in ((self._applied, snap.applied_force), (self._estimated, snap.estimated_force)):
-                if force is not None:
-                    handle.points = geometry.arrow(tip, force, FORCE_SCALE).astype(np.float32)
-                    handle.visible = True
+            self._render_arrows(tip, snap)
+            if trail:
+                self._render_trail()
+
         if snap.setpoint is not None:
             self._setpoint_dot.position = tuple(snap.setpoint)
             self._setpoint_dot.visible = True
@@ -350,6 +348,20 @@ class Cockpit:
                 self._ghost_shape = vertices.shape
             else:
                 self._ghost_handle.vertices = vertices.astype(np.float32)
+
+    def _render_arrows(self, tip: Array, snap: Snapshot) -> None:
+        for handle, force in ((self._applied, snap.applied_force), (self._estimated, snap.estimated_force)):
+            if force is not None:
+                handle.points = geometry.arrow(tip, force, FORCE_SCALE).astype(np.float32)
+                handle.visible = True
+
+    def _render_trail(self) -> None:
+        times, trail = self.telemetry.plot_arrays('tip', 3)
+        recent = trail[times >= times[-1] - TRAIL_SECONDS] if len(times) else trail
+        if len(recent) >= 2:
+            self._trail.points = np.stack([recent[:-1], recent[1:]], axis=1).astype(np.float32)
+            self._trail.colors = np.rint(255 * geometry.trail_colors(len(recent), TRAIL_COLOR)).astype(np.uint8)
+            self._trail.visible = True
 
     def _render_plots(self, snap: Snapshot) -> None:
         now = snap.t

@@ -8,7 +8,7 @@ and appends to the plot histories at most every `history_period` seconds per ser
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -106,6 +106,9 @@ class History:
 class Telemetry:
     """Thread-safe latest values plus plot histories; `version` counts the changes.
 
+    Setters only store (a dict update under the lock: the live node calls them ~1000 times a second);
+    `snapshot()` builds the immutable Snapshot when the render loop asks for one.
+
     Args:
         window: seconds of history the plots show.
         history_period: shortest time between two history rows of a series [s] (tip_pose comes at
@@ -114,40 +117,42 @@ class Telemetry:
 
     def __init__(self, window: float = 10.0, history_period: float = 0.02) -> None:
         self._lock = threading.Lock()
-        self._snapshot = Snapshot()
+        self._values: dict[str, object] = {}
+        self._diagnostics: dict[str, tuple[int, str, dict[str, str]]] = {}
+        self._built: tuple[int, Snapshot] = (-1, Snapshot())
         self.history_period = history_period
         self.window = window
         self.histories = {name: History(window) for name in SERIES}
         self.version = 0
 
     def snapshot(self) -> Snapshot:
-        """The current values (an immutable copy)."""
+        """The current values (an immutable copy, rebuilt only after a change)."""
         with self._lock:
-            return self._snapshot
+            if self._built[0] != self.version:
+                self._built = (self.version, Snapshot(**self._values,  # type: ignore[arg-type]
+                                                      diagnostics=dict(self._diagnostics)))
+            return self._built[1]
 
     def update(self, t: float | None = None, **values: object) -> None:
         """Set fields of the snapshot (Snapshot's names); the series among them also go into the histories at t."""
         with self._lock:
-            fields = values if t is None else {**values, 't': t}
-            self._snapshot = replace(self._snapshot, **fields)  # type: ignore[arg-type]
+            self._values.update(values)
+            if t is not None:
+                self._values['t'] = t
             self.version += 1
             if t is None:
                 return
-            for name in SERIES:
-                key = 'pressures' if name == 'pressure' else name
-                value = values.get(key)
-                if value is None:
+            for key, value in values.items():
+                history = self.histories.get(_SERIES_OF.get(key, ''))
+                if history is None or value is None:
                     continue
-                history = self.histories[name]
                 if t - history.last_time >= self.history_period or t < history.last_time:
-                    history.append(t, np.asarray(value, dtype=np.float64))
+                    history.append(t, value)  # type: ignore[arg-type]
 
     def set_diagnostics(self, name: str, level: int, message: str, values: dict[str, str]) -> None:
         """Replace one status (by name) of the diagnostics the panel lists."""
         with self._lock:
-            merged = dict(self._snapshot.diagnostics)
-            merged[name] = (level, message, values)
-            self._snapshot = replace(self._snapshot, diagnostics=merged)
+            self._diagnostics[name] = (level, message, values)
             self.version += 1
 
     def show(self, t: float, values: dict[str, object], windows: dict[str, tuple[Array, Array]]) -> None:
@@ -156,7 +161,8 @@ class Telemetry:
         Diagnostics are cleared (the caller sets those of time t); unnamed histories are emptied.
         """
         with self._lock:
-            self._snapshot = replace(Snapshot(), t=t, **values)  # type: ignore[arg-type]
+            self._values = {**values, 't': t}
+            self._diagnostics = {}
             for name, history in self.histories.items():
                 if name in windows:
                     history.replace(*windows[name])
@@ -165,9 +171,9 @@ class Telemetry:
             self.version += 1
 
     def reset(self) -> None:
-        """Forget everything (a bag seek backwards rebuilds from the start)."""
+        """Forget everything."""
         with self._lock:
-            self._snapshot = Snapshot()
+            self._values, self._diagnostics = {}, {}
             for history in self.histories.values():
                 history.clear()
             self.version += 1
@@ -176,3 +182,8 @@ class Telemetry:
         """A copy of one history as (times, values (k, width))."""
         with self._lock:
             return self.histories[name].arrays(width)
+
+
+#: Snapshot field -> its plot series
+_SERIES_OF = {'tip': 'tip', 'setpoint': 'setpoint', 'pressures': 'pressure', 'applied_force': 'applied_force',
+              'estimated_force': 'estimated_force'}

@@ -19,7 +19,7 @@ CHROMIUM = Path('/usr/bin/chromium')
 CHROMEDRIVER = Path('/usr/bin/chromedriver')
 FLAGS = ('--headless=new', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
          '--disable-background-networking', '--disable-component-update', '--disable-sync',
-         '--use-angle=swiftshader', '--enable-unsafe-swiftshader', '--window-size=1400,900')
+         '--use-angle=swiftshader', '--enable-unsafe-swiftshader')
 
 
 def available() -> bool:
@@ -28,17 +28,18 @@ def available() -> bool:
 
 
 @contextmanager
-def chromium() -> Iterator[Any]:
-    """A selenium Chrome driver on a fresh profile; quit (and the profile removed) at the end."""
+def chromium(size: tuple[int, int] = (1400, 900)) -> Iterator[Any]:
+    """A selenium Chrome driver on a fresh profile, window `size` [px]; quit (and the profile removed) at the end."""
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
     profile = tempfile.mkdtemp(prefix='flop_chromium_')
     options = webdriver.ChromeOptions()
     options.binary_location = str(CHROMIUM)
-    for flag in (*FLAGS, f'--user-data-dir={profile}'):
+    for flag in (*FLAGS, f'--user-data-dir={profile}', f'--window-size={size[0]},{size[1]}'):
         options.add_argument(flag)
     driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=options)
+    driver.set_script_timeout(120)  # software WebGL on a loaded machine can hold the page's thread for seconds
     try:
         yield driver
     finally:
