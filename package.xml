@@ -26,10 +26,12 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
+  <!-- flop_viewer / flop_view need viser and flop_foxglove foxglove-sdk: pip only (setup.py), no rosdep key known -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-websockets</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

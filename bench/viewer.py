@@ -1,7 +1,7 @@
 """The web cockpit and the Foxglove bridge attached to the real-time suite (`flop_bringup live --view`).
 
 One run of the closed-loop suite in real time (driver at 250 Hz, controller, observer, static solver,
-the circle scenario) with `flop_viewer` (default rates: scene 30 Hz, plots 10 Hz) and `flop_foxglove`:
+the circle scenario) with `flop_viewer` (default rates: scene 30 Hz, plots 5 Hz) and `flop_foxglove`:
 
 - window 1 (IDLE_S): nobody looks: the viewer's and the bridge's CPU with no client;
 - window 2 (WATCH_S): headless Chromium shows the cockpit and a Foxglove WebSocket client subscribes
@@ -199,8 +199,9 @@ def run() -> None:
     latency_ms = 1e3 * (arrival - stamp)
     rate = (len(stamps) - 1) / (arrival[-1] - arrival[0]) if len(stamps) > 1 else 0.0
     missed = None if missed_start is None or missed_end is None else missed_end - missed_start
-    print(f'flop_viewer (scene 30 Hz, plots 10 Hz) on the real-time suite, {IDLE_S:g} s without and '
-          f'{elapsed:.0f} s with a browser:')
+    print(f'flop_viewer (scene 30 Hz, plots 5 Hz) on the real-time suite, {IDLE_S:g} s without and '
+          f'{elapsed:.0f} s with a browser (machine load average {os.getloadavg()[0]:.1f} on '
+          f'{os.cpu_count()} cores):')
     print(f'  viewer CPU, no client       {idle[0]:.3f} cores')
     print(f'  viewer CPU, browser open    {watched[0]:.3f} cores   (target <= {CPU_TARGET} cores: '
           f'{"PASS" if watched[0] <= CPU_TARGET else "FAIL"})')

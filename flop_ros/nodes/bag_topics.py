@@ -37,6 +37,36 @@ def declare_string_array(node: Node, name: str, description: str) -> list[str]:
     return [str(v) for v in value or [] if str(v)]
 
 
+class TopicSelection:
+    """The `topics` parameter of a node that takes topics from the graph (recorder, Foxglove bridge).
+
+    Named topics resolve in the node's namespace; with none, every topic of the namespace and /clock
+    is selected, ROS infrastructure (INFRASTRUCTURE_TOPICS, hidden `/_` names) excluded.
+
+    Args:
+        node: declares `topics` (a read-only string array).
+        what: the verb of its description ('record', 'relay').
+    """
+
+    def __init__(self, node: Node, what: str) -> None:
+        requested = declare_string_array(node, 'topics', f'topics to {what} (relative names resolve in the '
+                                         'namespace); empty = every topic of the namespace and /clock')
+        self.wanted = sorted({node.resolve_topic_name(t) for t in requested})
+        self._namespace = node.get_namespace().rstrip('/') + '/'
+
+    def __call__(self, topic: str) -> bool:
+        """Whether `topic` (a full name) is selected."""
+        if self.wanted:
+            return topic in self.wanted
+        if topic in INFRASTRUCTURE_TOPICS or '/_' in topic:
+            return False
+        return topic == '/clock' or topic.startswith(self._namespace)
+
+    def describe(self) -> str:
+        """' topics [...]' or ' (every topic)', for the start-up log line."""
+        return f' topics {self.wanted}' if self.wanted else ' (every topic)'
+
+
 def message_class(msgtype: str) -> Any:
     """The Python class of 'pkg/msg/Type'; ConfigError when the package is not installed."""
     parts = msgtype.split('/')

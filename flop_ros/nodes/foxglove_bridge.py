@@ -24,8 +24,7 @@ from flop_ros.bags.definitions import message_definition
 from flop_ros.bags.errors import BagError
 from flop_ros.model import ConfigError
 from flop_ros.nodes.bag_topics import (
-    INFRASTRUCTURE_TOPICS,
-    declare_string_array,
+    TopicSelection,
     message_class,
     qos_to_dict,
     reader_qos,
@@ -65,10 +64,7 @@ class FoxgloveBridge(Node):
 
         super().__init__(NODE_NAME, **kwargs)
         values = declare_parameters(self, PARAMS)
-        requested = declare_string_array(self, 'topics', 'topics to relay (relative names resolve in the '
-                                         'namespace); empty = every topic of the namespace and /clock')
-        self._wanted = {self.resolve_topic_name(t) for t in requested}
-        self._namespace = self.get_namespace().rstrip('/') + '/'
+        self._relays = TopicSelection(self, 'relay')
         self._depth = int(values['queue_depth'])
         self._foxglove = foxglove
         self.context_fg = foxglove.Context()
@@ -83,15 +79,7 @@ class FoxgloveBridge(Node):
         self._skipped: set[str] = set()
         self.create_timer(float(values['discovery_period']), self.discover)
         self.discover()
-        self.get_logger().info(f'Foxglove WebSocket at ws://{values["host"]}:{self.port}'
-                               + (f' relaying {sorted(self._wanted)}' if self._wanted else ' (every topic)'))
-
-    def _relays(self, topic: str) -> bool:
-        if self._wanted:
-            return topic in self._wanted
-        if topic in INFRASTRUCTURE_TOPICS or '/_' in topic:
-            return False
-        return topic == '/clock' or topic.startswith(self._namespace)
+        self.get_logger().info(f'Foxglove WebSocket at ws://{values["host"]}:{self.port}' + self._relays.describe())
 
     def discover(self) -> None:
         """Relay the wanted topics that appeared since the last call; stop relaying those without publishers."""

@@ -23,8 +23,7 @@ from flop_ros.bags.errors import BagError
 from flop_ros.bags.writer import COMPRESSIONS, DEFAULT_CHUNK_INTERVAL, DEFAULT_CHUNK_SIZE, BagWriter
 from flop_ros.model import ConfigError
 from flop_ros.nodes.bag_topics import (
-    INFRASTRUCTURE_TOPICS,
-    declare_string_array,
+    TopicSelection,
     message_class,
     qos_to_dict,
     reader_qos,
@@ -63,10 +62,7 @@ class Recorder(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         values = declare_parameters(self, PARAMS)
-        requested = declare_string_array(self, 'topics', 'topics to record (relative names resolve in the '
-                                         'namespace); empty = every topic of the namespace and /clock')
-        self._wanted = {self.resolve_topic_name(t) for t in requested}
-        self._namespace = self.get_namespace().rstrip('/') + '/'
+        self._records = TopicSelection(self, 'record')
         self._depth = int(values['queue_depth'])
         output = values['output'] or default_output()
         try:
@@ -90,18 +86,11 @@ class Recorder(Node):
         self._thread = threading.Thread(target=self._spin_sink, name='flop_recorder_sink', daemon=True)
         self._thread.start()
         self.get_logger().info(f'recording to {self.writer.path}'
-                               + (f' topics {sorted(self._wanted)}' if self._wanted else ' (every topic)'))
+                               + self._records.describe())
 
     def _spin_sink(self) -> None:
         while not self._stop.is_set() and self.context.ok():
             self._executor.spin_once(timeout_sec=0.1)
-
-    def _records(self, topic: str) -> bool:
-        if self._wanted:
-            return topic in self._wanted
-        if topic in INFRASTRUCTURE_TOPICS or '/_' in topic:
-            return False
-        return topic == '/clock' or topic.startswith(self._namespace)
 
     def discover(self) -> None:
         """Subscribe to every wanted topic that has appeared in the graph since the last call."""

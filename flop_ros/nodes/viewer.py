@@ -59,7 +59,7 @@ PARAMS = [
           read_only=True),
     Param('rate_hz', 30.0, 'scene updates per second (only when something changed)', 'Hz', 1.0, 120.0,
           read_only=True),
-    Param('plot_rate_hz', 10.0, 'plot updates per second', 'Hz', 0.5, 60.0, read_only=True),
+    Param('plot_rate_hz', 5.0, 'plot (and tip trail) updates per second', 'Hz', 0.5, 60.0, read_only=True),
     Param('history', 10.0, 'seconds of history the plots show', 's', 1.0, 120.0, read_only=True),
     Param('base_frame', 'flop_base', 'frame of every position and force', read_only=True),
     Param('driver_node', 'stiff_flop_driver', 'the driver (its ~/reset and ~/pause), relative to the namespace',
@@ -82,6 +82,7 @@ PARAMS = [
 ]
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 DEPTH = 10
+HISTORY_PERIOD = 0.05  # [s] between two plotted points of a series (200 per series over 10 s)
 IDLE_RATE = 1.0  # [Hz] scene updates while no browser is connected (a new page gets the state at once)
 STALE_AFTER = 2.0  # [s] without tip_pose: the header says how old the data is
 
@@ -100,7 +101,7 @@ class ViewerNode(Node):
         self.p = declare_parameters(self, PARAMS)
         self.health = Health(self)
         self.pressure_max: float = self.p['pressure_max']
-        self.telemetry = Telemetry(window=self.p['history'])
+        self.telemetry = Telemetry(window=self.p['history'], history_period=HISTORY_PERIOD)
         self._last_tip = -math.inf  # monotonic time of the last tip_pose
         self._t = 0.0  # newest stamp [s]
         self._sent = {'setpoints': 0, 'pressure_commands': 0, 'wrenches': 0, 'service_calls': 0}
@@ -118,9 +119,9 @@ class ViewerNode(Node):
         self.reset_client = self.create_client(Trigger, f'{driver}/reset')
         self.pause_client = self.create_client(SetBool, f'{driver}/pause')
         self.param_client = self.create_client(SetParameters, f'{controller}/set_parameters')
-        self.create_subscription(Path, 'backbone', self._on_backbone, DEPTH, raw=True)
-        self.create_subscription(Path, f'{self.p["solver_node"]}/equilibrium/backbone', self._on_equilibrium, LATCHED,
-                                 raw=True)
+        self.create_subscription(Path, 'backbone', self._on_path('backbone', 'rejected_backbones'), DEPTH, raw=True)
+        self.create_subscription(Path, f'{self.p["solver_node"]}/equilibrium/backbone',
+                                 self._on_path('equilibrium', 'rejected_equilibria'), LATCHED, raw=True)
         self.create_subscription(Float64MultiArray, 'applied_pressure', self._on_pressure, DEPTH, raw=True)
         self.create_subscription(PointStamped, 'tip_setpoint', self._on_setpoint, DEPTH)
         self.create_subscription(WrenchStamped, 'applied_wrench', self._on_wrench('applied_force'), DEPTH, raw=True)
@@ -151,21 +152,16 @@ class ViewerNode(Node):
         self._last_tip = time.monotonic()
         self.telemetry.update(self._t, tip=position)
 
-    def _on_backbone(self, data: bytes) -> None:
-        try:
-            _, points = points_from_path_cdr(data, self.p['base_frame'])
-        except BridgeError as err:
-            self.health.reject('rejected_backbones', str(err))
-            return
-        self.telemetry.update(backbone=points)
-
-    def _on_equilibrium(self, data: bytes) -> None:
-        try:
-            _, points = points_from_path_cdr(data, self.p['base_frame'])
-        except BridgeError as err:
-            self.health.reject('rejected_equilibria', str(err))
-            return
-        self.telemetry.update(equilibrium=points)
+    def _on_path(self, field: str, counter: str) -> Any:
+        """A raw Path callback that sets `field` (backbone, equilibrium) of the telemetry."""
+        def callback(data: bytes) -> None:
+            try:
+                _, points = points_from_path_cdr(data, self.p['base_frame'])
+            except BridgeError as err:
+                self.health.reject(counter, str(err))
+                return
+            self.telemetry.update(**{field: points})
+        return callback
 
     def _on_pressure(self, data: bytes) -> None:
         try:
