@@ -2,7 +2,7 @@
 
 The page loads from the viewer alone (no internet), its canvas shows the tube where the tip is (the
 tip projected with the browser's own camera, reported back to the viewer), a setpoint typed into the
-page's setpoint fields reaches `tip_setpoint` and a pressure slider dragged in the page reaches
+page's setpoint fields reaches `tip_setpoint` and a pressure slider moved in the page (its thumb, by keyboard) reaches
 `pressure_command` (and the driver, which colours the tube). The 3D drag handle itself is not driven:
 a gizmo drag from selenium needs the handle's pixel arrows, which the fields make unnecessary.
 FLOP_VIEWER_SCREENSHOT=path keeps the screenshot (docs/viewer_screenshot.png is made so).
@@ -43,7 +43,6 @@ def tube_pixels(image: np.ndarray, column: float, row: float, half: int = 4) -> 
 
 
 def test_the_page_shows_the_arm_and_its_controls_reach_the_topics(ros, launcher, tmp_path):
-    from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys
 
@@ -67,16 +66,16 @@ def test_the_page_shows_the_arm_and_its_controls_reach_the_topics(ros, launcher,
         base_column, base_row = browser.project(np.array([0.0, 0.0, -0.03]), client.camera)  # above the base: none
         assert tube_pixels(image[-1], base_column, base_row) < 0.2
 
-        # a pressure slider dragged in the page: the command is what the slider shows, within the bound
+        # a pressure slider moved in the page (its thumb, from the keyboard: 40 steps of 1 kPa): the command is
+        # what the slider shows
         label = page.find_element(By.XPATH, "//label[text()='m0 p1']")
         row_element = label.find_element(By.XPATH, './ancestor::div[3]')
-        slider = row_element.find_element(By.CSS_SELECTOR, '.mantine-Slider-root')
-        ActionChains(page).move_to_element_with_offset(slider, 0, 0).click().perform()  # the middle: ~75 kPa
+        row_element.find_element(By.CSS_SELECTOR, '[role=slider]').send_keys(*([Keys.ARROW_RIGHT] * 40))
         shown = row_element.find_element(By.CSS_SELECTOR, 'input.mantine-NumberInput-input')
-        wait_for(lambda: float(shown.get_attribute('value') or 0) > 10, 10.0, 'the slider moved')
-        kpa = float(shown.get_attribute('value'))
-        command = commands.wait_until(lambda m: abs(m.data[0] - 1e3 * kpa) < 1e-6, what=f'{kpa} kPa on input 1')
-        assert list(command.data[1:]) == [0.0, 0.0] and 0 < command.data[0] <= 150e3
+        wait_for(lambda: shown.get_attribute('value') == '40', PAGE_TIMEOUT, 'the slider at 40 kPa')
+        kpa = 40.0
+        command = commands.wait_until(lambda m: m.data[0] == 1e3 * kpa, PAGE_TIMEOUT, what='40 kPa on input 1')
+        assert list(command.data[1:]) == [0.0, 0.0]
         wait_for(lambda: view.telemetry.snapshot().pressures is not None
                  and view.telemetry.snapshot().pressures[0] > 0.5e3 * kpa, 20.0, 'the driver applying it')
 
