@@ -85,7 +85,8 @@ def test_the_page_shows_the_arm_and_its_controls_reach_the_topics(ros, launcher,
         fields[0].click()
         fields[0].send_keys(Keys.CONTROL, 'a')
         fields[0].send_keys('-3.5', Keys.TAB)  # the field sends when left
-        setpoint = setpoints.wait_until(lambda m: abs(m.point.x + 0.0035) < 1e-9, what='x = -3.5 mm from the page')
+        setpoint = setpoints.wait_until(lambda m: abs(m.point.x + 0.0035) < 1e-9, PAGE_TIMEOUT,
+                                        what='x = -3.5 mm from the page')
         assert setpoint.header.frame_id == 'flop_base'
         shot = tmp_path / 'viewer.png'  # the arm bent by the slider's pressure, the handle at the setpoint
         shot.write_bytes(page.get_screenshot_as_png())
