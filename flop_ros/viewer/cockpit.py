@@ -16,14 +16,15 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-import viser
-import viser.uplot
 
 from flop_ros.viewer import geometry
 from flop_ros.viewer.state import Array, Snapshot, Telemetry
+
+if TYPE_CHECKING:  # viser is needed by the viewers only (pip, no rosdep key): imported by whoever builds the server
+    import viser
 
 MODES = ('off', 'position', 'configuration', 'force')
 TUBE_SIDES = 16
@@ -37,7 +38,7 @@ GHOST_COLOR = (150, 150, 220)
 TRAIL_COLOR = np.array([0.1, 0.4, 0.9])
 PLOT_COLORS = ('#d62728', '#2ca02c', '#1f77b4', '#9467bd', '#8c564b', '#e377c2', '#7f7f7f', '#bcbd22', '#17becf')
 #: the plots' x axis: seconds before the newest data, not a date
-PLOT_SCALES: dict[str, Any] = {'x': viser.uplot.Scale(time=False)}
+PLOT_SCALES: dict[str, Any] = {'x': {'time': False}}
 #: diagnostics values the panel names first (the rest follow)
 KEY_VALUES = ('status', 'mode', 'missed_periods', 'realtime_factor', 'saturated', 'saturated_ticks', 'feasible',
               'infeasible_ticks', 'tracking_error_mm', 'rejected_commands', 'rejected_setpoints', 'last_converged')
@@ -156,10 +157,10 @@ class Cockpit:
     def _series(x_label: str, labels: list[str], dashed: int) -> tuple[Any, ...]:
         """UPlot series: x, then labels (the last `dashed` of them dashed), colours paired solid/dashed."""
         solid = len(labels) - dashed
-        out: list[Any] = [viser.uplot.Series(label=x_label)]
+        out: list[Any] = [{'label': x_label}]  # viser.uplot.Series dictionaries
         for i, label in enumerate(labels):
             colour = PLOT_COLORS[(i if i < solid else i - solid) % len(PLOT_COLORS)]
-            series = viser.uplot.Series(label=label, stroke=colour, width=1.5)
+            series: dict[str, Any] = {'label': label, 'stroke': colour, 'width': 1.5}
             if i >= solid:
                 series['dash'] = (6.0, 4.0)
             out.append(series)
