@@ -28,11 +28,13 @@
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>
   <exec_depend>python3-pytest</exec_depend>
+  <!-- flop_viewer / flop_view need viser and flop_foxglove foxglove-sdk: pip only (setup.py), no rosdep key exists -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-websockets</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -19,6 +19,7 @@ from bench import (
     physical_arm,
     statics,
     sweep,
+    viewer,
 )
 
 #: (name, run) in the order they run
@@ -35,6 +36,7 @@ SECTIONS: list[tuple[str, Callable[[], None]]] = [
     ('bags_record', bags_record.run),
     ('bags_analyze', bags_analyze.run),
     ('sweep', sweep.run),
+    ('viewer', viewer.run),
 ]
 
 

@@ -43,7 +43,8 @@ class ObserverReplica:
         config = inputs.model_config()
         params = inputs.observer_params()
         self.max_step = params.max_step
-        self.observer = ForceObserver(config.manipulator(), params, config.points_per_module, shear=config.shear)
+        self.observer = ForceObserver(config.manipulator(), params, config.points_per_module,
+                                      damping=config.damping, shear=config.shear)  # type: ignore[arg-type]
         self.observer.update(0.0, self.observer.q_hat[self.observer.tip], np.zeros(config.n_inputs))  # as the node
         self.observer.reset()
         self._t_ns: int | None = None

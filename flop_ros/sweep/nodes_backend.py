@@ -47,13 +47,21 @@ LOCKSTEP_TIMEOUT = 5.0
 DISCOVERY_TIMEOUT = 30.0
 
 
+_domain: list[int] = []  # this worker process's domain, once claimed
+
+
 def claim_domain() -> int:
     """The ROS domain id of this process's runs: the first of FLOP_SWEEP_DOMAINS no other process holds.
+
+    Claimed once per worker process, then the same for all its runs.
 
     Raises:
         RunFailedError: a malformed range, or every domain of it is taken.
     """
     from flop_ros.testing.ros import claim_domain as claim
+
+    if _domain:
+        return _domain[0]
 
     text = os.environ.get(DOMAINS_ENV, DEFAULT_DOMAINS)
     try:
@@ -62,9 +70,10 @@ def claim_domain() -> int:
         msg = f'{DOMAINS_ENV} must be LOW-HIGH (e.g. 60-99), got {text!r}'
         raise RunFailedError(msg) from None
     try:
-        return claim(range(low, high + 1))
+        _domain.append(claim(range(low, high + 1)))
     except RuntimeError as err:
         raise RunFailedError(str(err)) from None
+    return _domain[0]
 
 
 def _overrides(values: dict[str, Any]) -> list[Any]:
@@ -287,7 +296,11 @@ def run_nodes(inputs: RunInputs, samples: Samples, deadline: float) -> int:
         _spin_until(executor, delivered, deadline, 'the first setpoints and tip loads')
         driver.trigger_activate()
         n = sched.n_periods + 1
-        _spin_until(executor, lambda: driver.failed or (player.count('state') >= n and player.count('tip_pose') >= n
+
+        def recovered() -> bool:
+            return bool(driver.health.counts.get('model_recoveries', 0))
+
+        _spin_until(executor, lambda: recovered() or (player.count('state') >= n and player.count('tip_pose') >= n
                                                         and player.count('applied_pressure') >= n
                                                         and player.count('applied_wrench') >= n),
                     deadline, f'the {inputs.duration:g} s of sim time')
@@ -297,8 +310,8 @@ def run_nodes(inputs: RunInputs, samples: Samples, deadline: float) -> int:
         if late:
             msg = f'{late} tip-load change(s) reached the driver after their period or were refused: not deterministic'
             raise RunFailedError(msg)
-        if driver.failed:
-            msg = f'the driver\'s model failed at t = {driver.sim_time_ns / NS_PER_S:.3f} s: {driver.failed}'
+        if recovered():  # the driver went on from a recovered state: not the model's run (the model backend fails)
+            msg = f'the driver\'s model failed at t = {driver.sim_time_ns / NS_PER_S:.3f} s: {driver.last_recovery}'
             raise RunFailedError(msg)
         if sched.pressures is None:
             _spin_until(executor, lambda: player.count('pressure_command') >= n - 1, deadline, 'the commands')

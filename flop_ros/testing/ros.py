@@ -26,11 +26,11 @@ DEFAULT_TIMEOUT = 10.0
 
 
 DOMAINS = range(60, 100)  # test sessions' domains (Makefile and .ci use 42 and 57 for demo and bench)
-_claimed: list[Any] = []  # (lock file, domain) of this process's domain, the file held open until it exits
+_claimed: list[Any] = []  # the lock files of this process's domains, held open until it exits
 
 
 def claim_domain(domains: range = DOMAINS) -> int:
-    """A ROS domain id of `domains` no other process on this machine is using (the same one on later calls).
+    """A ROS domain id of `domains` no other process on this machine (and no earlier call here) is using.
 
     The first whose lock file this process can lock (flock, released when the process ends, even when it
     is killed); test runs and flop_sweep's workers share the lock files.
@@ -38,8 +38,6 @@ def claim_domain(domains: range = DOMAINS) -> int:
     Raises:
         RuntimeError: every domain of `domains` is taken.
     """
-    if _claimed:
-        return int(_claimed[0][1])
     directory = Path(tempfile.gettempdir()) / 'flop_ros_test_domains'
     directory.mkdir(exist_ok=True)
     start = os.getpid() % len(domains)
@@ -51,7 +49,7 @@ def claim_domain(domains: range = DOMAINS) -> int:
         except OSError:
             handle.close()
             continue
-        _claimed.append((handle, domain))
+        _claimed.append(handle)
         return domain
     msg = f'every ROS domain {domains.start}-{domains.stop - 1} is in use by another process'
     raise RuntimeError(msg)

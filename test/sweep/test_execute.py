@@ -80,8 +80,9 @@ def test_the_table_is_the_same_serially_and_on_one_or_two_workers(tmp_path: Path
 
 
 def test_a_failing_and_a_timed_out_run_are_recorded_and_the_study_goes_on(tmp_path: Path, cluster):
+    # a module at 1 % of E would rest at a stretch past 2 under the common mode: no rest state, the run fails
     data = {'name': 'failing', 'run': {'duration': 0.1},
-            'factors': {'driver.initial_pressure': {'values': [75000.0, 1e6, 50000.0]}}}
+            'factors': {'youngs_modulus': {'values': [1.0, 0.01, 0.9], 'relative': True}}}
     summary = run_study(load_study(write(tmp_path, data)), tmp_path / 'out', client=two_workers(cluster),
                         progress=False, plots=False)
     table = read_table(tmp_path / 'out')
