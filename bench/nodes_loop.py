@@ -33,7 +33,6 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
 from flop_ros.nodes.common import find_config, make_executor
-from flop_ros.nodes.control_loop import REALTIME_GAINS
 from msg_bridges import find_status, lockstep_stamp, stamp_ns, status_values
 
 RATE_HZ = 250.0
@@ -178,7 +177,7 @@ def real_time_cpu() -> None:
         session = RosSession()
         try:
             diagnostics = session.collect(DiagnosticArray, 'diagnostics')
-            procs = {exe: launcher.start(exe, REALTIME_GAINS if exe == 'flop_controller' else {})
+            procs = {exe: launcher.start(exe, {})
                      for exe in ('stiff_flop_driver', 'flop_controller', 'flop_observer')}
             wait_for(lambda: int(_diagnostics(diagnostics, 'flop_controller').get('commands', '0')) > 0
                      and int(_diagnostics(diagnostics, 'flop_observer').get('estimates', '0')) > 0,

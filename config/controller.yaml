@@ -5,14 +5,18 @@
   ros__parameters:
     mode: 'position'           # off | position | configuration | force (run time)
     axes: 'xy'                 # 'xy': the common-mode row holds the height, a setpoint's z is not commanded
-    kp: 4800.0                 # [1/s^2]  three closed-loop poles at 40 rad/s (stable behind the 10 ms actuator lag)
-    kd: 120.0                  # [1/s]
-    ki: 64000.0                # [1/s^3]
+    kp: 7500.0                 # [1/s^2]  three closed-loop poles at 50 rad/s, every timing mode (docs/control.md)
+    kd: 150.0                  # [1/s]
+    ki: 125000.0               # [1/s^3]
     pressure_min: 0.0          # [Pa]
     pressure_max: 150000.0     # [Pa]  keep <= the driver's pressure_max
     common_mode: 75000.0       # [Pa]  mean chamber pressure per module (sets the height with axes 'xy')
     reference_filter: 0.0      # [s]   setpoint prefilter; 0.05 smooths step setpoints
-    axial_damping: 3000.0      # [Pa s/m] lockstep; 0.0 in real time (with kp 1200.0, kd 60.0, ki 8000.0)
+    axial_damping: 0.0         # [Pa s/m] (the arm's material damping and the lag-aware law hold the axial mode)
+    actuator_time_constant: 0.01  # [s]  the driver's actuator_time_constant (the law inverts the lag)
+    command_delay: -1.0        # [s]  negative: automatic (0 in lockstep, one period otherwise)
+    lag_compensation: 0.8      # fraction of the way to Eq. 23's pressures per period (1: deadbeat)
+    disturbance_gain: 1.0      # tip-force disturbance estimate's gain per period (0: off)
     model_youngs_scale: 0.95   # the model's E over the arm's
     configuration_node: 'm0_mid'
     outer_gain: 0.0            # [1/s] configuration mode; 0 = automatic

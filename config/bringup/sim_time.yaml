@@ -8,8 +8,8 @@ nodes:
   - executable: stiff_flop_driver
     parameters: {use_sim_time: false, publish_clock: true, realtime_factor: 2.0, initial_pressure: 75000.0}
   - executable: flop_controller
-    # not lockstep: flop_ros.nodes.control_loop.REALTIME_GAINS (poles at 20 rad/s, no axial damping)
-    parameters: {mode: position, kp: 1200.0, kd: 60.0, ki: 8000.0, axial_damping: 0.0}
+    # the controller's defaults: the same gains as lockstep (the law predicts across the period of delay)
+    parameters: {mode: position}
     params_files: [controller.yaml]
   - executable: flop_observer
     params_files: [observer.yaml]

@@ -43,17 +43,8 @@ Mode = Literal['off', 'position', 'configuration', 'force']
 MODES: tuple[str, ...] = ('off', 'position', 'configuration', 'force')
 Law = TipController | ConfigurationController
 _DEFAULTS = ControllerParams()
-#: the node's closed-loop poles [rad/s] (three at -NODE_POLE: kp = 3 a^2, kd = 3 a, ki = a^3). The model
-#: layer's 50 rad/s assumes a 1 kHz loop; at the suite's 250 Hz behind the driver's 10 ms actuator lag the
-#: 50 rad/s loop and the axial mode (38 Hz) it leaves free couple, and the circle blows up after 3-4 s
-#: (tip 9-13 mm off, inputs hammering between the bounds); at 40 rad/s the 4 mm circle tracks at 0.16 mm
-#: RMS for as long as it runs.
-NODE_POLE = 40.0
-#: controller parameters for a loop that is not in lockstep (real time, or sim time paced by the driver):
-#: the state reaches the driver's next step a period late or more, behind the actuator lag, so the poles
-#: go to 20 rad/s and the axial damping, which that delay turns into negative damping, off (with the
-#: lockstep defaults, holding the rest in real time the driver's model failed after 6.5 s)
-REALTIME_GAINS: dict[str, float] = {'kp': 1200.0, 'kd': 60.0, 'ki': 8000.0, 'axial_damping': 0.0}
+#: the driver's default actuator_time_constant [s], the lag the node's law inverts by default
+SUITE_ACTUATOR_TIME_CONSTANT = 0.01
 #: force mode's damping on the force axes at the node's 4 ms period [1/s]: the model layer's 1000 (tuned at
 #: 1 kHz) gives kd T = 4 here, and the tip rings (4 mm peak to peak, the estimate swinging 0.7-1 N); 100: kd T = 0.4
 NODE_CONTACT_KD = 100.0
@@ -66,35 +57,45 @@ class ControlSettings:
     Attributes:
         mode: one of MODES.
         axes: commanded components of the controlled point, 'xy' (with the common-mode row) or 'xyz'.
-        kp, kd, ki: PID gains on the task error [1/s^2], [1/s], [1/s^3] (`ControllerParams`; poles NODE_POLE).
+        kp, kd, ki: PID gains on the task error [1/s^2], [1/s], [1/s^3] (`ControllerParams`: three poles at
+            50 rad/s; one set for lockstep, sim time and real time, docs/control.md).
         pressure_min, pressure_max: command bounds [Pa].
         common_mode: mean chamber pressure per module held with axes 'xy' [Pa].
         reference_filter: time constant of the setpoint prefilter [s] (0 = setpoints pass as given).
         model_youngs_scale: the controller's model E over the robot's [-] (`ControllerParams`).
-        axial_damping: common-mode damping of the axial mode [Pa s/m] (`ControllerParams`; 0 in real time).
+        axial_damping: common-mode damping of the axial mode [Pa s/m] (`ControllerParams`; 0 by default).
         configuration_node: the point of configuration mode, a node name of the state ('m0_mid', 'm0_tip', ...).
         outer_gain: configuration mode's integral gain on the node error [1/s] (0 = automatic).
         force_axes: force-controlled tip components in force mode (a subset of `axes`).
         force_ki: integral gain on the force error [1/s] (force mode).
         contact_kd: damping injected on the force-controlled axes [1/s] (force mode).
+        actuator_time_constant: the actuator lag the law inverts [s] (the driver's).
+        command_delay: state-to-command delay the law predicts across [s] (the node: 0 in lockstep, a period
+            otherwise).
+        lag_compensation, disturbance_gain, common_mode_weight: `ControllerParams`.
     """
 
     mode: str = 'position'
     axes: str = _DEFAULTS.axes
-    kp: float = NODE_POLE**2 * 3.0
-    kd: float = NODE_POLE * 3.0
-    ki: float = NODE_POLE**3
+    kp: float = _DEFAULTS.kp
+    kd: float = _DEFAULTS.kd
+    ki: float = _DEFAULTS.ki
     pressure_min: float = _DEFAULTS.p_min
     pressure_max: float = _DEFAULTS.p_max
     common_mode: float = 75e3
     reference_filter: float = 0.0
     model_youngs_scale: float = _DEFAULTS.model_youngs_scale
-    axial_damping: float = _DEFAULTS.axial_damping
+    axial_damping: float = 0.0
     configuration_node: str = 'm0_mid'
     outer_gain: float = 0.0
     force_axes: str = 'x'
     force_ki: float = _DEFAULTS.force_ki
     contact_kd: float = NODE_CONTACT_KD
+    actuator_time_constant: float = SUITE_ACTUATOR_TIME_CONSTANT
+    command_delay: float = 0.0
+    lag_compensation: float = _DEFAULTS.lag_compensation
+    disturbance_gain: float = 1.0
+    common_mode_weight: float = 0.1
 
     def controller_params(self) -> ControllerParams:
         """The tip task's parameters (position and force mode, and configuration mode's inner task).
@@ -108,7 +109,9 @@ class ControlSettings:
             model_youngs_scale=self.model_youngs_scale, axial_damping=self.axial_damping,
             mode='force' if self.mode == 'force' else 'position',
             force_axes=self.force_axes if self.mode == 'force' else '', force_ki=self.force_ki,
-            contact_kd=self.contact_kd)
+            contact_kd=self.contact_kd, actuator_time_constant=self.actuator_time_constant,
+            command_delay=self.command_delay, lag_compensation=self.lag_compensation,
+            disturbance_gain=self.disturbance_gain, common_mode_weight=self.common_mode_weight)
 
 
 def node_index(system: RitzSystem, name: str) -> tuple[int, int]:

@@ -24,8 +24,8 @@ the state stream: periods are due on a grid of 1/rate_hz stamps, the first state
 of a due stamp is answered at once (untagged) and the others of that period are skipped, a due stamp
 passed without a state counts in `missed_periods`, and a state older than `state_timeout` (ROS time; a
 backlog) is not acted on. A free-running timer would add up to a period of delay between the state
-and the driver's next step, which even the default 40 rad/s loop behind the actuator lag does not
-tolerate; answering the state keeps the delay at what lockstep has.
+and the driver's next step; answering the state keeps it at about a period at most, which the law
+bridges by prediction (`command_delay`, automatically one period outside lockstep; docs/control.md).
 
 The law, the modes and what happens to a setpoint's z: `flop_ros.nodes.control_loop`.
 """
@@ -98,8 +98,16 @@ LAW_PARAMS = [
     Param('reference_filter', _D.reference_filter, 'time constant of the setpoint prefilter (0: setpoints pass '
           'as given, best for streamed trajectories; ~0.05 smooths steps)', 's', 0.0, 10.0),
     Param('axial_damping', _D.axial_damping, "with axes 'xy': the common-mode target is lowered by this times the "
-          "tip's axial velocity, damping the free axial mode (38 Hz) in lockstep; set 0 in real time, where a "
-          'period of delay behind the actuator lag turns it into negative damping', 'Pa s/m', 0.0, 1e6),
+          "tip's axial velocity (extra damping of the axial mode; 0 by default: the arm's material damping and "
+          'the lag-aware law hold it)', 'Pa s/m', 0.0, 1e6),
+    Param('actuator_time_constant', _D.actuator_time_constant, "the actuator's first-order pressure lag the law "
+          "inverts (keep = the driver's actuator_time_constant; 0: none)", 's', 0.0, 10.0),
+    Param('command_delay', -1.0, 'time from a state to its command taking effect, bridged by predicting the state '
+          'with the model (negative: automatic, 0 in lockstep and one period otherwise)', 's', -1.0, 1.0),
+    Param('lag_compensation', _D.lag_compensation, 'fraction of the way to the pressures Eq. 23 asks for that the '
+          'lagged pressure is driven within one period (1: deadbeat, 0: no lag inversion)', '', 0.0, 1.0),
+    Param('disturbance_gain', _D.disturbance_gain, "gain per period of the law's tip-force disturbance estimate, "
+          'fed forward to Eq. 23 (0: off, 1: deadbeat)', '', 0.0, 1.0),
     Param('model_youngs_scale', _D.model_youngs_scale, "the controller model's E over the arm's (below 1 keeps a "
           'stiffness error on the safe side)', '', 0.1, 10.0, positive=True),
     Param('configuration_node', _D.configuration_node, "the point of configuration mode, a node of the state "
@@ -146,8 +154,11 @@ def _keep(pending: dict[int, np.ndarray], t_ns: int, value: np.ndarray) -> None:
 
 
 def settings_from(values: dict[str, Any]) -> ControlSettings:
-    """ControlSettings from parameter values by name."""
-    return ControlSettings(**{p.name: values[p.name] for p in LAW_PARAMS})
+    """ControlSettings from parameter values by name (a negative `command_delay` resolved for the timing mode)."""
+    law = {p.name: values[p.name] for p in LAW_PARAMS}
+    if law['command_delay'] < 0.0:
+        law['command_delay'] = 0.0 if values['lockstep'] else 1.0 / values['rate_hz']
+    return ControlSettings(**law)
 
 
 class ControllerNode(Node):
@@ -407,7 +418,9 @@ class ControllerNode(Node):
                            'tracking_error_mm': tick.error_norm * 1e3,
                            'setpoint_z_offset_mm': tick.z_offset * 1e3,
                            'z_commanded': self.loop.settings.axes == 'xyz',
-                           'pressures_kpa': ' '.join(f'{p * 1e-3:.2f}' for p in tick.pressures)})
+                           'pressures_kpa': ' '.join(f'{p * 1e-3:.2f}' for p in tick.pressures),
+                           'disturbance_n': ' '.join(f'{f:.4f}' for f in out.disturbance),
+                           'command_delay_ms': self.loop.settings.command_delay * 1e3})
         return values
 
     def _publish_diagnostics(self) -> None:

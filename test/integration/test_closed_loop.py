@@ -14,7 +14,6 @@ from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from std_msgs.msg import Float64MultiArray, Header
 
 from flop_ros.model.control import CircleReference
-from flop_ros.nodes.control_loop import REALTIME_GAINS
 from msg_bridges import find_status, point_msg, pressure_msg, stamp_ns, status_values, time_msg, wrench_msg
 from test.integration.ros_helpers import wait_for
 
@@ -123,18 +122,17 @@ def test_lockstep_circle_tracks_within_0_3_mm_and_is_bit_identical_twice(ros, la
 
 
 def test_real_time_circle_tracks(ros, launcher):
-    """Real time, with the closed-loop poles at 20 rad/s and no axial damping (which, a period late behind
-    the actuator lag, pumps the axial mode until the driver's model fails): the default 40 rad/s loop
-    needs every 4 ms period answered in time, and on a loaded machine the driver's and the controller's
-    late ticks add tens of ms of delay; at 20 rad/s the loop rides through that, with a phase lag on the
-    circle (a bare point setpoint brings no velocity feed-forward). How far the tip is from the undelayed
+    """Real time with the controller's defaults (the lockstep gains: the law inverts the actuator lag and
+    predicts the state across a period of delay). On a loaded machine the driver's and the controller's
+    late ticks add delay beyond that, and a bare point setpoint brings no velocity feed-forward, so the
+    tip lags the circle. How far the tip is from the undelayed
     circle depends on the machine's load (1.9-2.0 mm RMS on a quiet machine, more on a loaded one; the
     precise figure is the lockstep test's), so the test asserts what tracking means whatever the load:
     the tip goes round the centre on the circle's radius (mean within 30 %, never beyond twice the
     radius) and turns through the setpoint's angle (within 25 %). A tip left at the centre, a loop gone
     unstable or one that does not follow fails each of these."""
     driver = launcher.start('stiff_flop_driver', {'rate_hz': RATE_HZ})
-    controller = launcher.start('flop_controller', {'rate_hz': RATE_HZ, 'diagnostics_period': 0.2, **REALTIME_GAINS})
+    controller = launcher.start('flop_controller', {'rate_hz': RATE_HZ, 'diagnostics_period': 0.2})
     poses = ros.collect(PoseStamped, 'tip_pose', depth=DEPTH)
     diagnostics = ros.collect(DiagnosticArray, 'diagnostics')
     helper = ros.node('circle_rt')

@@ -14,7 +14,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 
 from flop_ros.nodes.control_loop import ControlLoop
-from flop_ros.nodes.controller import LAW_PARAMS, ControllerNode, settings_from
+from flop_ros.nodes.controller import LAW_PARAMS, NODE_PARAMS, ControllerNode, settings_from
 from msg_bridges import joint_state, lockstep_stamp, point_msg, pose_from_tip, time_msg, wrench_msg
 from test.integration.ros_helpers import wait_for
 
@@ -212,7 +212,7 @@ def test_tip_source_tip_pose_acts_on_the_measured_tip_of_the_state_stamp(ros):
     second = commands.wait_until(lambda m: lockstep_stamp(m) == t2, what='the answer to a state whose tip came first')
 
     def replica(q: np.ndarray) -> list[np.ndarray]:
-        values = {p.name: controller.get_parameter(p.name).value for p in LAW_PARAMS}
+        values = {p.name: controller.get_parameter(p.name).value for p in LAW_PARAMS + NODE_PARAMS}
         loop = ControlLoop(settings_from(values), controller.model.system())
         return [loop.tick(0.0, q, arm.v).pressures, loop.tick((t2 - t1) * 1e-9, q, arm.v).pressures]
 

@@ -20,7 +20,7 @@ Units: SI throughout (m, s, N, N m, Pa); positions in `flop_base` (DESIGN.md sec
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -39,6 +39,7 @@ from flop_ros.model.control._validation import (
 from flop_ros.model.control.augmented import ModelTerms
 from flop_ros.model.control.bounded import normal_equations_bvls
 from flop_ros.model.control.linearisation import TaskLinearisation, transmission_zeros
+from flop_ros.model.control.prediction import CommandPath
 from flop_ros.model.dynamics import Damping, RitzDynamics, RitzSystem
 from flop_ros.model.errors import ConfigError
 from flop_ros.model.manipulator import Manipulator
@@ -102,6 +103,16 @@ class ControllerParams:
             dynamics have almost no damping (transmission zeros -0.03 +- 235j rad/s): without this
             the 5 mm circle grows an oscillation at 38 Hz after ~10 s positions-only and after ~5 s
             on the sheared form (the plant fails at 7.5 s); 3000 Pa s/m holds both flat for 12 s.
+        actuator_time_constant: the plant's first-order pressure lag tau [s] the law inverts (the
+            driver's `actuator_time_constant`, 10 ms in the suite; 0 = a plant without lag, the model
+            layer's default test plants). With tau > 0 the applied pressures are states of the law
+            (`CommandPath`, docs/control.md).
+        command_delay: time from a state's instant to its command taking effect [s]: the state is
+            predicted with the model across it (0 in lockstep, about one period in real time).
+        lag_compensation: fraction of the way to Eq. 23's pressures the lagged pressure is driven within
+            one period (1: deadbeat lag inversion; 0.8 keeps the loop quiet where a chamber saturates).
+        disturbance_gain: gain per tick of the law's tip-force disturbance estimate, fed forward to
+            Eq. 23 as a known tip force (0: off; position mode only).
         mode: 'position' or 'force' (tip-force control for a known position profile, Sec. IV).
         force_axes: force-controlled components ('force' mode), a subset of `axes`.
         force_kp: proportional gain on the force error [N/N] (force mode). Default 0: the model's tip
@@ -144,12 +155,21 @@ class ControllerParams:
     shared_bending: bool = False
     model_youngs_scale: float = 0.95
     axial_damping: float = 3000.0
+    actuator_time_constant: float = 0.0
+    command_delay: float = 0.0
+    lag_compensation: float = 0.8
+    disturbance_gain: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ('kp', 'kd', 'ki', 'axial_damping', 'common_mode_weight', 'regularization', 'velocity_filter',
                      'reference_filter', 'tracking_time', 'integral_limit', 'feasibility_tol', 'force_kp',
-                     'force_ki', 'contact_kp', 'contact_kd'):
+                     'force_ki', 'contact_kp', 'contact_kd', 'actuator_time_constant', 'command_delay',
+                     'lag_compensation', 'disturbance_gain'):
             check_positive(name, getattr(self, name))
+        for name in ('lag_compensation', 'disturbance_gain'):
+            if getattr(self, name) > 1.0:
+                msg = f'`{name}` must be in [0, 1] (1: deadbeat), got {getattr(self, name)!r}'
+                raise ConfigError(msg)
         check_positive('model_youngs_scale', self.model_youngs_scale, allow_zero=False)
         for name in ('p_min', 'p_max'):
             value = getattr(self, name)
@@ -211,6 +231,7 @@ class ControlOutput:
     common_mode_error: Array
     held: bool = False
     message: str = ''
+    disturbance: Array = field(default_factory=lambda: np.zeros(3))
 
 
 class TipController:
@@ -298,6 +319,9 @@ class TipController:
         held = np.arange(n_in) >= 3 * (last + 1)
         self._lower = np.where(held, self._p_ref, self._lower)
         self._upper = np.where(held, self._p_ref, self._upper)
+        self.path = CommandPath(system, self._lower, self._upper, par.actuator_time_constant, par.command_delay,
+                                par.lag_compensation, par.disturbance_gain if par.mode == 'position' else 0.0,
+                                self.terms.tip)
         self.linearisation = self._linearise()
         self.zeros = np.zeros(0, dtype=complex) if self.linearisation is None else \
             transmission_zeros(self.linearisation, self._task_rows)
@@ -390,6 +414,7 @@ class TipController:
         self._state[:] = 0.0
         s_pp = self._offsets[5]
         self._state[s_pp:s_pp + p_prev.shape[0]] = np.clip(p_prev, self._lower, self._upper)
+        self.path.reset(p_prev)
         self._t: float | None = None
         self._last: ControlOutput | None = None
 
@@ -455,18 +480,24 @@ class TipController:
         forces[12] = float(measured_force is not None)
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
         out = self._out
+        path = self.path
+        saved = (path.pressure.copy(), path.pressure_effect.copy(), path.disturbance.copy(), path.period)
+        q_c, v_c = path.before_solve(dt, q_arr, v_arr)
+        forces[:3] += path.disturbance
         tick = _kn.TIP_TICKS[system.kind]
         status = tick(system.model, self._cfg, self._task_q, self._is_force, self._p_cols, self._load_map, self._per_p,
-                      self._lower, self._upper, self._p_ref, self._extra, self._extra_e, self._extra_vz, q_arr, v_arr,
+                      self._lower, self._upper, self._p_ref, self._extra, self._extra_e, self._extra_vz, q_c, v_c,
                       sp, sp_v, sp_a, has_derivatives, forces, dt, self._state, out)
         if status == _kn.NOT_CONVERGED:
             status = self._fallback_solve(dt)
         if status < 0:
+            path.restore(*saved)
             return self._held(status)
         self._t = t
         n_in, n_t = self._lower.shape[0], self._task_q.shape[0]
         o_err, o_dem, o_fc, o_res = self._offsets[8:12]
-        p = out[:n_in].copy()
+        p = path.command(out[:n_in])
+        path.after_solve(q_arr, v_arr, p)
         span = self._upper - self._lower
         saturated = bool(np.any((p <= self._lower + 1e-9 * span) | (p >= self._upper - 1e-9 * span)))
         residual = float(out[o_res])
@@ -474,7 +505,8 @@ class TipController:
         result = ControlOutput(pressures=p, saturated=saturated, feasible=residual <= self.params.feasibility_tol,
                                residual=residual, error=out[o_err:o_err + n_t].copy(),
                                demand=out[o_dem:o_dem + n_t].copy(), integral=self._integral.copy(),
-                               force_command=out[o_fc:o_fc + 3].copy(), common_mode_error=cm_err)
+                               force_command=out[o_fc:o_fc + 3].copy(), common_mode_error=cm_err,
+                               disturbance=path.disturbance.copy())
         self._last = result
         return result
 
@@ -501,7 +533,9 @@ class TipController:
         message = tick_failure(status)
         cm_err = np.zeros(0) if self._cm_rows is None or self._cm is None else self._cm_rows @ self._p_prev - self._cm
         last = self._last
-        return ControlOutput(pressures=self._p_prev.copy(), saturated=False if last is None else last.saturated,
+        sent = self.path.last_command
+        held = (self._p_prev if sent is None else sent).copy()
+        return ControlOutput(pressures=held, saturated=False if last is None else last.saturated,
                              feasible=False, residual=math.inf, error=np.zeros(n_t) if last is None else last.error,
                              demand=np.zeros(n_t), integral=self._integral.copy(),
                              force_command=self._forces[:3].copy(), common_mode_error=cm_err, held=True,
