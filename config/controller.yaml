@@ -15,8 +15,9 @@
     axial_damping: 0.0         # [Pa s/m] (the arm's material damping and the lag-aware law hold the axial mode)
     actuator_time_constant: 0.01  # [s]  the driver's actuator_time_constant (the law inverts the lag)
     command_delay: -1.0        # [s]  negative: automatic (0 in lockstep, one period otherwise)
-    lag_compensation: 0.8      # fraction of the way to Eq. 23's pressures per period (1: deadbeat)
+    lag_compensation: 1.0      # fraction of the way to Eq. 23's pressures per period (1: deadbeat)
     disturbance_gain: 1.0      # tip-force disturbance estimate's gain per period (0: off)
+    error_limit: 0.001         # [m]  the error the PID acts on, per axis (an unreachable setpoint is held at the edge)
     model_youngs_scale: 0.95   # the model's E over the arm's
     configuration_node: 'm0_mid'
     outer_gain: 0.0            # [1/s] configuration mode; 0 = automatic

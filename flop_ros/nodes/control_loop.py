@@ -96,6 +96,7 @@ class ControlSettings:
     lag_compensation: float = _DEFAULTS.lag_compensation
     disturbance_gain: float = 1.0
     common_mode_weight: float = 0.1
+    error_limit: float = 1e-3
 
     def controller_params(self) -> ControllerParams:
         """The tip task's parameters (position and force mode, and configuration mode's inner task).
@@ -111,7 +112,8 @@ class ControlSettings:
             force_axes=self.force_axes if self.mode == 'force' else '', force_ki=self.force_ki,
             contact_kd=self.contact_kd, actuator_time_constant=self.actuator_time_constant,
             command_delay=self.command_delay, lag_compensation=self.lag_compensation,
-            disturbance_gain=self.disturbance_gain, common_mode_weight=self.common_mode_weight)
+            disturbance_gain=self.disturbance_gain, common_mode_weight=self.common_mode_weight,
+            error_limit=self.error_limit)
 
 
 def node_index(system: RitzSystem, name: str) -> tuple[int, int]:

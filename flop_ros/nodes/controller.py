@@ -108,6 +108,8 @@ LAW_PARAMS = [
           'lagged pressure is driven within one period (1: deadbeat, 0: no lag inversion)', '', 0.0, 1.0),
     Param('disturbance_gain', _D.disturbance_gain, "gain per period of the law's tip-force disturbance estimate, "
           'fed forward to Eq. 23 (0: off, 1: deadbeat)', '', 0.0, 1.0),
+    Param('error_limit', _D.error_limit, 'the position error the law acts on is clipped to this per axis, so an '
+          'unreachable setpoint is held at the edge steadily (0: off)', 'm', 0.0, 1.0),
     Param('model_youngs_scale', _D.model_youngs_scale, "the controller model's E over the arm's (below 1 keeps a "
           'stiffness error on the safe side)', '', 0.1, 10.0, positive=True),
     Param('configuration_node', _D.configuration_node, "the point of configuration mode, a node of the state "

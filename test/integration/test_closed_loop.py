@@ -179,3 +179,33 @@ def test_observer_estimates_a_lateral_tip_load_within_ten_percent(ros, launcher)
     assert launcher.stop_all() == [0, 0]
     error = np.linalg.norm(force - load[:2]) / np.linalg.norm(load[:2])
     assert error <= 0.1, f'estimate {force} N for {load[:2]} N: lateral error {error:.1%}'
+
+
+def test_lockstep_load_step_is_rejected_with_the_defaults(ros, launcher):
+    """A 0.15 N lateral tip-load step on the held rest setpoint, through the driver and the controller with
+    their defaults in lockstep: the tip swings at most 1.2 mm and is back within 0.1 mm within 0.4 s (the
+    law's disturbance estimate fed forward; before issue 16: 3.1 mm and 0.7 s)."""
+    driver = launcher.start('stiff_flop_driver', LOCKSTEP_DRIVER)
+    controller = launcher.start('flop_controller', {**LOCKSTEP_CONTROLLER, 'mode': 'position'})
+    poses = ros.collect(PoseStamped, 'tip_pose', depth=DEPTH)
+    diagnostics = ros.collect(DiagnosticArray, 'diagnostics')
+    wrench = ros.node('load_step').create_publisher(WrenchStamped, 'external_wrench', 10)
+    wait_for(lambda: wrench.get_subscription_count() and controller_values(diagnostics) and len(poses),
+             timeout=30.0, what='driver and controller')
+    step_ns, end_ns = 500_000_000, 1_200_000_000
+    wrench.publish(wrench_msg(np.array([0.15, 0.0, 0.0]), np.zeros(3), Header(stamp=time_msg(step_ns),
+                                                                              frame_id='flop_base')))
+    poses.wait_until(lambda m: stamp_ns(m.header.stamp) >= end_ns, timeout=90.0, what='0.7 s after the step')
+    values = controller_values(diagnostics)
+    assert driver.running() and controller.running()
+    assert launcher.stop_all() == [0, 0]
+    run = {stamp_ns(m.header.stamp): (m.pose.position.x, m.pose.position.y) for m in poses.messages}
+    rest = np.array(run[min(run)])
+    after = sorted(t for t in run if t >= step_ns)
+    deviation = np.array([np.linalg.norm(np.array(run[t]) - rest) for t in after])
+    outside = np.flatnonzero(deviation > 1e-4)
+    settle = 0.0 if outside.size == 0 else (after[outside[-1]] - step_ns) * 1e-9 + PERIOD_NS * 1e-9
+    figures = f'peak {deviation.max() * 1e3:.3f} mm, back within 0.1 mm after {settle:.3f} s'
+    print(f'lockstep load step: {figures}; disturbance estimate {values.get("disturbance_n")} N')
+    assert deviation.max() <= 1.2e-3 and settle <= 0.4, figures
+    assert values['law_failures'] == '0' and values['feasible'] == 'true' and values['saturated'] == 'false'

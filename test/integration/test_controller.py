@@ -74,9 +74,17 @@ def test_unreachable_setpoint_saturates_within_bounds_and_is_reported(ros, locks
     wait_for(lambda: controller.loop.setpoint is not None, what='the setpoint')
     msgs = [answer(commands, arm) for _ in range(5)]
     p = np.array([m.data for m in msgs])
+    assert np.all((p >= 0.0) & (p <= 150e3))
+    values = controller.diagnostics_values()
+    # the PID acts on at most error_limit (1 mm) of the 50 mm error: the tick reads infeasible, the error in full
+    assert not values['feasible'] and values['infeasible_ticks'] >= 5
+    assert values['tracking_error_mm'] > 45.0
+    assert controller.set_parameters([Parameter('error_limit', value=0.0)])[0].successful  # the whole demand
+    msgs = [answer(commands, arm) for _ in range(3)]
+    p = np.array([m.data for m in msgs])
     assert np.all((p >= 0.0) & (p <= 150e3)) and np.any(np.isclose(p, 150e3) | np.isclose(p, 0.0))
     values = controller.diagnostics_values()
-    assert values['saturated'] and not values['feasible'] and values['infeasible_ticks'] >= 5
+    assert values['saturated'] and not values['feasible']
     assert values['z_commanded'] is False and math.isclose(values['setpoint_z_offset_mm'],
                                                            10.0 - arm.q[5] * 1e3, rel_tol=1e-9)
 

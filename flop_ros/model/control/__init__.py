@@ -36,7 +36,8 @@ mode sets the height), hence the default task is x, y of the tip plus the common
 The package, one file per idea: `augmented` (Eq. 23 and the input matrices), `bounded` (the bounded
 task solve), `linearisation` (transmission zeros), `tip` (`TipController`), `configuration`
 (`ConfigurationController`), `observer` (`ForceObserver`), `filters`, `plants` (test plants and the
-closed-loop runner), `_kernels` (the compiled ticks), `warmup` (`compile_control_kernels`).
+closed-loop runners), `prediction` (`CommandPath`: the lag, the delay and the disturbance estimate of
+the law), `_kernels` (the compiled ticks), `warmup` (`compile_control_kernels`).
 
 Units: SI throughout (m, s, N, N m, Pa); positions in `flop_base` (DESIGN.md section 2).
 """
@@ -51,15 +52,21 @@ from flop_ros.model.control.plants import (
     CircleReference,
     ClosedLoopRun,
     LaggedPlant,
+    TimedRun,
+    lateral_spread,
+    load_step_response,
     make_plant,
     off_nominal_robot,
+    run_timed_loop,
     run_tip_tracking,
 )
+from flop_ros.model.control.prediction import CommandPath
 from flop_ros.model.control.tip import ControllerParams, ControlOutput, TipController
 from flop_ros.model.control.warmup import compile_control_kernels
 
-__all__ = ['BoundedSolution', 'CircleReference', 'ClosedLoopRun', 'ConfigurationController', 'ConfigurationParams',
-           'ControlOutput', 'ControllerParams', 'ForceObserver', 'InputTerms', 'LaggedPlant', 'ModelTerms',
-           'ObserverOutput', 'ObserverParams', 'SCALE_RANGE', 'StateVariableFilter', 'TaskLinearisation',
-           'TipController', 'augmented_solve', 'bounded_lsq', 'bounded_task_solve', 'compile_control_kernels',
-           'make_plant', 'off_nominal_robot', 'run_tip_tracking', 'transmission_zeros']
+__all__ = ['BoundedSolution', 'CircleReference', 'ClosedLoopRun', 'CommandPath', 'ConfigurationController',
+           'ConfigurationParams', 'ControlOutput', 'ControllerParams', 'ForceObserver', 'InputTerms', 'LaggedPlant',
+           'ModelTerms', 'ObserverOutput', 'ObserverParams', 'SCALE_RANGE', 'StateVariableFilter',
+           'TaskLinearisation', 'TimedRun', 'TipController', 'augmented_solve', 'bounded_lsq', 'bounded_task_solve',
+           'compile_control_kernels', 'lateral_spread', 'load_step_response', 'make_plant', 'off_nominal_robot',
+           'run_timed_loop', 'run_tip_tracking', 'transmission_zeros']

@@ -229,3 +229,94 @@ def run_tip_tracking(plant: LaggedPlant, controller: TipController | Configurati
     return ClosedLoopRun(t=ts[:done], tip=tips[:done], reference=refs[:done], command=cmds[:done],
                          feasible=feas[:done], saturated=sat[:done], tick_time=tick[:done], status=status,
                          extra={'nodes': nodes[:done], 'held': held[:done]})
+
+
+@dataclass
+class TimedRun:
+    """Samples of `run_timed_loop`, one per control period.
+
+    Attributes:
+        t: [s], shape (T,); tip: plant tip [m], shape (T, 3); command: [Pa], shape (T, n_in);
+        feasible, saturated: per tick (bool); disturbance: the law's tip-force estimate [N], shape (T, 3);
+        status: 'finished' or the plant's failure.
+    """
+
+    t: Array
+    tip: Array
+    command: Array
+    feasible: NDArray[np.bool_]
+    saturated: NDArray[np.bool_]
+    disturbance: Array
+    status: str = 'finished'
+
+
+def run_timed_loop(dynamics: RitzDynamics, controller: TipController, setpoint: ArrayLike, duration: float,
+                   period: float = 4e-3, plant_step: float = 1e-3, actuator_time_constant: float = 0.01,
+                   delay_periods: int = 0, initial_pressures: ArrayLike | None = None,
+                   tip_force: Callable[[float], ArrayLike] | None = None) -> TimedRun:
+    """The driver's loop without ROS: a held setpoint, the command of a state applied `delay_periods` later.
+
+    The plant steps `plant_step` at a time behind the first-order actuator lag (as `stiff_flop_driver`),
+    the controller acts once a `period` on the state at its start; delay_periods 0 is lockstep (the
+    command of the state at t_k acts over [t_k, t_k+1]), 1 a real-time loop whose commands arrive a
+    period late. The plant starts at rest in the equilibrium of `initial_pressures` (default the
+    controller's reference pressures) and `tip_force` (t -> [N]) loads it, unknown to the controller.
+    """
+    sub = int(round(period / plant_step))
+    if sub < 1 or not math.isclose(sub * plant_step, period, rel_tol=1e-9):
+        msg = f'`period` ({period!r} s) must be a whole number of `plant_step` ({plant_step!r} s)'
+        raise ConfigError(msg)
+    check_positive('actuator_time_constant', actuator_time_constant)
+    p0 = controller._p_ref.copy() if initial_pressures is None else controller.system.pressures_vector(
+        initial_pressures)
+    load = (lambda _t: (0.0, 0.0, 0.0)) if tip_force is None else tip_force
+    eq = dynamics.equilibrium(p0, load(0.0))
+    if not eq.converged:
+        msg = f'no equilibrium for the initial inputs: {eq.message}'
+        raise DynamicsError(msg)
+    dynamics.reset(eq.q)
+    controller.reset(p0)
+    lag = 1.0 if actuator_time_constant == 0.0 else -math.expm1(-plant_step / actuator_time_constant)
+    applied, queue = p0.copy(), [p0.copy() for _ in range(delay_periods)]
+    n = int(round(duration / period))
+    n_in = p0.shape[0]
+    ts, tips, cmds, dist = np.zeros(n), np.zeros((n, 3)), np.zeros((n, n_in)), np.zeros((n, 3))
+    feas, sat = np.zeros(n, bool), np.zeros(n, bool)
+    tip, status, done = dynamics.system.tip_slice, 'finished', 0
+    for k in range(n):
+        t = k * period
+        out = controller.update(t, dynamics.q, dynamics.v, setpoint)
+        ts[k], tips[k], cmds[k], dist[k], feas[k], sat[k] = t, dynamics.q[tip], out.pressures, out.disturbance, \
+            out.feasible, out.saturated
+        done = k + 1
+        queue.append(out.pressures.copy())
+        command = queue.pop(0)
+        force = load(t)
+        try:
+            for _ in range(sub):
+                applied = applied + lag * (command - applied)
+                dynamics.step(plant_step, applied, force)
+        except DynamicsError as err:
+            status = f'plant failed at t = {t:.3f} s: {err}'
+            break
+    return TimedRun(t=ts[:done], tip=tips[:done], command=cmds[:done], feasible=feas[:done], saturated=sat[:done],
+                    disturbance=dist[:done], status=status)
+
+
+def load_step_response(run: TimedRun, setpoint: ArrayLike, t_step: float, band: float = 1e-4) -> tuple[float, float]:
+    """(peak lateral deviation from `setpoint` after t_step [m], time from t_step until it stays within band [s])."""
+    sp = np.asarray(setpoint, dtype=float)
+    after = run.t >= t_step - 1e-12
+    dev = np.linalg.norm((run.tip[after] - sp)[:, :2], axis=1)
+    if dev.size == 0:
+        return math.nan, math.nan
+    outside = np.flatnonzero(dev > band)
+    period = float(run.t[1] - run.t[0]) if run.t.size > 1 else 0.0
+    settle = 0.0 if outside.size == 0 else float(run.t[after][outside[-1]] - t_step + period)
+    return float(dev.max()), settle
+
+
+def lateral_spread(run: TimedRun, window: float = 1.0) -> float:
+    """Largest x or y peak-to-peak of the tip over the run's last `window` [s] [m]."""
+    last = run.tip[run.t >= run.t[-1] - window + 1e-12]
+    return float(np.ptp(last[:, :2], axis=0).max())

@@ -36,6 +36,9 @@ Array = NDArray[np.float64]
 
 #: a tick whose period differs from the last one by more than this fraction skips the disturbance update
 PERIOD_TOLERANCE = 0.25
+#: the lag compensation is scaled by this while Eq. 23 holds a chamber on a bound (the task then acts through
+#: the others alone, coupled to the axial mode: deadbeat there rings at ~35 Hz, 0.6 of it is quiet)
+SATURATED_COMPENSATION = 0.6
 #: bound on the disturbance estimate [N] per component (the driver's force_max is 2 N)
 DISTURBANCE_LIMIT = 2.0
 
@@ -156,8 +159,10 @@ class CommandPath:
             return np.clip(target, self.lower, self.upper)
         span = self.upper - self.lower
         inside = (target > self.lower + 1e-6 * span) & (target < self.upper - 1e-6 * span)
-        # a chamber Eq. 23 holds on a bound is commanded the bound (the lag takes it there without a lead)
-        gain = np.where(inside, self.lag_compensation / self._lag(period), 1.0)
+        # a chamber Eq. 23 holds on a bound is commanded the bound (the lag takes it there without a lead);
+        # with one on a bound the task acts through fewer chambers, and the others' lead is softened
+        compensation = self.lag_compensation * (1.0 if inside.all() else SATURATED_COMPENSATION)
+        gain = np.where(inside, max(compensation / self._lag(period), 1.0), 1.0)
         out: Array = np.clip(self.pressure_effect + gain * (target - self.pressure_effect), self.lower, self.upper)
         return out
 

@@ -110,9 +110,16 @@ class ControllerParams:
         command_delay: time from a state's instant to its command taking effect [s]: the state is
             predicted with the model across it (0 in lockstep, about one period in real time).
         lag_compensation: fraction of the way to Eq. 23's pressures the lagged pressure is driven within
-            one period (1: deadbeat lag inversion; 0.8 keeps the loop quiet where a chamber saturates).
+            one period (1: deadbeat lag inversion; scaled by `prediction.SATURATED_COMPENSATION` while a
+            chamber is on a bound, which keeps the loop quiet there).
         disturbance_gain: gain per tick of the law's tip-force disturbance estimate, fed forward to
             Eq. 23 as a known tip force (0: off; position mode only).
+        error_limit: the position error the PID acts on is clipped to +-error_limit per axis [m] (0: off;
+            the node 1 mm): a setpoint out of reach then demands no more than a near one, and the solve
+            holds the tip steadily at the edge instead of chasing the setpoint through the common mode
+            (-15 mm toward -x, a period late: a 39 mm limit cycle without it, -9.37 mm held with it).
+            `ControlOutput.error` stays the full error, and a clipped tick reads infeasible (the setpoint is
+            not reached within this tick's demand).
         mode: 'position' or 'force' (tip-force control for a known position profile, Sec. IV).
         force_axes: force-controlled components ('force' mode), a subset of `axes`.
         force_kp: proportional gain on the force error [N/N] (force mode). Default 0: the model's tip
@@ -157,14 +164,15 @@ class ControllerParams:
     axial_damping: float = 3000.0
     actuator_time_constant: float = 0.0
     command_delay: float = 0.0
-    lag_compensation: float = 0.8
+    lag_compensation: float = 1.0
     disturbance_gain: float = 0.0
+    error_limit: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ('kp', 'kd', 'ki', 'axial_damping', 'common_mode_weight', 'regularization', 'velocity_filter',
                      'reference_filter', 'tracking_time', 'integral_limit', 'feasibility_tol', 'force_kp',
                      'force_ki', 'contact_kp', 'contact_kd', 'actuator_time_constant', 'command_delay',
-                     'lag_compensation', 'disturbance_gain'):
+                     'lag_compensation', 'disturbance_gain', 'error_limit'):
             check_positive(name, getattr(self, name))
         for name in ('lag_compensation', 'disturbance_gain'):
             if getattr(self, name) > 1.0:
@@ -208,7 +216,8 @@ class ControlOutput:
     Attributes:
         pressures: commanded pressures, always inside [p_min, p_max], shape (3 n_modules,) [Pa].
         saturated: some pressure sits on a bound.
-        feasible: the demanded task acceleration was met within the bounds (residual <= tolerance).
+        feasible: the demanded task acceleration was met within the bounds (residual <= tolerance) and the
+            error was within `ControllerParams.error_limit`.
         residual: task residual |A1 q_ddot - b| [m/s^2].
         error: position error x_ref - x on the commanded axes, node by node, shape (n_nodes n_axes,) [m].
         demand: demanded task acceleration b, shape (n_nodes n_axes,) [m/s^2].
@@ -483,6 +492,14 @@ class TipController:
         path = self.path
         saved = (path.pressure.copy(), path.pressure_effect.copy(), path.disturbance.copy(), path.period)
         q_c, v_c = path.before_solve(dt, q_arr, v_arr)
+        if self.params.error_limit > 0.0 and not self.params.mode == 'force':
+            # the error the PID acts on is at most error_limit per axis: a setpoint out of reach then asks for
+            # no more than a near one, and the bounded solve does not chase it through the common mode
+            here = q_c[self._task_q]
+            limited = here + np.clip(sp - here, -self.params.error_limit, self.params.error_limit)
+            beyond, sp = sp - limited, limited
+        else:
+            beyond = self._no_derivative
         forces[:3] += path.disturbance
         tick = _kn.TIP_TICKS[system.kind]
         status = tick(system.model, self._cfg, self._task_q, self._is_force, self._p_cols, self._load_map, self._per_p,
@@ -502,8 +519,9 @@ class TipController:
         saturated = bool(np.any((p <= self._lower + 1e-9 * span) | (p >= self._upper - 1e-9 * span)))
         residual = float(out[o_res])
         cm_err = np.zeros(0) if self._cm_rows is None or self._cm is None else self._cm_rows @ p - self._cm
-        result = ControlOutput(pressures=p, saturated=saturated, feasible=residual <= self.params.feasibility_tol,
-                               residual=residual, error=out[o_err:o_err + n_t].copy(),
+        feasible = residual <= self.params.feasibility_tol and not np.any(beyond)
+        result = ControlOutput(pressures=p, saturated=saturated, feasible=feasible,
+                               residual=residual, error=out[o_err:o_err + n_t] + beyond,
                                demand=out[o_dem:o_dem + n_t].copy(), integral=self._integral.copy(),
                                force_command=out[o_fc:o_fc + 3].copy(), common_mode_error=cm_err,
                                disturbance=path.disturbance.copy())
