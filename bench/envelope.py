@@ -17,9 +17,14 @@ directions; loads from t = 1 s: none, 0.2 and 0.4 N toward or away from the setp
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
+import tempfile
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -37,7 +42,7 @@ DURATION, T_LOAD = 5.0, 1.0
 SPREAD_LIMIT, ERROR_LIMIT = 0.05e-3, 0.1e-3
 #: the law of main before issue 16 (its node defaults in lockstep; real time used 20 rad/s poles)
 BEFORE = ControlSettings(kp=4800.0, kd=120.0, ki=64000.0, axial_damping=3000.0, actuator_time_constant=0.0,
-                         disturbance_gain=0.0, common_mode_weight=0.01)
+                         disturbance_gain=0.0, common_mode_weight=0.01, error_limit=0.0)
 AFTER = ControlSettings()
 
 
@@ -104,6 +109,28 @@ def load_step(settings: ControlSettings, config: ModelConfig, delay_periods: int
     return load_step_response(run, sp, T_LOAD)
 
 
+def suite_circle() -> None:
+    """`flop_bringup suite --record DIR` (real time, every default) and `flop_analyze DIR`: the circle's RMS."""
+    bin_dir = Path(sys.executable).parent
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / 'suite'
+        run_ = subprocess.run([str(bin_dir / 'flop_bringup'), 'suite', '--record', str(bag)], capture_output=True,
+                              text=True, timeout=300, check=False)
+        if run_.returncode != 0:
+            print(f'  flop_bringup suite failed ({run_.returncode}): {run_.stderr.strip()[-300:]}')
+            return
+        subprocess.run([str(bin_dir / 'flop_analyze'), str(bag)], capture_output=True, text=True, timeout=300,
+                       check=False)
+        metrics_file = Path(f'{bag}_analysis') / 'metrics.json'
+        if not metrics_file.exists():
+            print('  flop_analyze wrote no metrics')
+            return
+        metrics = json.loads(metrics_file.read_text())
+    xy = metrics['tracking']['xy_m']
+    print(f'  real-time suite circle (4 mm, 0.15 N step), every default: x-y RMS {xy["rms"] * 1e3:.3f} mm, '
+          f'p95 {xy["p95"] * 1e3:.3f} mm (target RMS <= 0.25 mm)')
+
+
 def run() -> None:
     config = ModelConfig.from_mapping({})
     print('load step 0.15 N lateral on the held rest setpoint (model level, 250 Hz, 10 ms lag); '
@@ -123,3 +150,4 @@ def run() -> None:
         t0 = time.perf_counter()
         rows = grid(AFTER, config, delay, RADII_MM, LOADS)
         summarise(f'after, {mode}, full grid [{time.perf_counter() - t0:.0f} s]', rows)
+    suite_circle()

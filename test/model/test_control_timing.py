@@ -25,7 +25,7 @@ PERIOD, TAU = 4e-3, 0.01
 CONFIG = ModelConfig.from_mapping({})
 #: the law of main before issue 16 in lockstep (poles at 40 rad/s, axial damping, no lag in the law)
 BEFORE = ControlSettings(kp=4800.0, kd=120.0, ki=64000.0, axial_damping=3000.0, actuator_time_constant=0.0,
-                         disturbance_gain=0.0, common_mode_weight=0.01)
+                         disturbance_gain=0.0, common_mode_weight=0.01, error_limit=0.0)
 
 
 DEFAULTS = ControlSettings()
@@ -130,3 +130,16 @@ def test_a_setpoint_out_of_reach_is_held_steadily_at_the_edge_and_is_infeasible(
     unlimited = controller(replace(ControlSettings(), error_limit=0.0), 1)
     wild = run_timed_loop(CONFIG.dynamics(), unlimited, sp, 3.0, PERIOD, delay_periods=1)
     assert wild.status != 'finished' or lateral_spread(wild) > 0.05e-3
+
+
+def test_predicting_a_period_that_does_not_come_is_safe():
+    """Real time's automatic one-period prediction against a plant whose commands arrive in time (delay 0)."""
+    peak_late, settle_late = load_step(DEFAULTS, 1)
+    ctl = controller(DEFAULTS, 1)  # predicts a period ...
+    assert ctl.linearisation is not None
+    sp = ctl.linearisation.q[ctl.nodes[0]].copy()
+    force = np.array([0.15, 0.0, 0.0])
+    run = run_timed_loop(CONFIG.dynamics(), ctl, sp, 1.5, PERIOD, delay_periods=0,  # ... that does not come
+                         tip_force=lambda t: force if t >= 0.5 - 1e-9 else np.zeros(3))
+    peak, settle = load_step_response(run, sp, 0.5)
+    assert run.status == 'finished' and peak <= 1.5e-3 and settle <= 0.6, (peak, settle)
