@@ -95,7 +95,7 @@ class ControlSettings:
     command_delay: float = 0.0
     lag_compensation: float = _DEFAULTS.lag_compensation
     disturbance_gain: float = 1.0
-    common_mode_weight: float = 0.1
+    common_mode_weight: float = 0.2
     error_limit: float = 1e-3
 
     def controller_params(self) -> ControllerParams:

@@ -208,4 +208,4 @@ def test_lockstep_load_step_is_rejected_with_the_defaults(ros, launcher):
     figures = f'peak {deviation.max() * 1e3:.3f} mm, back within 0.1 mm after {settle:.3f} s'
     print(f'lockstep load step: {figures}; disturbance estimate {values.get("disturbance_n")} N')
     assert deviation.max() <= 1.2e-3 and settle <= 0.4, figures
-    assert values['law_failures'] == '0' and values['feasible'] == 'true' and values['saturated'] == 'false'
+    assert values['law_failures'] == '0' and values['held_ticks'] == '0'
