@@ -39,6 +39,8 @@ PERIOD_TOLERANCE = 0.25
 #: the lag compensation is scaled by this while Eq. 23 holds a chamber on a bound (the task then acts through
 #: the others alone, coupled to the axial mode: deadbeat there rings at ~35 Hz, 0.6 of it is quiet)
 SATURATED_COMPENSATION = 0.6
+#: per tick, the assumed hold time of a command relaxes by this factor toward the current period (~50 ticks)
+HOLD_RELAXATION = 0.98
 #: bound on the disturbance estimate [N] per component (the driver's force_max is 2 N)
 DISTURBANCE_LIMIT = 2.0
 
@@ -86,6 +88,7 @@ class CommandPath:
         self._command: Array | None = None
         self._predicted_v: Array | None = None
         self._period: float | None = None
+        self._hold: float | None = None
 
     def restore(self, pressure: Array, pressure_effect: Array, disturbance: Array, period: float | None) -> None:
         """Undo `before_solve` of a tick that was held (its command was not sent)."""
@@ -140,6 +143,9 @@ class CommandPath:
                     self.disturbance = np.clip(self.disturbance + self.disturbance_gain * (g_inv @ innovation),
                                                -DISTURBANCE_LIMIT, DISTURBANCE_LIMIT)
             self._period = dt
+            # how long a command may stay in force: the longest recent period, relaxing toward the current
+            # one (missed periods hold a command for several; the lead must not overdrive it then)
+            self._hold = dt if self._hold is None else max(dt, HOLD_RELAXATION * self._hold)
         self._predicted_v = None
         if self.delay <= 0.0:
             return q, v
@@ -154,7 +160,7 @@ class CommandPath:
 
     def command(self, target: Array) -> Array:
         """The command [Pa] that moves the lagged pressure toward the Eq. 23 pressures `target` within a period."""
-        period = self._period
+        period = self._hold
         if self.time_constant <= 0.0 or self.lag_compensation <= 0.0 or period is None:
             return np.clip(target, self.lower, self.upper)
         span = self.upper - self.lower
