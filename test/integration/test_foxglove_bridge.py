@@ -18,7 +18,7 @@ from rclpy.serialization import deserialize_message
 
 from flop_ros.bags.definitions import message_definition
 from flop_ros.nodes.foxglove_bridge import FoxgloveBridge
-from test.integration.ros_helpers import wait_for
+from flop_ros.testing import wait_for
 
 SUBPROTOCOL = 'foxglove.sdk.v1'
 MESSAGE_DATA = 0x01

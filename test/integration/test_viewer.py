@@ -19,8 +19,8 @@ from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import SetBool, Trigger
 
 from flop_ros.nodes.viewer import ViewerNode
+from flop_ros.testing import wait_for
 from msg_bridges import path_from_points, pose_from_tip, pressure_msg, time_msg, wrench_msg
-from test.integration.ros_helpers import wait_for
 
 UNIT = np.array([0.0, 0.0, 0.0, 1.0])
 BACKBONE = np.stack([np.zeros(21), np.zeros(21), np.linspace(0.0, 0.045, 21)], axis=1)

@@ -21,8 +21,8 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
 from flop_ros.nodes.viewer import ViewerNode
+from flop_ros.testing import wait_for
 from test.integration import browser
-from test.integration.ros_helpers import wait_for
 
 pytestmark = pytest.mark.skipif(not browser.available(), reason='needs /usr/bin/chromium and chromedriver '
                                 '(`make browser` installs them; .ci/run does)')
