@@ -16,6 +16,7 @@ from bench import (
     nodes_driver,
     nodes_loop,
     nodes_tools,
+    observer_dynamics,
     physical_arm,
     statics,
 )
@@ -27,6 +28,7 @@ SECTIONS: list[tuple[str, Callable[[], None]]] = [
     ('physical_arm', physical_arm.run),
     ('core_speed', core_speed.run),
     ('control', control.run),
+    ('observer_dynamics', observer_dynamics.run),
     ('elastica', elastica_compare.run_side_by_side),
     ('nodes_driver', nodes_driver.run),
     ('nodes_loop', nodes_loop.run),

@@ -197,7 +197,7 @@ def tick_costs(n_modules: int, points: int, shear: bool) -> dict[str, float]:
     out['obs_list'] = _median_us(lambda i: obs.update(1e-3 * i, tip_list, p_list))
     tau = np.zeros(3)
     o_args = (obs.system.model, obs._cfg, obs._columns, obs._combine, obs.system.gravity_force, obs._tip_q,
-              obs._load_map, tip, p_obs, tau)
+              obs._load_map, tip, obs._state[:0], obs._state[:0], False, p_obs, tau)
     obs_tick = _kn.OBSERVER_TICKS[obs.system.kind]
     out['obs_kernel'] = _median_us(lambda i: obs_tick(*o_args, 1e-3, False, obs._phi, obs._a_q, obs._a_v, obs._state,
                                                       obs._out))

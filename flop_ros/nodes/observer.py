@@ -1,9 +1,12 @@
 """`flop_observer`: shape-based tip-force estimation (Eq. 23 with the tip force unknown, `ForceObserver`).
 
-Subscribes the measured tip (`tip_pose` PoseStamped, noisy like a sensor, or the tip entries of
-`state`, parameter `tip_source`) and `applied_pressure` (Float64MultiArray [Pa], the pressures the
+Subscribes the measured tip (`tip_pose` PoseStamped, noisy like a sensor) or the full state (`state`,
+q and q_dot; parameter `tip_source`) and `applied_pressure` (Float64MultiArray [Pa], the pressures the
 arm actually gets); publishes `estimated_wrench` (WrenchStamped in the base frame, stamped with the
-measurement) and `diagnostics`.
+measurement) and `diagnostics`. The estimate is the generalized-momentum observer (`estimator`
+'momentum', gain `momentum_gain`; docs/observer.md): from the tip, on the observer's own model driven
+by the filtered tip (`ForceObserver.update`); from the state, on the measured state itself
+(`ForceObserver.update_state`, one tick per state message).
 
 What to trust: the lateral components force.x, force.y. The axial component force.z is weakly
 observable from the shape (the axial tip stiffness is ~14 times the lateral one, so a 10 % stiffness
@@ -47,7 +50,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 
 from flop_ros.model import ConfigError
-from flop_ros.model.control import ForceObserver, ObserverParams
+from flop_ros.model.control import ForceObserver, ObserverOutput, ObserverParams
 from flop_ros.model.dynamics import DynamicsError
 from flop_ros.nodes.common import (
     BASE_FRAME,
@@ -89,6 +92,11 @@ PARAMS = [
     BASE_FRAME,
     Param('tip_source', 'tip_pose', "the measured tip: 'tip_pose' (the noisy pose, as a sensor gives it) or "
           "'state' (the tip entries of the state)", read_only=True, choices=('tip_pose', 'state')),
+    Param('estimator', _D.estimator, "'momentum' (the generalized-momentum observer: sees through the arm's ring) "
+          "or 'split' (the former estimate, which reads the ring as force)", read_only=True,
+          choices=('momentum', 'split')),
+    Param('momentum_gain', _D.momentum_gain, "gain K_O of the momentum observer: the estimate follows the force "
+          'as K_O / (s + K_O)', '1/s', 1.0, 1000.0, read_only=True, positive=True),
     Param('cutoff_hz', _D.cutoff, 'cutoff of the Butterworth filter of the measured tip (the delay of the '
           'estimate against its noise)', 'Hz', 0.1, 500.0, read_only=True, positive=True),
     Param('axial', _D.axial, "axial channel: 'stiffness' (the stretch identifies E), 'internal', 'decoupled' or "
@@ -200,9 +208,14 @@ class ObserverNode(Node):
         self.base_frame: str = values['base_frame']
         self.max_step: float = values['max_step']
         self.pressure_max: float = values['pressure_max']
-        params = ObserverParams(cutoff=values['cutoff_hz'], axial=values['axial'], axial_prior=values['axial_prior'],
+        params = ObserverParams(estimator=values['estimator'], momentum_gain=values['momentum_gain'],
+                                cutoff=values['cutoff_hz'], axial=values['axial'], axial_prior=values['axial_prior'],
                                 axial_limit=values['axial_limit'], force_filter=values['force_filter'],
                                 max_step=self.max_step)
+        self.from_state = values['tip_source'] == 'state'
+        if self.from_state and params.axial == 'decoupled':
+            msg = "tip_source 'state' needs an axial mode other than 'decoupled'"
+            raise ConfigError(msg)
         self.observer = ForceObserver(self.model.manipulator(), params, self.model.points_per_module,
                                       damping=self.model.damping, shear=self.model.shear)  # type: ignore[arg-type]
         # one tick at start loads (or compiles) the observer's kernels: the first measurement is answered at once
@@ -228,9 +241,8 @@ class ObserverNode(Node):
         quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
         self.create_subscription(Float64MultiArray, 'applied_pressure', self._on_pressure, INPUT_DEPTH, raw=True,
                                  event_callbacks=quiet)
-        if values['tip_source'] == 'state':
-            tip_names = [f'm{self.model.n_modules - 1}_tip_{c}' for c in 'xyz']
-            self.reader = StateReader(tip_names)
+        if self.from_state:
+            self.reader = StateReader(self.model.state_names())
             self.create_subscription(JointState, 'state', self._on_state, INPUT_DEPTH, event_callbacks=quiet)
         else:
             self.create_subscription(PoseStamped, 'tip_pose', self._on_pose, INPUT_DEPTH, raw=True,
@@ -258,18 +270,21 @@ class ObserverNode(Node):
 
     def _on_state(self, msg: JointState) -> None:
         try:
-            tip = self.reader.read(msg)[0]
+            q, v = self.reader.read(msg)
         except BridgeError as err:
             self.health.reject('rejected_tips', str(err))
             return
-        self._on_tip(stamp_ns(msg.header.stamp), tip)
+        self._on_tip(stamp_ns(msg.header.stamp), np.concatenate([q, v]))
 
     def _on_tip(self, t_ns: int, tip: Array) -> None:
         for ready in self.pairing.add_tip(t_ns, tip):
             self._observe(*ready)
 
     def _observe(self, t_ns: int, tip: Array, p: Array) -> None:
-        """Advance the observer to t_ns with the measured tip [m] and the applied pressures p [Pa]; publish."""
+        """Advance the observer to t_ns with the measurement and the applied pressures p [Pa]; publish.
+
+        The measurement: the tip [m], or with tip_source 'state' q and q_dot concatenated (one tick).
+        """
         if t_ns == self._t_ns:
             self.stats['repeated_tips'] += 1
             return
@@ -280,7 +295,9 @@ class ObserverNode(Node):
                 self.stats['resets'] += self._t_ns is not None
                 self._origin_ns = t_ns
                 obs.reset(pressures=p)
-                out = obs.update(0.0, tip, p)
+                out = self._tick(0.0, tip, p)
+            elif self.from_state:
+                out = self._tick((t_ns - self._origin_ns) * 1e-9, tip, p)
             else:
                 span_ns = t_ns - self._t_ns
                 n_sub = max(1, math.ceil(span_ns * 1e-9 / self.max_step - 1e-9))
@@ -303,6 +320,13 @@ class ObserverNode(Node):
         estimate.fill(out.force, self._zero)
         self.pub.publish(estimate.data)
         self.stats['estimates'] += 1
+
+    def _tick(self, t: float, measured: Array, p: Array) -> ObserverOutput:
+        """One observer tick at t [s] (observer time) on the measured tip, or on the state (q, q_dot)."""
+        if self.from_state:
+            n_q = measured.shape[0] // 2
+            return self.observer.update_state(t, measured[:n_q], measured[n_q:], p)
+        return self.observer.update(t, measured, p)
 
     def diagnostics_values(self) -> dict[str, object]:
         """The KeyValues of the diagnostics status (also read by tests)."""

@@ -373,13 +373,16 @@ def test_observer_recovers_constant_lateral_force(robot):
     assert out.stiffness_sensitivity[2] > 5 * out.stiffness_sensitivity[0]  # axial conditioning is worse
 
 
-def test_observer_recovers_sinusoidal_lateral_force(robot):
+@pytest.mark.parametrize(('estimator', 'limit'), [('split', 0.04), ('momentum', 0.07)])
+def test_observer_recovers_sinusoidal_lateral_force(robot, estimator, limit):
+    """0.5 Hz: the split estimate lags by the tip filter (~7.5 ms), the momentum observer by 1/K_O more
+    (12.5 ms at 80 1/s): ~4 % of the amplitude in phase at 0.5 Hz, the price of seeing through the ring."""
     def force(t):
         return np.array([0.2 * np.sin(np.pi * t), 0.1 * np.cos(np.pi * t), 0.0])  # 0.5 Hz
 
-    est, true, _ = observe(robot, force)
+    est, true, _ = observe(robot, force, params=ObserverParams(estimator=estimator))
     err = np.linalg.norm((est - true)[:, :2], axis=1)
-    assert np.sqrt(np.mean(err**2)) < 0.04 * 0.2
+    assert np.sqrt(np.mean(err**2)) < limit * 0.2
 
 
 @pytest.mark.parametrize('scale', [0.9, 1.1])

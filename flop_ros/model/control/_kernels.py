@@ -510,19 +510,16 @@ def _small_inverse(a, inv):  # type: ignore[no-untyped-def]
 
 
 @register_jitable
-def observer_step(evaluate, model, q, v, loads, columns, combine, gravity, tip_q, b_tip, scale_offset, dt, a_q, a_v,  # type: ignore[no-untyped-def]
-                  implicit, q_new, v_new, out):
-    """Eq. 23 with the tip force unknown at the observer's state, then one semi-implicit Euler step.
+def _constrained(evaluate, model, q, v, loads, columns, combine, gravity, tip_q, b_tip, scale_offset, qdd, out,  # type: ignore[no-untyped-def]
+                 lam):
+    """Eq. 23 with the tip force unknown at (q, v): q_ddot into qdd, [u, Lambda b, Lambda A1 M^-1 internal] into out.
+
+    Lambda into lam (n_u, n_u).
 
     The unknowns u = (b_cols @ combine) columns (b_cols = dQ/dloads[columns]); h = Q(q, v, loads)
     minus scale_offset times the internal force (gravity - Q(q, 0, 0), the elastic part); A1 picks
-    q[tip_q]. With Lambda = (A1 M^-1 C_u)^-1: u = Lambda (b - A1 M^-1 h), q_ddot = M^-1 (h + C_u u),
-    then v_new = v + dt q_ddot, q_new = q + dt v_new (semi-implicit Euler), or with `implicit` the
-    linearly implicit step (I - dt A_v - dt^2 A_q) dv = dt q_ddot + dt^2 A_q v, v_new = v + dv, with
-    the constrained model's Jacobians A_q, A_v (`ForceObserver._constrained_jacobians`: stable on the
-    sheared model's fast shear modes). out = [u, Lambda b, Lambda A1 M^-1 internal]
-    (n_u each). Returns the EOM status, or NOT_DEFINITE for a singular mass or tip matrix; q_new and
-    v_new are written only on success.
+    q[tip_q]. With Lambda = (A1 M^-1 C_u)^-1: u = Lambda (b - A1 M^-1 h), q_ddot = M^-1 (h + C_u u).
+    Returns the EOM status, or NOT_DEFINITE for a singular mass or tip matrix.
     """
     n_mod, n_g, softening, law = _packed.dimensions(model)
     n_q, n_u = q.shape[0], combine.shape[1]
@@ -548,7 +545,7 @@ def observer_step(evaluate, model, q, v, loads, columns, combine, gravity, tip_q
     if not cholesky(mass, low):
         return NOT_DEFINITE
     cholesky_solve(low, sol)
-    a_tip, lam = np.empty((n_u, n_u)), np.empty((n_u, n_u))
+    a_tip = np.empty((n_u, n_u))
     for r in range(n_u):
         for j in range(n_u):
             a_tip[r, j] = sol[tip_q[r], j]
@@ -561,12 +558,39 @@ def observer_step(evaluate, model, q, v, loads, columns, combine, gravity, tip_q
             lam_b += lam[r, j] * b_tip[j]
             d_s += lam[r, j] * sol[tip_q[j], n_u]
         out[r], out[n_u + r], out[2 * n_u + r] = u, lam_b, d_s
+    for i in range(n_q):
+        acc = sol[i, n_u + 1]
+        for j in range(n_u):
+            acc += sol[i, j] * out[j]
+        qdd[i] = acc
+    return _k.OK
+
+
+@register_jitable
+def observer_step(evaluate, model, q, v, loads, columns, combine, gravity, tip_q, b_tip, scale_offset, dt, a_q, a_v,  # type: ignore[no-untyped-def]
+                  implicit, of_step, q_new, v_new, out):
+    """Eq. 23 with the tip force unknown at the observer's state (`_constrained`), then one model step.
+
+    Semi-implicit Euler (v_new = v + dt q_ddot, q_new = q + dt v_new), or with `implicit` the
+    linearly implicit Euler step (I - dt A_v - dt^2 A_q) dv = dt q_ddot + dt^2 A_q v, v_new = v + dv,
+    with the constrained model's Jacobians A_q, A_v (`ForceObserver._constrained_jacobians`: stable
+    on the sheared model's fast shear modes). out = [u, Lambda b, Lambda A1 M^-1 internal] (n_u
+    each). u is the force at the start of the step; with `of_step` it is the force of the step,
+    u + Lambda (A1 dv / dt - b): the implicit step does not move the tip with b (the stiff kp, kd
+    pull is implicit too, a ~20 % correction at 1 ms), and the start-of-step force, which the model
+    does not follow, reads the arm's ring as force (the momentum observer's residual is the
+    model's momentum change over the step, so it takes this one). Returns the EOM status, or
+    NOT_DEFINITE for a singular mass or tip matrix; q_new and v_new are written only on success.
+    """
+    n_q, n_u = q.shape[0], combine.shape[1]
+    qdd, lam = np.empty(n_q), np.empty((n_u, n_u))
+    status = _constrained(evaluate, model, q, v, loads, columns, combine, gravity, tip_q, b_tip, scale_offset, qdd,  # type: ignore[no-untyped-call]
+                          out, lam)
+    if status != _k.OK:
+        return status
     rhs = np.empty((n_q, 1))
     for i in range(n_q):
-        qdd = sol[i, n_u + 1]
-        for j in range(n_u):
-            qdd += sol[i, j] * out[j]
-        rhs[i, 0] = dt * qdd
+        rhs[i, 0] = dt * qdd[i]
     if implicit:
         w_mat = np.empty((n_q, n_q))
         for i in range(n_q):
@@ -580,8 +604,16 @@ def observer_step(evaluate, model, q, v, loads, columns, combine, gravity, tip_q
     for i in range(n_q):
         v_new[i] = v[i] + rhs[i, 0]
         q_new[i] = q[i] + dt * v_new[i]
+    for i in range(n_q):
         if not (math.isfinite(q_new[i]) and math.isfinite(v_new[i])):
             return _k.NON_FINITE
+    if implicit and of_step and dt > 0.0:  # the force of the step: the tip's acceleration over it, not b
+        for r in range(n_u):
+            corr = 0.0
+            for j in range(n_u):
+                corr += lam[r, j] * ((v_new[tip_q[j]] - v[tip_q[j]]) / dt - b_tip[j])
+            out[r] += corr
+            out[n_u + r] += corr
     return _k.OK
 
 
@@ -620,10 +652,12 @@ def _solve_in_place(a, b):  # type: ignore[no-untyped-def]
 #: `cfg` entries of `observer_tick`
 (OBS_KP, OBS_KD, OBS_CUTOFF, OBS_ZETA, OBS_ACCEL_FILTER, OBS_FORCE_FILTER, OBS_INERTIAL_FILTER, OBS_AXIAL_FILTER,
  OBS_AXIAL_LIMIT, OBS_AXIAL_PRIOR, OBS_AXIAL_DAMPING, OBS_MODE, OBS_SCALE_FILTER, OBS_SCALE_PRIOR, OBS_UNCERTAINTY,
- OBS_SCALE_LO, OBS_SCALE_HI, OBS_MAX_STEP, OBS_IMPLICIT) = range(19)
-N_OBS_CFG = 19
+ OBS_SCALE_LO, OBS_SCALE_HI, OBS_MAX_STEP, OBS_IMPLICIT, OBS_ESTIMATOR, OBS_MOMENTUM_GAIN) = range(21)
+N_OBS_CFG = 21
 #: observer modes (`cfg[OBS_MODE]`)
 STIFFNESS, INTERNAL, DECOUPLED, COUPLED = 0, 1, 2, 3
+#: estimators (`cfg[OBS_ESTIMATOR]`): the momentum observer, or the former split filtering
+MOMENTUM, SPLIT = 0, 1
 #: `observer_tick` state: filtered tip x, v, a; low-passed a; static and inertial force; then scalars
 (S_XF, S_VF, S_AF, S_AFILT, S_FSTAT, S_FINER) = (0, 3, 6, 9, 12, 15)
 S_FAXIAL, S_DBAR, S_SCALE, S_KAX, S_FILTER_SET, S_AFILT_SET, S_FSTAT_SET, S_FAXIAL_SET, S_DBAR_SET = range(18, 27)
@@ -639,8 +673,8 @@ def _low_pass_gain(dt, tau):  # type: ignore[no-untyped-def]
 
 
 @register_jitable
-def observer_tick(evaluate, model, cfg, columns, combine, gravity, tip_q, load_map, x_m, p, tau, dt, restart, phi,  # type: ignore[no-untyped-def]
-                  a_q, a_v, state, out):
+def observer_tick(evaluate, model, cfg, columns, combine, gravity, tip_q, load_map, x_m, q_m, v_m, use_state, p, tau,  # type: ignore[no-untyped-def]
+                  dt, restart, phi, a_q, a_v, state, out):
     """One `ForceObserver` tick: the tip filter, Eq. 23 with the tip force unknown, the model step, the outputs.
 
     evaluate: the model kind's (compiled per kind: `observer_tick_kirchhoff`, `observer_tick_sheared`).
@@ -648,6 +682,12 @@ def observer_tick(evaluate, model, cfg, columns, combine, gravity, tip_q, load_m
     tip_q: q indices of the tip's x, y, z; the first n_u (= combine's columns) are the task rows.
     phi: exp(A dt) of the tip filter (`filters.second_order_transition`). Layouts: the S_* and O_*
     offsets. The state is written only when the tick succeeds (returns OK); else it is unchanged.
+    use_state: the measured state (q_m, v_m) replaces the model's (no tip filter, no model step): the
+    tip rows' acceleration is the measured velocity's change over dt, and the momentum estimator is
+    then the generalized-momentum observer on the measured state (`ForceObserver.update_state`).
+    cfg[OBS_ESTIMATOR] MOMENTUM: the whole lateral constraint force through one first-order filter of
+    gain cfg[OBS_MOMENTUM_GAIN] (the momentum observer's residual); SPLIT: its quasi-static and
+    inertial parts through `force_filter` and `inertial_filter`.
     """
     n_q = (state.shape[0] - S_Q) // 2
     n_ax = combine.shape[1]
@@ -657,6 +697,12 @@ def observer_tick(evaluate, model, cfg, columns, combine, gravity, tip_q, load_m
     w, z = cfg[OBS_CUTOFF], cfg[OBS_ZETA]
     q_hat, v_hat = state[S_Q:S_Q + n_q], state[S_Q + n_q:S_Q + 2 * n_q]
     for c in range(3):
+        if use_state:
+            first_state = state[S_FILTER_SET] == 0.0 or restart or dt <= 0.0
+            new[S_XF + c], new[S_VF + c] = q_m[tip_q[c]], v_m[tip_q[c]]
+            a_f = 0.0 if first_state else (v_m[tip_q[c]] - v_hat[tip_q[c]]) / dt
+            new[S_AF + c], new[S_AFILT + c] = a_f, a_f
+            continue
         if state[S_FILTER_SET] == 0.0 or restart:
             new[S_XF + c], new[S_VF + c], a_f = x_m[c], 0.0, 0.0
         else:
@@ -681,12 +727,16 @@ def observer_tick(evaluate, model, cfg, columns, combine, gravity, tip_q, load_m
     loads = load_map @ known
     b_tip = np.empty(n_ax)
     for r in range(n_ax):
-        b_tip[r] = new[S_AFILT + r] + cfg[OBS_KD] * (new[S_VF + r] - v_hat[tip_q[r]]) + \
-            cfg[OBS_KP] * (new[S_XF + r] - q_hat[tip_q[r]])
+        b_tip[r] = new[S_AFILT + r]
+        if not use_state:
+            b_tip[r] += cfg[OBS_KD] * (new[S_VF + r] - v_hat[tip_q[r]]) + \
+                cfg[OBS_KP] * (new[S_XF + r] - q_hat[tip_q[r]])
     core = out[O_CORE:O_CORE + 3 * n_ax]
-    status = observer_step(evaluate, model, q_hat, v_hat, loads, columns, combine, gravity, tip_q[:n_ax], b_tip,  # type: ignore[no-untyped-call]
-                           state[S_SCALE] - 1.0 if identify else 0.0, min(dt, cfg[OBS_MAX_STEP]), a_q, a_v,
-                           cfg[OBS_IMPLICIT] != 0.0, new[S_Q:S_Q + n_q], new[S_Q + n_q:S_Q + 2 * n_q], core)
+    q_at, v_at = (q_m, v_m) if use_state else (q_hat, v_hat)
+    status = observer_step(evaluate, model, q_at, v_at, loads, columns, combine, gravity, tip_q[:n_ax], b_tip,  # type: ignore[no-untyped-call]
+                           state[S_SCALE] - 1.0 if identify else 0.0, 0.0 if use_state else min(dt, cfg[OBS_MAX_STEP]),
+                           a_q, a_v, cfg[OBS_IMPLICIT] != 0.0, cfg[OBS_ESTIMATOR] == MOMENTUM, new[S_Q:S_Q + n_q],
+                           new[S_Q + n_q:S_Q + 2 * n_q], core)
     if status != _k.OK:
         return status
     f_raw, lam_b, sens = np.zeros(3), np.zeros(3), np.zeros(3)
@@ -701,7 +751,10 @@ def observer_tick(evaluate, model, cfg, columns, combine, gravity, tip_q, load_m
     if decoupled:
         f_raw[2] = cfg[OBS_AXIAL_PRIOR] + state[S_KAX] * (new[S_XF + 2] - new[S_Q + tip_q[2]])
     first = state[S_FSTAT_SET] == 0.0 or dt <= 0.0
-    a_s, a_i = _low_pass_gain(dt, cfg[OBS_FORCE_FILTER]), _low_pass_gain(dt, cfg[OBS_INERTIAL_FILTER])
+    if cfg[OBS_ESTIMATOR] == MOMENTUM:  # one filter for the whole force: the momentum observer's residual
+        a_s = a_i = 1.0 - math.exp(-dt * cfg[OBS_MOMENTUM_GAIN])
+    else:
+        a_s, a_i = _low_pass_gain(dt, cfg[OBS_FORCE_FILTER]), _low_pass_gain(dt, cfg[OBS_INERTIAL_FILTER])
     for c in range(3):
         f_stat = f_raw[c] - lam_b[c]
         if first:
@@ -718,9 +771,12 @@ def observer_tick(evaluate, model, cfg, columns, combine, gravity, tip_q, load_m
         new[S_FAXIAL] += _low_pass_gain(dt, cfg[OBS_AXIAL_FILTER]) * (f_raw[2] - state[S_FAXIAL])
     new[S_FAXIAL_SET] = 1.0
     out[O_FORCE + 2] = min(max(new[S_FAXIAL], -cfg[OBS_AXIAL_LIMIT]), cfg[OBS_AXIAL_LIMIT])
-    if dt <= 0.0:  # no model step on a repeated time: the state stays where it was
+    if dt <= 0.0 and not use_state:  # no model step on a repeated time: the state stays where it was
         for i in range(2 * n_q):
             new[S_Q + i] = state[S_Q + i]
+    elif use_state:  # the measured state is the next tick's previous one
+        for i in range(n_q):
+            new[S_Q + i], new[S_Q + n_q + i] = q_m[i], v_m[i]
     for i in range(new.shape[0]):
         if i != S_KAX and not math.isfinite(new[i]):  # k_ax is nan outside 'decoupled' mode
             return _k.NON_FINITE
@@ -773,19 +829,19 @@ def tip_tick_sheared(model, cfg, task_q, is_force, p_cols, load_map, per_p, lo, 
 
 
 @njit(cache=True)
-def observer_tick_kirchhoff(model, cfg, columns, combine, gravity, tip_q, load_map, x_m, p, tau, dt, restart,  # type: ignore[no-untyped-def]
-                            phi, a_q, a_v, state, out):
+def observer_tick_kirchhoff(model, cfg, columns, combine, gravity, tip_q, load_map, x_m, q_m, v_m, use_state, p,  # type: ignore[no-untyped-def]
+                            tau, dt, restart, phi, a_q, a_v, state, out):
     """`observer_tick` of a KIRCHHOFF model."""
     return observer_tick(_packed.evaluate_kirchhoff, model, cfg, columns, combine, gravity, tip_q, load_map,  # type: ignore[no-untyped-call]
-                         x_m, p, tau, dt, restart, phi, a_q, a_v, state, out)
+                         x_m, q_m, v_m, use_state, p, tau, dt, restart, phi, a_q, a_v, state, out)
 
 
 @njit(cache=True)
-def observer_tick_sheared(model, cfg, columns, combine, gravity, tip_q, load_map, x_m, p, tau, dt, restart,  # type: ignore[no-untyped-def]
-                          phi, a_q, a_v, state, out):
+def observer_tick_sheared(model, cfg, columns, combine, gravity, tip_q, load_map, x_m, q_m, v_m, use_state, p,  # type: ignore[no-untyped-def]
+                          tau, dt, restart, phi, a_q, a_v, state, out):
     """`observer_tick` of a SHEARED model."""
     return observer_tick(_packed.evaluate_sheared, model, cfg, columns, combine, gravity, tip_q, load_map,  # type: ignore[no-untyped-call]
-                         x_m, p, tau, dt, restart, phi, a_q, a_v, state, out)
+                         x_m, q_m, v_m, use_state, p, tau, dt, restart, phi, a_q, a_v, state, out)
 
 
 #: per model kind (`_packed.KIRCHHOFF`, `_packed.SHEARED`): its compiled controller and observer ticks

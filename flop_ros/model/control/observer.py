@@ -19,6 +19,7 @@ from flop_ros.model.manipulator import Manipulator
 
 Array = NDArray[np.float64]
 AxialMode = Literal['stiffness', 'internal', 'decoupled', 'coupled']
+Estimator = Literal['momentum', 'split']
 #: bounds of the identified Young's modulus scale E_plant / E_model (`ForceObserver`, 'stiffness' mode)
 SCALE_RANGE = (0.5, 2.0)
 #: ticks between refreshes of the model Jacobians of the linearly implicit model step (sheared model)
@@ -30,15 +31,21 @@ class ObserverParams:
     """Parameters of `ForceObserver` (SI units).
 
     Attributes:
+        estimator: 'momentum' (default: the generalized-momentum observer, one first-order filter of gain
+            `momentum_gain` on the whole lateral force; see `ForceObserver`) or 'split' (the former
+            estimate: its quasi-static part through `force_filter`, its inertial part through
+            `inertial_filter`; it reads the arm's ring as force).
+        momentum_gain: K_O [1/s] of the momentum observer: the estimate follows the force as
+            K_O / (s + K_O) (within 10 % of a step after 2.3 / K_O plus the tip filter's delay).
         cutoff: cutoff of the 2nd-order Butterworth filter of the measured tip [Hz]; it sets the
             estimate's delay (about 1.41/(2 pi cutoff)) against its noise.
         acceleration_filter: extra first-order low-pass on the filtered tip acceleration [s].
         kp, kd: stabilisation of the constraint (the paper's "PID for numerical error compensation"):
             the model tip follows the filtered tip with these gains [1/s^2], [1/s] (default: a
             critically damped 200 rad/s; above ~1000 rad/s the explicit 1 ms model step is unstable).
-        force_filter: first-order low-pass on the quasi-static part of the estimate [s].
+        force_filter: first-order low-pass on the quasi-static part of the estimate [s] ('split').
         inertial_filter: first-order low-pass on the inertial part Lambda b_tip [s] (noisy, small at
-            low frequency).
+            low frequency; 'split').
         axial: 'stiffness' (default: as 'internal', with the internal axial force read as the
             Young's modulus scale of the plant, the axial tip force being `axial_prior`), 'internal'
             (the lateral tip force and a uniform internal axial force are the unknowns of the three
@@ -70,6 +77,8 @@ class ObserverParams:
             the arm's position and restarts the tip filter there.
     """
 
+    estimator: Estimator = 'momentum'
+    momentum_gain: float = 80.0
     cutoff: float = 30.0
     acceleration_filter: float = 0.02
     kp: float = 4e4
@@ -99,6 +108,10 @@ class ObserverParams:
         if not (isinstance(self.axial_prior, (int, float)) and math.isfinite(self.axial_prior)):
             msg = f'`axial_prior` must be a finite force [N], got {self.axial_prior!r}'
             raise ConfigError(msg)
+        if self.estimator not in ('momentum', 'split'):
+            msg = f"`estimator` must be 'momentum' or 'split', got {self.estimator!r}"
+            raise ConfigError(msg)
+        check_positive('momentum_gain', self.momentum_gain, allow_zero=False)
         if self.axial not in ('stiffness', 'internal', 'decoupled', 'coupled'):
             msg = f"`axial` must be 'stiffness', 'internal', 'decoupled' or 'coupled', got {self.axial!r}"
             raise ConfigError(msg)
@@ -275,6 +288,8 @@ class ForceObserver:
         cfg[_kn.OBS_SCALE_FILTER], cfg[_kn.OBS_SCALE_PRIOR] = par.scale_filter, par.scale_prior_force
         cfg[_kn.OBS_UNCERTAINTY], cfg[_kn.OBS_MAX_STEP] = par.stiffness_uncertainty, par.max_step
         cfg[_kn.OBS_SCALE_LO], cfg[_kn.OBS_SCALE_HI] = SCALE_RANGE
+        cfg[_kn.OBS_ESTIMATOR] = {'momentum': _kn.MOMENTUM, 'split': _kn.SPLIT}[par.estimator]
+        cfg[_kn.OBS_MOMENTUM_GAIN] = par.momentum_gain
         self._cfg = cfg
         self._state = np.zeros(_kn.S_Q + 2 * n_q)
         self._out = np.zeros(_kn.O_CORE + 3 * len(self._axes))
@@ -287,8 +302,13 @@ class ForceObserver:
         if cfg[_kn.OBS_IMPLICIT]:
             self._a_q, self._a_v = a_q, a_v
 
-    def _constrained_jacobians(self) -> tuple[Array, Array]:
-        """The observer model's linearised acceleration A_q dq + A_v dv at q_hat (the filtered tip at rest).
+    def _constrained_jacobians(self, pressures: Array | None = None, tip_torque: Array | None = None
+                               ) -> tuple[Array, Array]:
+        """The observer model's linearised acceleration A_q dq + A_v dv at q_hat (at rest) under the inputs.
+
+        The inputs (default none; the axial prior in 'stiffness' and 'decoupled' mode) change the
+        stiffness (the pressure forces follow the sections, stretch softening): with the Jacobian of
+        other inputs the implicit step's slow modes would be off (a W-method is first order only).
 
         The model follows the filtered tip through the constraint rows (Eq. 23 with the tip force
         unknown and the kp, kd stabilisation); with K = dQ/dq, D = dQ/dq_dot, G = M^-1 C_u Lambda A1:
@@ -297,7 +317,9 @@ class ForceObserver:
         system, par = self.system, self.params
         n_q = system.n_q
         zero = np.zeros(n_q)
-        loads = system.loads(np.zeros(3 * system.n_modules))
+        p = np.zeros(3 * system.n_modules) if pressures is None else pressures
+        tau = np.zeros(3) if tip_torque is None else tip_torque
+        loads = self.terms.loads(p, self._prior_force(), tau)
         stiff = system.stiffness(self.q_hat, zero, loads)
         terms = system.evaluate(self.q_hat, zero, loads)
         _, _, b_loads = system.force_and_inputs(self.q_hat, zero)
@@ -343,7 +365,7 @@ class ForceObserver:
         system, par = self.system, self.params
         p = np.zeros(3 * system.n_modules) if pressures is None else system.pressures_vector(pressures)
         tau = np.zeros(3) if tip_torque is None else vec3(tip_torque, 'tip_torque')
-        prior = np.array([0.0, 0.0, par.axial_prior if par.axial in ('stiffness', 'decoupled') else 0.0])
+        prior = self._prior_force()
         q_start = None if q0 is None else system.validated_state(q0, 'q0')
         v_start = np.zeros(system.n_q) if v0 is None else system.validated_state(v0, 'v0')
         if q_start is None:
@@ -360,6 +382,13 @@ class ForceObserver:
         self.force = np.zeros(3)
         self._rejected = 0
         self._last: ObserverOutput | None = None
+        if self._cfg[_kn.OBS_IMPLICIT]:  # the implicit step's Jacobians under the inputs it starts with
+            self._a_q, self._a_v = self._constrained_jacobians(p, tau)
+
+    def _prior_force(self) -> Array:
+        """The known tip force the model carries: the axial prior in 'stiffness' and 'decoupled' mode."""
+        par = self.params
+        return np.array([0.0, 0.0, par.axial_prior if par.axial in ('stiffness', 'decoupled') else 0.0])
 
     def _refresh_axial_stiffness(self, p: Array, f: Array, tau: Array) -> None:
         """k_ax = 1 / (K^-1)_zz at the tip, K = -dQ/dq at (q_hat, 0) with the current inputs."""
@@ -375,7 +404,7 @@ class ForceObserver:
 
     def update(self, t: float, tip_measured: ArrayLike, pressures: ArrayLike,
                tip_torque: ArrayLike | None = None) -> ObserverOutput:
-        """One observer tick at time t [s].
+        """One observer tick at time t [s] from the measured tip.
 
         Args:
             t: time [s]; the first call only initialises the filters.
@@ -390,11 +419,47 @@ class ForceObserver:
         Raises:
             ConfigError: a malformed or non-finite argument (named; the observer state is unchanged).
         """
-        par, system = self.params, self.system
         t = finite_time(t)
         x_m = vec3(tip_measured, 'tip_measured')
+        return self._tick(t, x_m, None, None, pressures, tip_torque)
+
+    def update_state(self, t: float, q: ArrayLike, v: ArrayLike, pressures: ArrayLike,
+                     tip_torque: ArrayLike | None = None) -> ObserverOutput:
+        """One observer tick at time t [s] from the measured full state (q, q_dot): the momentum observer.
+
+        The measured state replaces the model's (no tip filter, no model step): the generalized
+        momentum p = M(q) q_dot of the measured state, r = K_O (p - p(0) - int (h + M_dot q_dot + r) dt),
+        read at the tip rows (see `ForceObserver`). One tick per measurement, whatever its interval
+        (`max_step` does not apply). 'decoupled' mode is refused (its axial channel is the model's
+        free axial motion, which the measured state does not have).
+
+        Args:
+            t: time [s]; the first call only initialises the residual.
+            q, v: the measured generalised coordinates [m] and rates [m/s], shape (n_q,) each.
+            pressures: applied pressures, shape (n_modules, 3) or (3 n_modules,) [Pa].
+            tip_torque: known tip torque, shape (3,) [N m].
+
+        Returns:
+            The estimate (`update`'s).
+
+        Raises:
+            ConfigError: a malformed or non-finite argument, or 'decoupled' mode (the state is unchanged).
+        """
+        if self.params.axial == 'decoupled':
+            msg = "update_state needs an axial mode other than 'decoupled' (no model of its own to run free axially)"
+            raise ConfigError(msg)
+        t = finite_time(t)
+        q_m = self.system.validated_state(q, 'q')
+        v_m = self.system.validated_state(v, 'v')
+        return self._tick(t, q_m[self.tip].copy(), q_m, v_m, pressures, tip_torque)
+
+    def _tick(self, t: float, x_m: Array, q_m: Array | None, v_m: Array | None, pressures: ArrayLike,
+              tip_torque: ArrayLike | None) -> ObserverOutput:
+        """The checks and the compiled tick of `update` (q_m None) and `update_state`."""
+        par, system = self.params, self.system
         p = system.pressures_vector(pressures)
         tau = np.zeros(3) if tip_torque is None else vec3(tip_torque, 'tip_torque')
+        use_state = q_m is not None and v_m is not None
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
         if max(abs(x_m[0]), abs(x_m[1]), abs(x_m[2])) > self._reach:
             return self._held(f'measurement {x_m.tolist()} m lies beyond the reach of the arm: rejected')
@@ -412,11 +477,14 @@ class ForceObserver:
                 (self._ticks + 1) % par.stiffness_every == 0 or not math.isfinite(self.axial_stiffness)):
             self._refresh_axial_stiffness(p, np.array([0.0, 0.0, par.axial_prior]), tau)
         out = self._out
-        if self._cfg[_kn.OBS_IMPLICIT] and dt > 0.0 and (self._ticks + 1) % _JACOBIAN_EVERY == 0:
-            self._a_q, self._a_v = self._constrained_jacobians()
+        if self._cfg[_kn.OBS_IMPLICIT] and not use_state and dt > 0.0 and (self._ticks + 1) % _JACOBIAN_EVERY == 0:
+            self._a_q, self._a_v = self._constrained_jacobians(p, tau)
         tick = _kn.OBSERVER_TICKS[system.kind]
+        q_in = self._state[:0] if q_m is None else q_m
+        v_in = self._state[:0] if v_m is None else v_m
         status = tick(system.model, self._cfg, self._columns, self._combine, system.gravity_force, self._tip_q,
-                      self._load_map, x_m, p, tau, dt, restart, self._phi, self._a_q, self._a_v, self._state, out)
+                      self._load_map, x_m, q_in, v_in, use_state, p, tau, dt, restart, self._phi, self._a_q,
+                      self._a_v, self._state, out)
         if status != _kn.OK:
             return self._held(tick_failure(-100 - status if status > 0 else status))
         self._t = t
