@@ -661,7 +661,7 @@ MOMENTUM, SPLIT = 0, 1
 #: `observer_tick` state: filtered tip x, v, a; low-passed a; static and inertial force; then scalars
 (S_XF, S_VF, S_AF, S_AFILT, S_FSTAT, S_FINER) = (0, 3, 6, 9, 12, 15)
 S_FAXIAL, S_DBAR, S_SCALE, S_KAX, S_FILTER_SET, S_AFILT_SET, S_FSTAT_SET, S_FAXIAL_SET, S_DBAR_SET = range(18, 27)
-S_Q = 27  #: then q_hat (n_q) and v_hat (n_q)
+S_Q = 27  #: then q_hat (n_q), v_hat (n_q), the filtered pressures and their rates (n_in each)
 #: `observer_tick` out: force, raw force, stiffness sensitivity (3 each), then the model step's scratch
 O_FORCE, O_RAW, O_SENS, O_CORE = 0, 3, 6, 9
 
@@ -689,7 +689,8 @@ def observer_tick(evaluate, model, cfg, columns, combine, gravity, tip_q, load_m
     gain cfg[OBS_MOMENTUM_GAIN] (the momentum observer's residual); SPLIT: its quasi-static and
     inertial parts through `force_filter` and `inertial_filter`.
     """
-    n_q = (state.shape[0] - S_Q) // 2
+    n_in = p.shape[0]
+    n_q = (state.shape[0] - S_Q - 2 * n_in) // 2
     n_ax = combine.shape[1]
     new = state.copy()
     mode = cfg[OBS_MODE]
@@ -713,11 +714,19 @@ def observer_tick(evaluate, model, cfg, columns, combine, gravity, tip_q, load_m
             new[S_AFILT + c] = a_f
         else:
             new[S_AFILT + c] += _low_pass_gain(dt, cfg[OBS_ACCEL_FILTER]) * (a_f - state[S_AFILT + c])
-    new[S_FILTER_SET], new[S_AFILT_SET] = 1.0, 1.0
     known = np.zeros(load_map.shape[1])  # [p, f_known, tau]
-    n_in = p.shape[0]
+    # the pressures through the tip's filter (momentum): the model takes both with the same delay, else a
+    # pressure change acts on it ~1/(2 pi cutoff) before the tip it moves shows, and the difference reads as force
+    s_p = S_Q + 2 * n_q
+    raw_p = use_state or cfg[OBS_ESTIMATOR] != MOMENTUM
     for i in range(n_in):
-        known[i] = p[i]
+        if raw_p or state[S_FILTER_SET] == 0.0 or restart:
+            new[s_p + i], new[s_p + n_in + i] = p[i], 0.0
+        else:
+            new[s_p + i], new[s_p + n_in + i], _ = state_variable_step(state[s_p + i], state[s_p + n_in + i], p[i],
+                                                                       dt, phi, w, z)
+        known[i] = new[s_p + i]
+    new[S_FILTER_SET], new[S_AFILT_SET] = 1.0, 1.0
     if decoupled:
         known[n_in + 2] = cfg[OBS_AXIAL_PRIOR] + cfg[OBS_AXIAL_DAMPING] * (new[S_VF + 2] - v_hat[tip_q[2]])
     elif identify:

@@ -291,7 +291,7 @@ class ForceObserver:
         cfg[_kn.OBS_ESTIMATOR] = {'momentum': _kn.MOMENTUM, 'split': _kn.SPLIT}[par.estimator]
         cfg[_kn.OBS_MOMENTUM_GAIN] = par.momentum_gain
         self._cfg = cfg
-        self._state = np.zeros(_kn.S_Q + 2 * n_q)
+        self._state = np.zeros(_kn.S_Q + 2 * n_q + 2 * 3 * self.system.n_modules)
         self._out = np.zeros(_kn.O_CORE + 3 * len(self._axes))
         self._phi = np.array([1.0, 0.0, 0.0, 1.0])
         self._phi_dt = -1.0
