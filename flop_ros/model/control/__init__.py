@@ -24,7 +24,8 @@ differentiations:
   desired force + PID on the force error (`ControllerParams.mode = 'force'`);
 - shape-based tip-force estimation: p and tau known, f unknown, A1 = tip rows with B = the measured
   tip acceleration + PD stabilisation (`ForceObserver`; the axial row identifies the Young's modulus
-  scale from the stretch under the known pressures).
+  scale from the stretch under the known pressures), read by a generalized-momentum observer on the
+  model's state or on the measured full state (docs/observer.md).
 
 Pneumatic chambers only push, so control solves the task rows as a bounded least-squares problem
 (`bounded_task_solve`): pressures stay in [p_min, p_max], the common-mode pressure of every module
@@ -35,8 +36,9 @@ mode sets the height), hence the default task is x, y of the tip plus the common
 
 The package, one file per idea: `augmented` (Eq. 23 and the input matrices), `bounded` (the bounded
 task solve), `linearisation` (transmission zeros), `tip` (`TipController`), `configuration`
-(`ConfigurationController`), `observer` (`ForceObserver`), `filters`, `plants` (test plants and the
-closed-loop runner), `_kernels` (the compiled ticks), `warmup` (`compile_control_kernels`).
+(`ConfigurationController`), `observer` (`ForceObserver`), `observer_runs` (the observer against a
+tip-load step on the suite's arm), `filters`, `plants` (test plants and the closed-loop runner),
+`_kernels` (the compiled ticks), `warmup` (`compile_control_kernels`).
 
 Units: SI throughout (m, s, N, N m, Pa); positions in `flop_base` (DESIGN.md section 2).
 """

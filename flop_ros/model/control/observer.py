@@ -1,4 +1,4 @@
-"""Shape-based tip-force estimation: Eq. 23 with the tip force unknown (`ForceObserver`)."""
+"""Tip-force estimation: Eq. 23 with the tip force unknown, read by a momentum observer (`ForceObserver`)."""
 
 from __future__ import annotations
 
@@ -37,8 +37,9 @@ class ObserverParams:
             `inertial_filter`; it reads the arm's ring as force).
         momentum_gain: K_O [1/s] of the momentum observer: the estimate follows the force as
             K_O / (s + K_O) (within 10 % of a step after 2.3 / K_O plus the tip filter's delay).
-        cutoff: cutoff of the 2nd-order Butterworth filter of the measured tip [Hz]; it sets the
-            estimate's delay (about 1.41/(2 pi cutoff)) against its noise.
+        cutoff: cutoff of the 2nd-order Butterworth filter of the measured tip [Hz] (and, with the
+            'momentum' estimator, of the applied pressures the model takes); it sets the estimate's
+            delay (about 1.41/(2 pi cutoff)) against its noise.
         acceleration_filter: extra first-order low-pass on the filtered tip acceleration [s].
         kp, kd: stabilisation of the constraint (the paper's "PID for numerical error compensation"):
             the model tip follows the filtered tip with these gains [1/s^2], [1/s] (default: a
@@ -156,7 +157,18 @@ class ObserverOutput:
 
 
 class ForceObserver:
-    """Shape-based tip-force estimation: Eq. 23 with the tip force unknown.
+    """Shape-based tip-force estimation: Eq. 23 with the tip force unknown, read by a momentum observer.
+
+    Estimator (docs/observer.md): by default ('momentum') the estimate is the generalized-momentum
+    observer of De Luca and Mattone, r = K_O (p - p(0) - int (h + M_dot v + r) dt) with p = M v, read
+    at the tip rows (F = Lambda A1 M^-1 r): from the tip (`update`) on the observer's own model state
+    below, whose momentum changes by the force of each model step (the implicit step's correction
+    included), so the estimate is that force through one first-order filter K_O / (s + K_O), with the
+    applied pressures through the tip's filter (the model takes both with the same delay); from the
+    measured full state (`update_state`) on that state itself. The former estimate ('split': the
+    start-of-step force, its inertial part filtered at `inertial_filter`, the rest at `force_filter`,
+    the pressures unfiltered) read the arm's ~11 Hz ring as force. What follows describes the model
+    and the axial channel, which both estimators share.
 
     The observer keeps its own model state (q_hat, v_hat). Each tick it filters the measured tip
     with a 2nd-order state-variable filter (x_f, v_f, a_f; Butterworth at `cutoff`), then solves
