@@ -101,8 +101,11 @@ class RunInputs:
         return ModelConfig.from_mapping(self.model)
 
     def settings(self) -> ControlSettings:
-        """The controller's law settings."""
-        return ControlSettings(**self.controller)
+        """The controller's law settings (an automatic, negative `command_delay` is 0: runs are in lockstep)."""
+        values = dict(self.controller)
+        if values.get('command_delay', 0.0) < 0.0:
+            values['command_delay'] = 0.0
+        return ControlSettings(**values)
 
     def observer_params(self) -> ObserverParams:
         """The observer's parameters (the run has an observer)."""

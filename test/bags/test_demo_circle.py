@@ -54,6 +54,6 @@ def test_the_load_step_response_is_measured(demo):
     # the load pushes the tip off the circle by millimetres (the closed loop acts within the first swing only)
     assert 1e-3 < step['tracking_peak_m'] < 5e-3
     assert step['tracking_settle_s'] is not None and 0.0 < step['tracking_settle_s'] < LOAD_STEP_WINDOW
-    # the estimate overshoots the 0.15 N step while the arm rings, and settles inside the window
+    # the estimate of this recording (the observer before issue 16's momentum estimator) overshoots the step
     assert step['estimate_overshoot_pct'] > 10.0
     assert step['estimate_settle_s'] is not None and step['estimate_settle_s'] < LOAD_STEP_WINDOW
