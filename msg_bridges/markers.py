@@ -84,3 +84,23 @@ def contact_plane_marker(point: Array | None, normal: Array | None, header: Head
                     scale=Vector3(x=PLANE_SIZE, y=PLANE_SIZE, z=PLANE_THICKNESS),
                     color=ColorRGBA(r=0.5, g=0.5, b=0.5, a=0.6))
     return MarkerArray(markers=[marker])
+
+
+def contact_plane_from_markers(msg: MarkerArray) -> tuple[bool, Array | None]:
+    """The contact plane a `markers` message carries: (found, [point (3), normal (3)] or None when deleted).
+
+    found is False when the message holds no contact marker (namespace ending in '/contact'); the inverse
+    of `contact_plane_marker`.
+    """
+    for marker in msg.markers:
+        if not marker.ns.endswith(CONTACT_NAMESPACE_SUFFIX):
+            continue
+        if marker.action != Marker.ADD:
+            return True, None
+        q = marker.pose.orientation
+        x, y, z, w = q.x, q.y, q.z, q.w
+        normal = np.array([2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)])  # R e_z
+        c = marker.pose.position
+        point = np.array([c.x, c.y, c.z]) + normal * (marker.scale.z / 2)
+        return True, np.concatenate([point, normal])
+    return False, None

@@ -2,7 +2,8 @@
 
 Subscribes (all relative, so `-r __ns:=/arm1` views that arm): `backbone` (nav_msgs/Path), `tip_pose`
 (raw CDR), `tip_setpoint`, `applied_pressure` (raw CDR), `applied_wrench`, `estimated_wrench`,
-`diagnostics` and `<solver_node>/equilibrium/backbone` (transient local). The page's controls publish
+`diagnostics`, `markers` (only the driver's contact plane is read from it) and
+`<solver_node>/equilibrium/backbone` (transient local). The page's controls publish
 `tip_setpoint` (the draggable handle, or the setpoint fields), `pressure_command` (sliders, within
 [0, pressure_max] of the driver: its diagnostics report the bound), `external_wrench` (tip-load
 sliders, |F| <= force_max), set the controller's `mode` through its parameter service and call the
@@ -30,8 +31,10 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import SetBool, Trigger
+from visualization_msgs.msg import MarkerArray
 
 from flop_ros.model import ModuleParams
 from flop_ros.nodes.common import Health, Param, declare_parameters, run_node
@@ -50,6 +53,7 @@ from msg_bridges import (
 )
 from msg_bridges.cdr import pressures_from_cdr, tip_from_pose_cdr
 from msg_bridges.cdr_views import points_from_path_cdr, wrench_from_cdr
+from msg_bridges.markers import CONTACT_NAMESPACE_SUFFIX, contact_plane_from_markers
 
 NAME = 'flop_viewer'
 _TABLE_ONE = ModuleParams.stiff_flop()
@@ -129,6 +133,7 @@ class ViewerNode(Node):
                                  raw=True)
         self.create_subscription(DiagnosticArray, 'diagnostics', self._on_diagnostics, DEPTH)
         self.create_subscription(PoseStamped, 'tip_pose', self._on_tip, DEPTH, raw=True)
+        self.create_subscription(MarkerArray, 'markers', self._on_markers, DEPTH, raw=True)
         self._stop = threading.Event()
         self._renderer = threading.Thread(target=self._render_loop, name='flop_viewer render', daemon=True)
         self._renderer.start()
@@ -188,6 +193,14 @@ class ViewerNode(Node):
                 return
             self.telemetry.update(t_ns * 1e-9 if t_ns > 0 else self._t, **{field: force})
         return callback
+
+    def _on_markers(self, data: bytes) -> None:
+        """The driver's contact plane, from the (rare) `markers` messages that carry it; the others are not decoded."""
+        if CONTACT_NAMESPACE_SUFFIX.encode() not in data:
+            return
+        found, plane = contact_plane_from_markers(deserialize_message(data, MarkerArray))
+        if found:
+            self.telemetry.update(contact_plane=plane)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:

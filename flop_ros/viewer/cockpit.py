@@ -35,6 +35,9 @@ FORCE_SCALE = 0.02
 APPLIED_COLOR = (230, 120, 20)
 ESTIMATED_COLOR = (30, 150, 60)
 GHOST_COLOR = (150, 150, 220)
+PLANE_COLOR = (128, 128, 128)
+#: the contact plane's slab [m], as RViz draws it from `markers` (msg_bridges.markers.PLANE_SIZE, PLANE_THICKNESS)
+PLANE_SIZE, PLANE_THICKNESS = 0.08, 0.001
 TRAIL_COLOR = np.array([0.1, 0.4, 0.9])
 PLOT_COLORS = ('#d62728', '#2ca02c', '#1f77b4', '#9467bd', '#8c564b', '#e377c2', '#7f7f7f', '#bcbd22', '#17becf')
 #: the plots' x axis: seconds before the newest data, not a date
@@ -128,6 +131,8 @@ class Cockpit:
         else:
             self._setpoint = scene.add_icosphere('/setpoint', radius=0.0025, color=(220, 30, 30), visible=False)
         self._setpoint_dot = scene.add_icosphere('/setpoint_dot', radius=0.002, color=(220, 30, 30), visible=False)
+        self._plane = scene.add_box('/contact_plane', PLANE_COLOR, (PLANE_SIZE, PLANE_SIZE, PLANE_THICKNESS),
+                                    opacity=0.5, visible=False)
 
     def _build_panel(self, title: str) -> None:
         gui = self.server.gui
@@ -259,6 +264,7 @@ class Cockpit:
                     self.stamp.value = f'{snap.t:.3f}'
                 self._render_arm(snap)
                 self._render_markers(snap, trail=plots)
+                self._render_plane(snap)
                 if self._changed('diagnostics', snap.diagnostics):
                     self.diagnostics.content = diagnostics_markdown(snap.diagnostics)
                 if plots:
@@ -349,6 +355,21 @@ class Cockpit:
                 self._ghost_shape = vertices.shape
             else:
                 self._ghost_handle.vertices = vertices.astype(np.float32)
+
+    def _render_plane(self, snap: Snapshot) -> None:
+        """The driver's contact plane as a thin slab whose face lies on it (hidden while there is none)."""
+        plane = snap.contact_plane
+        if not self._changed('plane', plane):
+            return
+        if plane is None:
+            self._plane.visible = False
+            return
+        point, normal = plane[:3], plane[3:] / np.linalg.norm(plane[3:])
+        w = 1.0 + normal[2]  # the shortest arc e_z -> normal as (w, x, y, z); -z turns about x
+        wxyz = np.array([0.0, 1.0, 0.0, 0.0]) if w < 1e-9 else np.array([w, -normal[1], normal[0], 0.0])
+        self._plane.wxyz = tuple(wxyz / np.linalg.norm(wxyz))
+        self._plane.position = tuple(point - normal * PLANE_THICKNESS / 2)
+        self._plane.visible = True
 
     def _render_arrows(self, tip: Array, snap: Snapshot) -> None:
         for handle, force in ((self._applied, snap.applied_force), (self._estimated, snap.estimated_force)):

@@ -29,6 +29,7 @@ class Snapshot:
         pressures: applied pressures (3 n_modules,) [Pa].
         applied_force / estimated_force: tip force (3,) [N].
         equilibrium: the static solver's equilibrium backbone, shape (m, 3) [m].
+        contact_plane: the driver's contact plane, a point and its normal (6,) [m, -] (None: no plane).
         diagnostics: node status name -> (level 0-3, message, {key: value}).
     """
 
@@ -41,6 +42,7 @@ class Snapshot:
     applied_force: Array | None = None
     estimated_force: Array | None = None
     equilibrium: Array | None = None
+    contact_plane: Array | None = None
     diagnostics: dict[str, tuple[int, str, dict[str, str]]] = field(default_factory=dict)
 
 

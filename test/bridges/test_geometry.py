@@ -8,6 +8,8 @@ from std_msgs.msg import Header
 from msg_bridges import (
     BridgeError,
     backbone_markers,
+    contact_plane_from_markers,
+    contact_plane_marker,
     fill_backbone_markers,
     fill_path,
     fill_pose,
@@ -100,3 +102,14 @@ def test_markers_draw_the_backbone_and_the_tip():
     assert (strip.points[1].y, tip.pose.position.z) == (0.002, 0.088)
     with pytest.raises(BridgeError, match='3 points, got 1'):
         fill_backbone_markers(markers, points[:1])
+
+
+@pytest.mark.parametrize('normal', [(0.0, 0.0, -1.0), (0.0, 0.0, 1.0), (0.6, 0.0, 0.8), (0.0, -0.6, -0.8)])
+def test_a_contact_plane_marker_reads_back_as_its_plane(normal):
+    header = Header(frame_id='flop_base')
+    msg = contact_plane_marker(np.array([0.01, -0.02, 0.05]), np.array(normal), header)
+    found, plane = contact_plane_from_markers(msg)
+    assert found
+    np.testing.assert_allclose(plane, [0.01, -0.02, 0.05, *normal], atol=1e-12)
+    assert contact_plane_from_markers(contact_plane_marker(None, None, header)) == (True, None)
+    assert contact_plane_from_markers(backbone_markers(np.zeros((3, 3)), header)) == (False, None)

@@ -18,6 +18,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import SetBool, Trigger
 
+from flop_ros.nodes.driver import StiffFlopDriver
 from flop_ros.nodes.viewer import ViewerNode
 from flop_ros.testing import wait_for
 from msg_bridges import path_from_points, pose_from_tip, pressure_msg, time_msg, wrench_msg
@@ -84,7 +85,7 @@ def test_the_page_controls_publish_what_they_show(ros):
     ('send_pressures', [-1.0, 0.0, 0.0], r'outside \[0, 150000\]'),
     ('send_pressures', [10e3, 0.0], 'expected 3'),
     ('send_pressures', [math.inf, 0.0, 0.0], 'non-finite'),
-    ('send_wrench', [6.0, 0.0, 0.0], 'exceeds 5 N'),
+    ('send_wrench', [1.5, 0.0, 0.0], 'exceeds 1 N'),
     ('send_wrench', [0.0, math.nan, 0.0], 'non-finite'),
     ('set_mode', 'fast', "mode must be one of"),
 ])
@@ -136,3 +137,19 @@ def test_a_viewer_in_a_namespace_sees_its_arm_only(ros):
     wait_for(lambda: view.pub_setpoint.get_subscription_count(), what='the collector')
     assert view.set_setpoint(np.array([0.0, 0.0, 0.04])) is None
     assert setpoints.wait_count(1)[0].point.z == 0.04
+
+
+def test_the_drivers_contact_plane_reaches_the_scene_and_leaves_it(ros):
+    view = viewer(ros, rate_hz=30.0)
+    driver = ros.add(StiffFlopDriver(context=ros.context, parameter_overrides=[
+        Parameter('publish_clock', value=True), Parameter('realtime_factor', value=0.0)]))
+    wait_for(lambda: driver.pub_markers.get_subscription_count() > 0, what='the viewer on markers')
+    assert all(r.successful for r in ros.set_parameters('stiff_flop_driver', {
+        'contact_enabled': True, 'contact_point': [0.0, 0.0, 0.05], 'contact_normal': [0.0, 0.0, -1.0]}))
+    wait_for(lambda: view.telemetry.snapshot().contact_plane is not None, what='the plane in the telemetry')
+    np.testing.assert_allclose(view.telemetry.snapshot().contact_plane, [0.0, 0.0, 0.05, 0.0, 0.0, -1.0], atol=1e-12)
+    wait_for(lambda: view.cockpit._plane.visible, what='the plane drawn')
+    np.testing.assert_allclose(view.cockpit._plane.position, [0.0, 0.0, 0.05 + 0.0005], atol=1e-9)  # face on it
+    assert ros.set_parameters('stiff_flop_driver', {'contact_enabled': False})[0].successful
+    wait_for(lambda: view.telemetry.snapshot().contact_plane is None and not view.cockpit._plane.visible,
+             what='the plane gone')
