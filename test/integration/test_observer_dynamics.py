@@ -19,8 +19,8 @@ from flop_ros.model.control.observer_runs import HELD_PRESSURE, POINTS, load_ste
 from flop_ros.model.control.plants import off_nominal_robot
 from flop_ros.model.dynamics import RitzDynamics
 from flop_ros.nodes.observer import ObserverNode
+from flop_ros.testing import wait_for
 from msg_bridges import joint_state, pose_from_tip, pressure_msg, stamp_ns, time_msg
-from test.integration.ros_helpers import wait_for
 
 PERIOD_NS = 4_000_000
 N_PERIODS = 250  # 1 s
