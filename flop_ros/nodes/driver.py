@@ -44,6 +44,12 @@ Inputs are validated at the edge (msg_bridges): a command with NaN/inf, the wron
 outside [0, pressure_max] is rejected, not clamped; a wrench with NaN/inf, in a frame other than
 base_frame (an empty frame means base_frame) or above force_max/torque_max is rejected. Each is counted
 (`rejected_commands`, `rejected_wrenches`), warned about (throttled) and leaves the node's state unchanged.
+Contact (`contact_*` parameters, run time, off by default; flop_ros.model.contact): the tip presses
+against a plane with normal stiffness, damping and stick-slip Coulomb friction. The plane's force is
+computed from each step's starting state and held over the step; it is published on `contact_wrench`
+while the contact is on, included in `applied_wrench` (the total tip load: external plus contact) and
+drawn in `markers` (namespace `<arm>/contact`).
+
 The model does not fail on inputs inside these bounds (the sleeve's stretch limit, material damping and a
 stepper that retries a failed step smaller: docs/physical-arm.md). Should a step still fail, the driver
 recovers by itself: the arm goes back to the state it had at the start of that control period, at rest
