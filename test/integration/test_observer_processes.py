@@ -133,6 +133,9 @@ def test_force_mode_holds_the_tip_against_a_load_with_the_estimate_at_the_setpoi
     assert ros.set_parameters('flop_controller', {'mode': 'position'})[0].successful
     switch = poses.wait_until(lambda m: stamp_ns(m.header.stamp) >= 1_500_000_000, timeout=30.0,
                               what='1.5 s in position mode under the load')
+    wait_for(lambda: int(latest_values(diagnostics, 'flop_controller')['ticks']) >= 1_500_000_000 // PERIOD_NS,
+             what="the controller's diagnostics at the switch")
+    clipped = int(latest_values(diagnostics, 'flop_controller')['infeasible_ticks'])
     assert ros.set_parameters('flop_controller', {'mode': 'force'})[0].successful
     x_switch = switch.pose.position.x
     end_ns = stamp_ns(switch.header.stamp) + 2_000_000_000
@@ -158,5 +161,7 @@ def test_force_mode_holds_the_tip_against_a_load_with_the_estimate_at_the_setpoi
     assert abs(estimated[:, 0].mean() - load[0]) <= 0.02 * abs(load[0]), figures
     assert estimated[:, 0].std() <= 0.05 * abs(load[0]) and np.abs(estimated[:, 1]).max() <= 0.01, figures
     assert values['mode'] == 'force' and values['law_failures'] == '0' and values['rejected_estimates'] == '0'
-    assert values['held_ticks'] == '0' and values['infeasible_ticks'] == '0'
+    # position mode may clip its error to error_limit (1 mm) while the load lands (counted as infeasible);
+    # force mode has no infeasible tick
+    assert values['held_ticks'] == '0' and int(values['infeasible_ticks']) == clipped, (clipped, values)
     assert values['rejected_wrench_setpoints'] == '0'

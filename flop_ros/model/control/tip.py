@@ -496,8 +496,10 @@ class TipController:
             # the error the PID acts on is at most error_limit per axis: a setpoint out of reach then asks for
             # no more than a near one, and the bounded solve does not chase it through the common mode
             here = q_c[self._task_q]
-            limited = here + np.clip(sp - here, -self.params.error_limit, self.params.error_limit)
-            beyond, sp = sp - limited, limited
+            error = sp - here
+            clipped = np.clip(error, -self.params.error_limit, self.params.error_limit)
+            beyond = error - clipped  # exactly 0 within the limit (here + (sp - here) need not round to sp)
+            sp = here + clipped
         else:
             beyond = self._no_derivative
         forces[:3] += path.disturbance
