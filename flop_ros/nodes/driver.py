@@ -260,7 +260,8 @@ class StiffFlopDriver(LifecycleNode):
         if any(name.startswith('contact_') for name in changed):
             self.contact = self._tip_contact()
             if self.contact is None:
-                self._set_contact_force(np.zeros(3))
+                self.contact_force = np.zeros(3)
+                self.raw_wrench.fill(self.force, self.torque)
                 self._publish_contact_marker()
 
     def _update_lag(self) -> None:
@@ -596,7 +597,7 @@ class StiffFlopDriver(LifecycleNode):
             self._good_q = dyn.q  # the state a failed step of this period goes back to
         start = time.perf_counter_ns()
         if self.contact is not None:  # the plane's force from the step's starting state, held over the step
-            self._set_contact_force(self.contact.force(dyn.tip_position, dyn.v[self._tip_slice]))
+            self.contact_force = self.contact.force(dyn.tip_position, dyn.v[self._tip_slice])
             dyn.step(p['dt'], applied, self.force + self.contact_force, self.torque)
         elif self._loaded:
             dyn.step(p['dt'], applied, self.force, self.torque)
@@ -691,6 +692,8 @@ class StiffFlopDriver(LifecycleNode):
             fill_pressure_msg(self.applied_msg, self.applied, t_ns)
             self.pub_pressure.publish(self.applied_msg)
         if self.pub_wrench.get_subscription_count():
+            if self.contact is not None:  # the total tip load of the period's last step
+                self.raw_wrench.fill(self.force + self.contact_force, self.torque)
             self.raw_wrench.set_stamp(t_ns)
             self.pub_wrench.publish(self.raw_wrench.data)
         if self.contact is not None and self.pub_contact.get_subscription_count():
@@ -871,11 +874,6 @@ class StiffFlopDriver(LifecycleNode):
         """The tip's contact with the plane the contact_* parameters describe (None: off); a new one starts unstuck."""
         plane = contact_plane(self.p)
         return None if plane is None else TipContact(plane)
-
-    def _set_contact_force(self, force: np.ndarray) -> None:
-        """The contact plane's force on the tip [N] (contact_wrench; in applied_wrench's total)."""
-        self.contact_force = force
-        self.raw_wrench.fill(self.force + force, self.torque)
 
     def reset_callback(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         """~/reset: rest under initial_pressure, no load (queued ones dropped), counters cleared."""
